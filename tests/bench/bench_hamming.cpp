@@ -11,9 +11,16 @@
 // OpenCV's distances, and a sample of its distances must equal cv::norm(NORM_HAMMING); otherwise the
 // benchmark stops with a message and exit status 1.
 //
+// Then Kernel::nearest (mutual nearest neighbours, the core of matching with a cross-check) the way a
+// search calls it: once per database image of kImageRows rows, kImageQueries queries, over --images
+// distinct images, against many_to_many writing the whole kImageQueries x kImageRows matrix per image,
+// against the blocked path (detail::nearest_by_blocks over the kernel's many_to_many with the portable
+// fold) and against cv::BFMatcher(NORM_HAMMING, crossCheck = true). The mutual pairs of every kernel
+// must equal OpenCV's matches (pairs and distances) on the first images.
+//
 // Times are the calling thread's CPU time (robust on a shared machine), --wall for wall-clock time.
-// Options: --rows N (default 1048576), --queries 1,8,32,64, --bits 256,512, --max-runs R (default 5),
-// --wall.
+// Options: --rows N (default 1048576), --queries 1,8,32,64, --bits 256,512, --images M (default 200),
+// --max-runs R (default 5), --wall.
 #include <algorithm>
 #include <chrono>
 #include <cstdint>
@@ -37,6 +44,7 @@
 
 #include <vpr/core/bits.hpp>
 #include <vpr/core/hamming.hpp>
+#include <vpr/core/hamming_kernels.hpp>
 
 namespace {
 
@@ -46,6 +54,11 @@ using Words = std::vector<std::uint64_t, vpr::AlignedAllocator<std::uint64_t>>;
 constexpr std::size_t kChunkRows = 1024;
 // OpenCV's BFMatcher asserts on one train matrix of 2^18 rows or more: split the database.
 constexpr std::size_t kCvTrainRows = std::size_t{1} << 17;
+// One database image of the nearest section: its rows, and the query descriptors of one image.
+constexpr std::size_t kImageRows = 1000;
+constexpr std::size_t kImageQueries = 1000;
+// Images whose mutual pairs are compared with OpenCV's cross-checked matches.
+constexpr std::size_t kCheckedImages = 5;
 // Stop repeating a measurement once this much time was spent on it.
 constexpr double kMinSeconds = 0.25;
 
@@ -55,6 +68,7 @@ struct Options {
   std::size_t rows = std::size_t{1} << 20;
   std::vector<std::size_t> queries = {1, 8, 32, 64};
   std::vector<std::size_t> bits = {256, 512};
+  std::size_t images = 200;
   int max_runs = 5;
 };
 
@@ -81,7 +95,8 @@ Options parse(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--help" || a == "-h") {
-      std::printf("usage: bench_hamming [--rows N] [--queries 1,8,32,64] [--bits 256,512] [--max-runs R] [--wall]\n");
+      std::printf("usage: bench_hamming [--rows N] [--queries 1,8,32,64] [--bits 256,512] [--images M] [--max-runs R] "
+                  "[--wall]\n");
       std::exit(0);
     }
     if (a == "--wall") {
@@ -96,6 +111,8 @@ Options parse(int argc, char** argv) {
       o.queries = parse_list(v, "--queries");
     else if (a == "--bits")
       o.bits = parse_list(v, "--bits");
+    else if (a == "--images")
+      o.images = parse_list(v, "--images").at(0);
     else if (a == "--max-runs")
       o.max_runs = static_cast<int>(parse_list(v, "--max-runs").at(0));
     else
@@ -224,6 +241,110 @@ struct Row {
   double best = 0;       // pairs/s
 };
 
+// The four outputs of Kernel::nearest for one image.
+struct Mutual {
+  std::vector<std::uint32_t> q_best = std::vector<std::uint32_t>(kImageQueries);
+  std::vector<std::uint32_t> q_arg = std::vector<std::uint32_t>(kImageQueries);
+  std::vector<std::uint32_t> r_best = std::vector<std::uint32_t>(kImageRows);
+  std::vector<std::uint32_t> r_arg = std::vector<std::uint32_t>(kImageRows);
+
+  bool operator==(const Mutual&) const = default;
+};
+
+// The cross-checked matches in `m`: query i and row q_arg[i] when that row's nearest query is i.
+std::vector<cv::DMatch> mutual_pairs(const Mutual& m) {
+  std::vector<cv::DMatch> pairs;
+  for (std::size_t i = 0; i < kImageQueries; ++i)
+    if (m.r_arg[m.q_arg[i]] == i)
+      pairs.emplace_back(static_cast<int>(i), static_cast<int>(m.q_arg[i]), static_cast<float>(m.q_best[i]));
+  return pairs;
+}
+
+bool same_pairs(std::vector<cv::DMatch> a, std::vector<cv::DMatch> b) {
+  const auto by_query = [](const cv::DMatch& x, const cv::DMatch& y) { return x.queryIdx < y.queryIdx; };
+  std::sort(a.begin(), a.end(), by_query);
+  std::sort(b.begin(), b.end(), by_query);
+  return std::equal(a.begin(), a.end(), b.begin(), b.end(), [](const cv::DMatch& x, const cv::DMatch& y) {
+    return x.queryIdx == y.queryIdx && x.trainIdx == y.trainIdx && x.distance == y.distance;
+  });
+}
+
+// The nearest section (see the top of the file).
+void bench_nearest(const Options& opt, const std::vector<const hm::Kernel*>& kernels) {
+  std::printf("\nnearest: %zu queries x %zu rows per call (one database image), %zu images; pairs/s = (queries x rows x "
+              "images) / time;\nmatrix = many_to_many (whole matrix per image), blocked = nearest_by_blocks(many_to_many, "
+              "portable fold), ratio(cv) = nearest / BFMatcher(NORM_HAMMING, crossCheck)::match\n\n",
+              kImageQueries, kImageRows, opt.images);
+  std::printf("%5s  %-18s %12s %12s %12s %14s %9s\n", "bits", "kernel", "matrix/s", "blocked/s", "nearest/s",
+              "nearest/matrix", "ratio(cv)");
+  std::uint64_t seed = 1000;
+  for (std::size_t bits : opt.bits) {
+    const std::size_t words = vpr::words_for(bits);
+    const Words db = random_strings(opt.images * kImageRows, words, seed++);
+    const Words q = random_strings(kImageQueries, words, seed++);
+    const double pairs = static_cast<double>(kImageQueries * kImageRows * opt.images);
+    const auto image = [&](std::size_t m) { return db.data() + m * kImageRows * words; };
+    const cv::Mat qmat = as_mat(q, 0, kImageQueries, words);
+
+    cv::BFMatcher matcher(cv::NORM_HAMMING, true);
+    std::vector<cv::DMatch> matches;
+    const double cv_rate = pairs / time_best(opt.max_runs, [&] {
+      for (std::size_t m = 0; m < opt.images; ++m) {
+        matches.clear();
+        matcher.match(qmat, as_mat(db, m * kImageRows, kImageRows, words), matches);
+      }
+    });
+    std::vector<std::vector<cv::DMatch>> cv_pairs;
+    for (std::size_t m = 0; m < std::min(opt.images, kCheckedImages); ++m) {
+      matches.clear();
+      matcher.match(qmat, as_mat(db, m * kImageRows, kImageRows, words), matches);
+      cv_pairs.push_back(matches);
+    }
+
+    std::vector<std::uint32_t> matrix(kImageQueries * kImageRows);
+    Mutual out;
+    const auto nearest = [&](const hm::Kernel& k, std::size_t m, Mutual& o) {
+      k.nearest(q.data(), kImageQueries, words, image(m), kImageRows, words, words, o.q_best.data(), o.q_arg.data(),
+                o.r_best.data(), o.r_arg.data());
+    };
+    const auto blocked = [&](const hm::Kernel& k, std::size_t m, Mutual& o) {
+      hm::detail::nearest_by_blocks(k.many_to_many, &hm::detail::fold_distances, q.data(), kImageQueries, words,
+                                    image(m), kImageRows, words, words, o.q_best.data(), o.q_arg.data(), o.r_best.data(),
+                                    o.r_arg.data());
+    };
+    for (const hm::Kernel* k : kernels) {
+      const double matrix_rate = pairs / time_best(opt.max_runs, [&] {
+        for (std::size_t m = 0; m < opt.images; ++m)
+          k->many_to_many(q.data(), kImageQueries, words, image(m), kImageRows, words, words, matrix.data());
+      });
+      const double blocked_rate = pairs / time_best(opt.max_runs, [&] {
+        for (std::size_t m = 0; m < opt.images; ++m) blocked(*k, m, out);
+      });
+      const double nearest_rate = pairs / time_best(opt.max_runs, [&] {
+        for (std::size_t m = 0; m < opt.images; ++m) nearest(*k, m, out);
+      });
+
+      for (std::size_t m = 0; m < cv_pairs.size(); ++m) {
+        Mutual by_blocks;
+        nearest(*k, m, out);
+        blocked(*k, m, by_blocks);
+        const std::string where = std::string("kernel ") + k->name + ", " + std::to_string(bits) + " bits, image " +
+                                  std::to_string(m) + ": ";
+        if (!(out == by_blocks)) fail(where + "nearest and nearest_by_blocks differ");
+        const std::vector<cv::DMatch> ours = mutual_pairs(out);
+        if (!same_pairs(ours, cv_pairs[m]))
+          fail(where + std::to_string(ours.size()) + " mutual pairs differ from OpenCV's " +
+               std::to_string(cv_pairs[m].size()) + " cross-checked matches");
+      }
+      std::printf("%5zu  %-18s %10.3f G %10.3f G %10.3f G %13.2fx %8.1fx\n", bits, k->name, matrix_rate / 1e9,
+                  blocked_rate / 1e9, nearest_rate / 1e9, nearest_rate / matrix_rate, nearest_rate / cv_rate);
+    }
+    std::printf("%5zu  %-18s %12s %12s %10.3f G %14s %8.1fx\n", bits, "opencv-crosscheck", "-", "-", cv_rate / 1e9, "-",
+                1.0);
+    std::fflush(stdout);
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -313,8 +434,10 @@ int main(int argc, char** argv) {
       std::fflush(stdout);
     }
   }
-  std::printf("\nall kernels agree with OpenCV: BFMatcher's nearest distance of every query, and cv::norm on the "
-              "first %zu rows x all queries of every configuration\n",
-              std::min(opt.rows, kChunkRows));
+  bench_nearest(opt, kernels);
+  std::printf("\nall kernels agree with OpenCV: BFMatcher's nearest distance of every query, cv::norm on the first "
+              "%zu rows x all queries of every configuration, and BFMatcher's cross-checked matches of the first %zu "
+              "images\n",
+              std::min(opt.rows, kChunkRows), std::min(opt.images, kCheckedImages));
   return 0;
 }

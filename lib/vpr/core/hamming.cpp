@@ -1,10 +1,13 @@
 // Runtime dispatch between the Hamming kernels (see hamming.hpp).
 #include <vpr/core/hamming.hpp>
 
+#include <algorithm>
 #include <array>
 #include <atomic>
 #include <cstdlib>
+#include <limits>
 #include <string>
+#include <vector>
 
 #include <vpr/core/error.hpp>
 #include <vpr/core/hamming_kernels.hpp>
@@ -141,6 +144,84 @@ std::uint32_t naive_distance(const std::uint64_t* a, const std::uint64_t* b, std
 }
 
 namespace detail {
+
+namespace {
+
+constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
+// Distances per block of nearest_by_blocks: 256 KiB, so that they are still in L2 when the fold
+// reads them back.
+constexpr std::size_t kBlockEntries = std::size_t{1} << 16;
+// Rows per chunk: at least 32 queries per block, over which many_to_many amortises the transposition
+// of the chunk.
+constexpr std::size_t kChunkRows = kBlockEntries / 32;
+
+// Lanes of the query minimum in fold_distances, independent minima that GCC keeps in vector registers:
+// one running minimum is a loop-carried chain of emulated unsigned minima (SSE2 has no PMINUD) that
+// made the whole fold 1.6 times slower.
+constexpr std::size_t kFoldLanes = 8;
+
+}  // namespace
+
+void fold_distances(const std::uint32_t* d, std::size_t q0, std::size_t nq, std::size_t j0, std::size_t nr,
+                    std::uint32_t* q_best, std::uint32_t* q_arg, std::uint32_t* r_best, std::uint32_t* r_arg) {
+  std::uint32_t* __restrict rb = r_best + j0;
+  std::uint32_t* __restrict ra = r_arg + j0;
+  for (std::size_t k = 0; k < nq; ++k) {
+    const std::uint32_t* __restrict dk = d + k * nr;
+    const auto i = static_cast<std::uint32_t>(q0 + k);
+    // Branch-free so that it vectorises: the row minima improve unpredictably; the query minimum is
+    // located afterwards, only if it improved.
+    std::uint32_t lane_min[kFoldLanes];
+    std::fill_n(lane_min, kFoldLanes, kNone);
+    std::size_t j = 0;
+    for (; j + kFoldLanes <= nr; j += kFoldLanes)
+      for (std::size_t t = 0; t < kFoldLanes; ++t) {
+        const std::uint32_t x = dk[j + t];
+        lane_min[t] = std::min(lane_min[t], x);
+        const bool less = x < rb[j + t];
+        rb[j + t] = less ? x : rb[j + t];
+        ra[j + t] = less ? i : ra[j + t];
+      }
+    std::uint32_t m = *std::min_element(lane_min, lane_min + kFoldLanes);
+    for (; j < nr; ++j) {
+      const std::uint32_t x = dk[j];
+      m = std::min(m, x);
+      if (x < rb[j]) {
+        rb[j] = x;
+        ra[j] = i;
+      }
+    }
+    if (m < q_best[i]) {
+      q_best[i] = m;
+      q_arg[i] = static_cast<std::uint32_t>(j0 + static_cast<std::size_t>(std::find(dk, dk + nr, m) - dk));
+    }
+  }
+}
+
+void nearest_by_blocks(ManyToManyFn many_to_many, FoldFn fold, const std::uint64_t* queries, std::size_t nq,
+                       std::size_t q_stride, const std::uint64_t* rows, std::size_t nr, std::size_t r_stride,
+                       std::size_t words, std::uint32_t* q_best, std::uint32_t* q_arg, std::uint32_t* r_best,
+                       std::uint32_t* r_arg) {
+  std::fill_n(q_best, nq, kNone);
+  std::fill_n(q_arg, nq, kNone);
+  std::fill_n(r_best, nr, kNone);
+  std::fill_n(r_arg, nr, kNone);
+  if (nq == 0 || nr == 0) return;
+  const std::size_t chunk = std::min(nr, kChunkRows);
+  const std::size_t block = std::clamp<std::size_t>(kBlockEntries / chunk, 1, nq);
+  // Per thread and kept between calls: the search calls this once per database image.
+  thread_local std::vector<std::uint32_t> buffer;
+  if (buffer.size() < block * chunk) buffer.resize(block * chunk);
+  std::uint32_t* d = buffer.data();
+  for (std::size_t q0 = 0; q0 < nq; q0 += block) {
+    const std::size_t qn = std::min(block, nq - q0);
+    for (std::size_t j0 = 0; j0 < nr; j0 += chunk) {
+      const std::size_t c = std::min(chunk, nr - j0);
+      many_to_many(queries + q0 * q_stride, qn, q_stride, rows + j0 * r_stride, c, r_stride, words, d);
+      fold(d, q0, qn, j0, c, q_best, q_arg, r_best, r_arg);
+    }
+  }
+}
 
 const Kernel& kernel_from_env_value(const char* value) {
   if (value == nullptr || *value == '\0') return best();

@@ -32,6 +32,13 @@ struct Kernel {
   void (*many_to_many)(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride,
                        const std::uint64_t* rows, std::size_t nr, std::size_t r_stride, std::size_t words,
                        std::uint32_t* out);
+  // Nearest neighbours in both directions, ties to the lowest index. For i < nq:
+  // q_best[i] = min over j < nr of distance(queries + i*q_stride, rows + j*r_stride), q_arg[i] = the lowest j
+  // attaining it; for j < nr: r_best[j] = min over i, r_arg[j] = the lowest i attaining it.
+  // With nr == 0 every q_best/q_arg is UINT32_MAX; with nq == 0 every r_best/r_arg is UINT32_MAX.
+  void (*nearest)(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride,
+                  const std::uint64_t* rows, std::size_t nr, std::size_t r_stride, std::size_t words,
+                  std::uint32_t* q_best, std::uint32_t* q_arg, std::uint32_t* r_best, std::uint32_t* r_arg);
 };
 
 // Every kernel compiled into this binary, lowest level first (whether or not this CPU supports it).

@@ -7,6 +7,8 @@
 // ~8 KiB super-tiles that stay in L1 while every query of the block passes over them, and the next
 // super-tile is prefetched meanwhile.
 //
+// nearest folds blocks of many_to_many's output that stay in L2 (nearest_by_blocks) with AVX2 minima.
+//
 // Every function that may execute AVX2 instructions carries the target attribute below and lives in
 // an anonymous namespace; nothing here is compiled with file-wide flags. The kernel also uses POPCNT
 // (every AVX2 CPU has it; supported() checks both).
@@ -22,6 +24,7 @@
 #include <immintrin.h>
 
 #include <algorithm>
+#include <bit>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -286,9 +289,71 @@ VPR_TARGET_AVX2 void one_to_many(const std::uint64_t* q, const std::uint64_t* ro
   many_to_many(q, 1, words, rows, n, stride, words, out);
 }
 
+// Index of the first v in d[0, n), which holds one.
+VPR_INLINE_AVX2 std::size_t first_index(const std::uint32_t* d, std::size_t n, std::uint32_t v) {
+  const __m256i vv = _mm256_set1_epi32(static_cast<int>(v));
+  std::size_t j = 0;
+  for (; j + 8 <= n; j += 8) {
+    const __m256i eq = _mm256_cmpeq_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(d + j)), vv);
+    const auto hit = static_cast<unsigned>(_mm256_movemask_ps(_mm256_castsi256_ps(eq)));
+    if (hit != 0) return j + static_cast<std::size_t>(std::countr_zero(hit));
+  }
+  while (d[j] != v) ++j;
+  return j;
+}
+
+// FoldFn on 8 distances per instruction (VPMINUD, VPBLENDVB): at 256 bits, fold_distances (built for
+// the baseline instruction set) adds about two thirds of the time of many_to_many to nearest, this
+// fold a quarter.
+VPR_TARGET_AVX2 void fold(const std::uint32_t* d, std::size_t q0, std::size_t nq, std::size_t j0, std::size_t nr,
+                          std::uint32_t* q_best, std::uint32_t* q_arg, std::uint32_t* r_best, std::uint32_t* r_arg) {
+  std::uint32_t* rb = r_best + j0;
+  std::uint32_t* ra = r_arg + j0;
+  for (std::size_t k = 0; k < nq; ++k) {
+    const std::uint32_t* dk = d + k * nr;
+    const auto i = static_cast<std::uint32_t>(q0 + k);
+    const __m256i index = _mm256_set1_epi32(static_cast<int>(i));
+    __m256i mv = _mm256_set1_epi32(-1);
+    std::size_t j = 0;
+    for (; j + 8 <= nr; j += 8) {
+      const __m256i x = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(dk + j));
+      const __m256i b = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(rb + j));
+      const __m256i nb = _mm256_min_epu32(x, b);
+      const __m256i keep = _mm256_cmpeq_epi32(nb, b);  // x >= b: the earlier query stays the row's nearest
+      const __m256i a = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(ra + j));
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(rb + j), nb);
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(ra + j), _mm256_blendv_epi8(index, a, keep));
+      mv = _mm256_min_epu32(mv, x);
+    }
+    __m128i h = _mm_min_epu32(_mm256_castsi256_si128(mv), _mm256_extracti128_si256(mv, 1));
+    h = _mm_min_epu32(h, _mm_shuffle_epi32(h, 0x4E));
+    h = _mm_min_epu32(h, _mm_shuffle_epi32(h, 0xB1));
+    auto m = static_cast<std::uint32_t>(_mm_cvtsi128_si32(h));
+    for (; j < nr; ++j) {
+      const std::uint32_t x = dk[j];
+      m = std::min(m, x);
+      if (x < rb[j]) {
+        rb[j] = x;
+        ra[j] = i;
+      }
+    }
+    if (m < q_best[i]) {
+      q_best[i] = m;
+      q_arg[i] = static_cast<std::uint32_t>(j0 + first_index(dk, nr, m));
+    }
+  }
+}
+
+void nearest(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride, const std::uint64_t* rows,
+             std::size_t nr, std::size_t r_stride, std::size_t words, std::uint32_t* q_best, std::uint32_t* q_arg,
+             std::uint32_t* r_best, std::uint32_t* r_arg) {
+  nearest_by_blocks(&many_to_many, &fold, queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best,
+                    r_arg);
+}
+
 }  // namespace
 
-const Kernel avx2_kernel{"avx2", &distance, &one_to_many, &many_to_many};
+const Kernel avx2_kernel{"avx2", &distance, &one_to_many, &many_to_many, &nearest};
 
 }  // namespace vpr::hamming::detail
 

@@ -7,7 +7,11 @@
 // pairs, with no horizontal reduction. Two groups of 8 rows (the even and the odd rows of the tile)
 // give two vectors of 64-bit sums whose low halves interleave into 16 consecutive 32-bit outputs.
 // Tiles are grouped into ~8 KiB super-tiles that stay in L1 while every query of the block passes
-// over them (see many_to_many_impl), and the next super-tile is prefetched meanwhile.
+// over them (see SuperTile), and the next super-tile is prefetched meanwhile.
+//
+// nearest runs the same loops but keeps, instead of writing the distances, running minima of keys
+// distance << 16 | index (see nearest_impl); an unsigned minimum of keys breaks ties to the lowest
+// index on its own.
 //
 // Every function that may execute AVX-512 instructions carries the target attribute below and lives
 // in an anonymous namespace; nothing here is compiled with file-wide flags.
@@ -193,12 +197,81 @@ class SuperTilePrefetch {
 // Queries per pass over the rows: as many as fit in ~16 KiB (L1).
 std::size_t query_block(std::size_t words) { return std::max<std::size_t>(16, 2048 / std::max<std::size_t>(words, 1)); }
 
-constexpr std::size_t kSuperTileRegs = 128;  // 8 KiB of transposed rows per super-tile (L1-resident)
+constexpr std::size_t kSuperTileRegs = 128;            // 8 KiB of transposed rows per super-tile (L1-resident)
+constexpr std::size_t kMaxGroup = kSuperTileRegs / 2;  // most tiles per super-tile (one-word strings)
 
-// Rows are processed in super-tiles of up to kSuperTileRegs / (2 * words) tiles of 16 rows: the
-// super-tile is transposed once into an L1 buffer, then each query of the block runs over all its tiles
-// and writes one contiguous run of outputs (short scattered writes to rows of `out` that are a
-// power-of-two apart would thrash L1 sets).
+VPR_INLINE_AVX512 __mmask16 low_mask16(std::size_t count) {  // count in 1..16
+  return static_cast<__mmask16>((1U << count) - 1U);
+}
+
+// The rows of many_to_many and nearest go through super-tiles of up to kSuperTileRegs / (2 * words)
+// tiles of 16 rows, transposed once into an L1 buffer and then used by every query of a block. The
+// tile buffer is on the stack for strings up to kSuperTileRegs / 2 words, the zero-padded copy of a
+// partial tile for strings up to kLocalWords words; longer strings use the heap.
+template <std::size_t kW>
+class SuperTile {
+ public:
+  VPR_INLINE_AVX512 explicit SuperTile(std::size_t words)
+      : n_(kW != 0 ? kW : words), group_(std::max<std::size_t>(1, kSuperTileRegs / (2 * n_))) {
+    if (2 * n_ > kSuperTileRegs) {
+      // 2n registers of 8 words, plus slack to align to 64 bytes.
+      std::size_t space = (2 * n_ * 8 + 8) * sizeof(std::uint64_t);
+      heap_tiles_.reset(new std::uint64_t[2 * n_ * 8 + 8]);
+      void* p = heap_tiles_.get();
+      tiles_ = static_cast<__m512i*>(std::align(64, 2 * n_ * sizeof(__m512i), p, space));
+    }
+    if (n_ * kTileRows > sizeof local_tail_ / sizeof local_tail_[0]) {
+      heap_tail_.reset(new std::uint64_t[kTileRows * n_]);
+      tail_ = heap_tail_.get();
+    }
+  }
+  SuperTile(const SuperTile&) = delete;
+  SuperTile& operator=(const SuperTile&) = delete;
+
+  // Rows per (full) super-tile.
+  std::size_t rows() const { return group_ * kTileRows; }
+  // Tile g of the last load() at tiles() + 2 * words * g: [0, words) the even rows, [words, 2 * words)
+  // the odd rows. The buffer stays put, so the pointer is valid for every load().
+  const __m512i* tiles() const { return tiles_; }
+
+  // Transposes the `here` rows (at most rows()) from `first` on, `stride` words apart; a partial last
+  // tile is padded with zero rows.
+  VPR_INLINE_AVX512 void load(const std::uint64_t* first, std::size_t here, std::size_t stride) {
+    // Locals, not members: __m512i stores may alias anything, so the members would be reloaded after
+    // each of them, and n would not be the compile-time kW.
+    const std::size_t n = kW != 0 ? kW : n_;
+    __m512i* const tiles = tiles_;
+    std::uint64_t* const tail = tail_;
+    const std::size_t full = here / kTileRows;
+    const std::size_t rest = here % kTileRows;
+    for (std::size_t g = 0; g * kTileRows < here; ++g) {
+      const std::uint64_t* base = first + g * kTileRows * stride;
+      std::size_t s = stride;
+      if (g == full) {  // the partial tile
+        std::fill_n(tail, kTileRows * n, std::uint64_t{0});
+        for (std::size_t r = 0; r < rest; ++r) std::memcpy(tail + r * n, base + r * stride, n * sizeof(std::uint64_t));
+        base = tail;
+        s = n;
+      }
+      __m512i* t = tiles + g * 2 * n;
+      transpose_rows(base, 2 * s, n, t);
+      transpose_rows(base + s, 2 * s, n, t + n);
+    }
+  }
+
+ private:
+  std::size_t n_;
+  std::size_t group_;
+  alignas(64) __m512i local_tiles_[kSuperTileRegs];
+  std::unique_ptr<std::uint64_t[]> heap_tiles_;
+  __m512i* tiles_ = local_tiles_;
+  alignas(64) std::uint64_t local_tail_[kTileRows * (kW != 0 ? kW : kLocalWords)];
+  std::unique_ptr<std::uint64_t[]> heap_tail_;
+  std::uint64_t* tail_ = local_tail_;
+};
+
+// Each query of the block runs over all the tiles of the super-tile and writes one contiguous run of
+// outputs (short scattered writes to rows of `out` that are a power-of-two apart would thrash L1 sets).
 template <std::size_t kW>
 VPR_TARGET_AVX512 void many_to_many_impl(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride,
                                          const std::uint64_t* rows, std::size_t nr, std::size_t r_stride,
@@ -210,28 +283,9 @@ VPR_TARGET_AVX512 void many_to_many_impl(const std::uint64_t* queries, std::size
     return;
   }
 
-  const std::size_t group = std::max<std::size_t>(1, kSuperTileRegs / (2 * n));  // tiles per super-tile
-  const std::size_t super_rows = group * kTileRows;
-  alignas(64) __m512i local_tiles[kSuperTileRegs];
-  std::unique_ptr<std::uint64_t[]> heap_tiles;
-  __m512i* tiles = local_tiles;
-  if (2 * n > kSuperTileRegs) {
-    // 2n registers of 8 words, plus slack to align to 64 bytes.
-    std::size_t space = (2 * n * 8 + 8) * sizeof(std::uint64_t);
-    heap_tiles.reset(new std::uint64_t[2 * n * 8 + 8]);
-    void* p = heap_tiles.get();
-    tiles = static_cast<__m512i*>(std::align(64, 2 * n * sizeof(__m512i), p, space));
-  }
-
-  // Zero-padded copy of the last, partial tile.
-  alignas(64) std::uint64_t local_tail[kTileRows * (kW != 0 ? kW : kLocalWords)];
-  std::unique_ptr<std::uint64_t[]> heap_tail;
-  std::uint64_t* tail = local_tail;
-  if (n * kTileRows > sizeof local_tail / sizeof local_tail[0]) {
-    heap_tail.reset(new std::uint64_t[kTileRows * n]);
-    tail = heap_tail.get();
-  }
-
+  SuperTile<kW> super(n);
+  const std::size_t super_rows = super.rows();
+  const __m512i* tiles = super.tiles();
   const std::size_t block = query_block(n);
   for (std::size_t q0 = 0; q0 < nq; q0 += block) {
     const std::size_t q1 = std::min(nq, q0 + block);
@@ -239,19 +293,7 @@ VPR_TARGET_AVX512 void many_to_many_impl(const std::uint64_t* queries, std::size
       const std::size_t here = std::min(super_rows, nr - j);
       const std::size_t full = here / kTileRows;
       const std::size_t rest = here % kTileRows;
-      for (std::size_t g = 0; g * kTileRows < here; ++g) {
-        const std::uint64_t* base = rows + (j + g * kTileRows) * r_stride;
-        std::size_t stride = r_stride;
-        if (g == full) {  // the partial tile
-          std::fill_n(tail, kTileRows * n, std::uint64_t{0});
-          for (std::size_t r = 0; r < rest; ++r) std::memcpy(tail + r * n, base + r * r_stride, n * sizeof(std::uint64_t));
-          base = tail;
-          stride = n;
-        }
-        __m512i* t = tiles + g * 2 * n;
-        transpose_rows(base, 2 * stride, n, t);
-        transpose_rows(base + stride, 2 * stride, n, t + n);
-      }
+      super.load(rows + j * r_stride, here, r_stride);
 
       const std::size_t next = j + super_rows < nr ? std::min(super_rows, nr - j - super_rows) : 0;
       const SuperTilePrefetch prefetch(next != 0 ? rows + (j + super_rows) * r_stride : rows, next, r_stride, n, q1 - q0);
@@ -292,9 +334,108 @@ VPR_TARGET_AVX512 void one_to_many(const std::uint64_t* q, const std::uint64_t* 
   many_to_many(q, 1, words, rows, n, stride, words, out);
 }
 
+// nearest packs a distance and an index into one key, distance << 16 | index, so that the unsigned
+// minimum of keys is the smallest distance with the lowest index among its ties. Indices and
+// distances must be below kKeyed; kNoKey (all ones) is above every real key.
+constexpr std::size_t kKeyed = std::size_t{1} << 16;
+constexpr std::uint32_t kNoKey = 0xFFFFFFFFU;
+
+// Kernel::nearest for nq, nr <= kKeyed, 0 < 64 * words < kKeyed, in the loop structure of
+// many_to_many_impl without its output: per query, a vector of keys over the tiles of the
+// super-tile (16 lanes of distance << 16 | row), reduced horizontally once per super-tile; per tile,
+// a vector of keys over the queries of the block (distance << 16 | query), folded into r_best once the
+// block has passed over the super-tile. q_best and r_best hold keys until the end.
+template <std::size_t kW>
+VPR_TARGET_AVX512 void nearest_impl(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride,
+                                    const std::uint64_t* rows, std::size_t nr, std::size_t r_stride, std::size_t words,
+                                    std::uint32_t* q_best, std::uint32_t* q_arg, std::uint32_t* r_best,
+                                    std::uint32_t* r_arg) {
+  const std::size_t n = kW != 0 ? kW : words;
+  std::fill_n(q_best, nq, kNoKey);
+  std::fill_n(r_best, nr, kNoKey);
+
+  SuperTile<kW> super(n);
+  const std::size_t super_rows = super.rows();
+  const __m512i* tiles = super.tiles();
+  const __m512i none = _mm512_set1_epi32(-1);
+  const __m512i lanes = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  // Per tile of the super-tile: the row of each lane, all ones for the padding rows of a partial tile
+  // (so that their keys never win); the smallest key over the queries of the block so far.
+  alignas(64) __m512i row_index[kMaxGroup];
+  alignas(64) __m512i row_keys[kMaxGroup];
+
+  const std::size_t block = query_block(n);
+  for (std::size_t q0 = 0; q0 < nq; q0 += block) {
+    const std::size_t q1 = std::min(nq, q0 + block);
+    for (std::size_t j = 0; j < nr; j += super_rows) {
+      const std::size_t here = std::min(super_rows, nr - j);
+      const std::size_t count = (here + kTileRows - 1) / kTileRows;
+      super.load(rows + j * r_stride, here, r_stride);
+      for (std::size_t g = 0; g < count; ++g) {
+        const __mmask16 valid = low_mask16(std::min(kTileRows, here - g * kTileRows));
+        row_index[g] = _mm512_mask_add_epi32(none, valid, _mm512_set1_epi32(static_cast<int>(j + g * kTileRows)), lanes);
+        row_keys[g] = none;
+      }
+
+      const std::size_t next = j + super_rows < nr ? std::min(super_rows, nr - j - super_rows) : 0;
+      const SuperTilePrefetch prefetch(next != 0 ? rows + (j + super_rows) * r_stride : rows, next, r_stride, n, q1 - q0);
+
+      for (std::size_t i = q0; i < q1; ++i) {
+        const std::uint64_t* q = queries + i * q_stride;
+        prefetch.part(i - q0);
+        __m512i qv[kW != 0 ? kW : 1];
+        if constexpr (kW != 0)
+          for (std::size_t w = 0; w < kW; ++w) qv[w] = _mm512_set1_epi64(static_cast<long long>(q[w]));
+        const __m512i query_index = _mm512_set1_epi32(static_cast<int>(i));
+        __m512i best = none;
+        for (std::size_t g = 0; g < count; ++g) {
+          const __m512i d = _mm512_slli_epi32(tile_distances<kW>(tiles + g * 2 * n, qv, q, n), 16);
+          row_keys[g] = _mm512_min_epu32(row_keys[g], _mm512_or_si512(d, query_index));
+          best = _mm512_min_epu32(best, _mm512_or_si512(d, row_index[g]));
+        }
+        q_best[i] = std::min(q_best[i], _mm512_reduce_min_epu32(best));
+      }
+
+      for (std::size_t g = 0; g < count; ++g) {
+        const __mmask16 valid = low_mask16(std::min(kTileRows, here - g * kTileRows));
+        std::uint32_t* r = r_best + j + g * kTileRows;
+        _mm512_mask_storeu_epi32(r, valid, _mm512_min_epu32(_mm512_maskz_loadu_epi32(valid, r), row_keys[g]));
+      }
+    }
+  }
+
+  for (std::size_t i = 0; i < nq; ++i) {
+    q_arg[i] = q_best[i] & (kKeyed - 1);
+    q_best[i] >>= 16;
+  }
+  for (std::size_t j = 0; j < nr; ++j) {
+    r_arg[j] = r_best[j] & (kKeyed - 1);
+    r_best[j] >>= 16;
+  }
+}
+
+// Where keys do not fit, and for empty inputs or zero-word strings, the portable blocked path.
+VPR_TARGET_AVX512 void nearest(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride,
+                               const std::uint64_t* rows, std::size_t nr, std::size_t r_stride, std::size_t words,
+                               std::uint32_t* q_best, std::uint32_t* q_arg, std::uint32_t* r_best,
+                               std::uint32_t* r_arg) {
+  if (nq == 0 || nr == 0 || words == 0 || nq > kKeyed || nr > kKeyed || 64 * words >= kKeyed)
+    return nearest_by_blocks(&many_to_many, &fold_distances, queries, nq, q_stride, rows, nr, r_stride, words, q_best,
+                             q_arg, r_best, r_arg);
+  switch (words) {
+    case 1: return nearest_impl<1>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg);
+    case 2: return nearest_impl<2>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg);
+    case 3: return nearest_impl<3>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg);
+    case 4: return nearest_impl<4>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg);
+    case 6: return nearest_impl<6>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg);
+    case 8: return nearest_impl<8>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg);
+    default: return nearest_impl<0>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg);
+  }
+}
+
 }  // namespace
 
-const Kernel avx512_vpopcntdq_kernel{"avx512-vpopcntdq", &distance, &one_to_many, &many_to_many};
+const Kernel avx512_vpopcntdq_kernel{"avx512-vpopcntdq", &distance, &one_to_many, &many_to_many, &nearest};
 
 }  // namespace vpr::hamming::detail
 

@@ -28,6 +28,27 @@ extern const Kernel avx2_kernel;
 extern const Kernel avx512_vpopcntdq_kernel;
 #endif
 
+// Kernel::many_to_many.
+using ManyToManyFn = void (*)(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride,
+                              const std::uint64_t* rows, std::size_t nr, std::size_t r_stride, std::size_t words,
+                              std::uint32_t* out);
+// Folds the distances d[(i - q0) * nr + (j - j0)] of queries [q0, q0 + nq) to rows [j0, j0 + nr) into the
+// running minima of Kernel::nearest (q_best, q_arg indexed by query, r_best, r_arg by row): a value
+// replaces the minimum only if strictly smaller, queries and rows are taken in increasing order, so
+// that, with blocks also folded in increasing order, ties go to the lowest index.
+using FoldFn = void (*)(const std::uint32_t* d, std::size_t q0, std::size_t nq, std::size_t j0, std::size_t nr,
+                        std::uint32_t* q_best, std::uint32_t* q_arg, std::uint32_t* r_best, std::uint32_t* r_arg);
+// The portable FoldFn (auto-vectorised for the baseline instruction set).
+void fold_distances(const std::uint32_t* d, std::size_t q0, std::size_t nq, std::size_t j0, std::size_t nr,
+                    std::uint32_t* q_best, std::uint32_t* q_arg, std::uint32_t* r_best, std::uint32_t* r_arg);
+// Kernel::nearest from a kernel's many_to_many: distances of blocks of queries x chunks of rows go to a
+// per-thread buffer that stays in L2 and are folded by `fold` block by block; the nq x nr matrix is
+// never held whole.
+void nearest_by_blocks(ManyToManyFn many_to_many, FoldFn fold, const std::uint64_t* queries, std::size_t nq,
+                       std::size_t q_stride, const std::uint64_t* rows, std::size_t nr, std::size_t r_stride,
+                       std::size_t words, std::uint32_t* q_best, std::uint32_t* q_arg, std::uint32_t* r_best,
+                       std::uint32_t* r_arg);
+
 // The kernel that the environment variable value `value` asks for: best() when `value` is null or
 // empty, else the named kernel. Throws UsageError (naming VPR_HAMMING_KERNEL) if the name is unknown
 // or the CPU cannot run that kernel. active() uses this on getenv("VPR_HAMMING_KERNEL").

@@ -1,8 +1,9 @@
-// Order-preserving parallel map for streaming tools: items are processed by worker threads and
-// consumed strictly in input order, with a bounded number of items in flight (constant memory).
+// Parallel loops: an order-preserving map for streaming tools (items processed by worker threads and
+// consumed strictly in input order, a bounded number in flight) and a plain parallel for.
 #pragma once
 
 #include <algorithm>
+#include <atomic>
 #include <condition_variable>
 #include <cstddef>
 #include <deque>
@@ -97,6 +98,38 @@ void parallel_ordered(std::size_t n, unsigned threads, std::size_t window, const
     throw;
   }
   shutdown();
+}
+
+// Calls body(i, worker) for every i in [0, n) on min(threads, n) threads (worker in [0, threads)), taking
+// items in increasing order from a shared counter, so uneven items balance. The first exception
+// thrown by a body stops the remaining items and is rethrown. With threads <= 1 everything runs on
+// the calling thread, as worker 0.
+inline void parallel_for(std::size_t n, unsigned threads, const std::function<void(std::size_t, unsigned)>& body) {
+  if (threads <= 1 || n <= 1) {
+    for (std::size_t i = 0; i < n; ++i) body(i, 0);
+    return;
+  }
+  std::atomic<std::size_t> next{0};
+  std::mutex mutex;
+  std::exception_ptr error;
+  auto worker = [&](unsigned w) {
+    for (std::size_t i; (i = next.fetch_add(1)) < n;) {
+      try {
+        body(i, w);
+      } catch (...) {
+        std::lock_guard lock(mutex);
+        if (!error) error = std::current_exception();
+        next.store(n);
+      }
+    }
+  };
+  const auto count = static_cast<unsigned>(std::min<std::size_t>(threads, n));
+  std::vector<std::thread> pool;
+  pool.reserve(count - 1);
+  for (unsigned w = 1; w < count; ++w) pool.emplace_back(worker, w);
+  worker(0);
+  for (auto& t : pool) t.join();
+  if (error) std::rethrow_exception(error);
 }
 
 }  // namespace vpr

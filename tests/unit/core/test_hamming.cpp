@@ -157,6 +157,106 @@ void check_width(std::size_t bits, const std::vector<std::size_t>& row_counts,
   }
 }
 
+constexpr std::uint32_t kNone = 0xFFFFFFFFU;
+
+// The four outputs of Kernel::nearest.
+struct Nearest {
+  std::vector<std::uint32_t> q_best, q_arg, r_best, r_arg;
+};
+
+// Kernel::nearest by its definition, from d[i][j] = naive_distance(query i, row j), i < nq, j < nr.
+Nearest naive_nearest(const std::vector<std::vector<std::uint32_t>>& d, std::size_t nq, std::size_t nr) {
+  Nearest n{std::vector<std::uint32_t>(nq, kNone), std::vector<std::uint32_t>(nq, kNone),
+            std::vector<std::uint32_t>(nr, kNone), std::vector<std::uint32_t>(nr, kNone)};
+  for (std::size_t i = 0; i < nq; ++i)
+    for (std::size_t j = 0; j < nr; ++j) {
+      const std::uint32_t x = d[i][j];
+      if (x < n.q_best[i]) {
+        n.q_best[i] = x;
+        n.q_arg[i] = static_cast<std::uint32_t>(j);
+      }
+      if (x < n.r_best[j]) {
+        n.r_best[j] = x;
+        n.r_arg[j] = static_cast<std::uint32_t>(i);
+      }
+    }
+  return n;
+}
+
+std::vector<std::vector<std::uint32_t>> naive_distances(const std::vector<Words>& queries, const std::vector<Words>& rows) {
+  std::vector<std::vector<std::uint32_t>> d(queries.size(), std::vector<std::uint32_t>(rows.size()));
+  for (std::size_t i = 0; i < queries.size(); ++i)
+    for (std::size_t j = 0; j < rows.size(); ++j) d[i][j] = hm::naive_distance(queries[i].data(), rows[j].data(), queries[i].size());
+  return d;
+}
+
+// Runs k.nearest and compares its outputs with `want`; returns a description of the first difference,
+// if any (including a write past the nq or nr entries of an output).
+std::string check_nearest(const hm::Kernel& k, const Layout& q, std::size_t nq, std::size_t q_stride, const Layout& r,
+                          std::size_t nr, std::size_t r_stride, std::size_t words, const Nearest& want) {
+  Nearest got{std::vector<std::uint32_t>(nq + 1, kSentinel), std::vector<std::uint32_t>(nq + 1, kSentinel),
+              std::vector<std::uint32_t>(nr + 1, kSentinel), std::vector<std::uint32_t>(nr + 1, kSentinel)};
+  k.nearest(q.data, nq, q_stride, r.data, nr, r_stride, words, got.q_best.data(), got.q_arg.data(), got.r_best.data(),
+            got.r_arg.data());
+  const auto diff = [](const char* what, std::vector<std::uint32_t>& g, const std::vector<std::uint32_t>& w) -> std::string {
+    if (g.back() != kSentinel) return std::string(what) + ": wrote past the end";
+    g.pop_back();
+    for (std::size_t x = 0; x < w.size(); ++x)
+      if (g[x] != w[x]) {
+        std::ostringstream m;
+        m << what << "[" << x << "]: got " << g[x] << ", expected " << w[x];
+        return m.str();
+      }
+    return {};
+  };
+  for (std::string m : {diff("q_best", got.q_best, want.q_best), diff("q_arg", got.q_arg, want.q_arg),
+                        diff("r_best", got.r_best, want.r_best), diff("r_arg", got.r_arg, want.r_arg)})
+    if (!m.empty()) return m;
+  return {};
+}
+
+// `count` strings of `words` words drawn from `pool` distinct low-entropy strings (3 random bits per
+// word): distances take few values and every minimum is shared by many rows or queries. With
+// `nonzero`, bit 0 is set in every string (so that an all-zero row, such as padding, is nearer to an
+// all-zero query than every real row).
+std::vector<Words> make_tied_strings(std::size_t words, std::size_t count, std::size_t pool, bool nonzero,
+                                     std::mt19937_64& rng) {
+  std::vector<Words> distinct(pool, Words(words, 0));
+  for (Words& s : distinct) {
+    for (std::uint64_t& w : s) w = (rng() & 0x7) << (rng() % 61);
+    if (nonzero) s[0] |= 1;
+  }
+  std::vector<Words> s(count);
+  for (Words& x : s) x = distinct[rng() % pool];
+  return s;
+}
+
+// Kernel::nearest of every runnable kernel against naive_nearest for the first nq queries x the first
+// nr rows, for every nq in q_sizes and nr in r_sizes, with strides of words or more.
+void check_nearest_sizes(const std::vector<Words>& queries, const std::vector<Words>& rows,
+                         const std::vector<std::size_t>& q_sizes, const std::vector<std::size_t>& r_sizes) {
+  const std::size_t words = rows[0].size();
+  const std::vector<std::vector<std::uint32_t>> d = naive_distances(queries, rows);
+  const std::vector<const hm::Kernel*> kernels = runnable_kernels();
+  std::size_t config = 0;
+  for (std::size_t nq : q_sizes)
+    for (std::size_t nr : r_sizes) {
+      ++config;
+      const std::size_t r_stride = words + config % 3;
+      const std::size_t q_stride = words + (config / 3) % 2;
+      const Layout r = lay_out(rows, nr, r_stride, config % 2);
+      const Layout q = lay_out(queries, nq, q_stride, (config / 2) % 2);
+      const Nearest want = naive_nearest(d, nq, nr);
+      for (const hm::Kernel* k : kernels) {
+        INFO("kernel " << k->name << ", words " << words << ", nq " << nq << ", nr " << nr << ", query stride "
+                       << q_stride << ", row stride " << r_stride);
+        const std::string mismatch = check_nearest(*k, q, nq, q_stride, r, nr, r_stride, words, want);
+        INFO(mismatch);
+        CHECK(mismatch.empty());
+      }
+    }
+}
+
 }  // namespace
 
 TEST_CASE("hamming: naive_distance counts differing bits", "[hamming]") {
@@ -252,6 +352,55 @@ TEST_CASE("hamming: kernels never read past the last row", "[hamming]") {
 }
 #endif
 
+TEST_CASE("hamming: nearest matches the naive double loop", "[hamming]") {
+  const std::vector<std::size_t> sizes = {0, 1, 15, 16, 17, 31, 33, 1000};
+  std::uint64_t seed = 200;
+  for (std::size_t words : {1UL, 2UL, 3UL, 4UL, 5UL, 6UL, 7UL, 8UL, 9UL, 12UL, 16UL, 17UL, 33UL}) {
+    SECTION("words " + std::to_string(words) + ", random") {
+      std::mt19937_64 rng(seed);
+      const std::vector<Words> rows = make_strings(64 * words, 1000, rng);
+      std::vector<Words> queries = make_strings(64 * words, 1000, rng);
+      queries[1] = rows[999];  // distance 0 only at the last row (unless a random string repeats)
+      queries[2] = rows[16];
+      check_nearest_sizes(queries, rows, sizes, sizes);
+    }
+    SECTION("words " + std::to_string(words) + ", many ties") {
+      std::mt19937_64 rng(seed + 1);
+      const std::vector<Words> rows = make_tied_strings(words, 1000, 3, true, rng);
+      std::vector<Words> queries = make_tied_strings(words, 1000, 3, false, rng);
+      for (std::size_t i = 0; i < queries.size(); i += 7) queries[i] = rows[(i * 13) % rows.size()];
+      for (std::size_t i = 3; i < queries.size(); i += 10) queries[i] = Words(words, 0);
+      check_nearest_sizes(queries, rows, sizes, sizes);
+    }
+    seed += 2;
+  }
+}
+
+TEST_CASE("hamming: nearest past 16-bit indices and distances", "[hamming]") {
+  // The AVX-512 kernel packs a distance and an index into 16 bits each and falls back to blocks of
+  // many_to_many beyond that: both sides of each limit, with the winner at an index >= 65536.
+  struct Case {
+    std::size_t words, nq, nr;
+  };
+  for (const Case c : {Case{1, 3, 65536}, Case{1, 3, 70000}, Case{1, 65536, 2}, Case{1, 70000, 3}, Case{1023, 4, 19},
+                       Case{1024, 4, 19}}) {
+    INFO("words " << c.words << ", nq " << c.nq << ", nr " << c.nr);
+    std::mt19937_64 rng(c.words + c.nq + c.nr);
+    std::vector<Words> rows = make_strings(64 * c.words, c.nr, rng);
+    std::vector<Words> queries = make_strings(64 * c.words, c.nq, rng);
+    rows[c.nr - 1] = queries[1];
+    queries[c.nq - 1] = rows[1];
+    check_nearest_sizes(queries, rows, {c.nq}, {c.nr});
+  }
+  for (std::size_t words : {1023UL, 1024UL}) {
+    // Every distance is the largest possible, 64 * words.
+    INFO("words " << words << ", all distances maximal");
+    const std::vector<Words> rows(17, Words(words, ~std::uint64_t{0}));
+    const std::vector<Words> queries(3, Words(words, 0));
+    check_nearest_sizes(queries, rows, {3}, {17});
+  }
+}
+
 TEST_CASE("hamming: the kernel list and lookup by name", "[hamming]") {
   const auto kernels = hm::compiled();
   REQUIRE(!kernels.empty());
@@ -263,6 +412,7 @@ TEST_CASE("hamming: the kernel list and lookup by name", "[hamming]") {
     CHECK(k->distance != nullptr);
     CHECK(k->one_to_many != nullptr);
     CHECK(k->many_to_many != nullptr);
+    CHECK(k->nearest != nullptr);
     names.insert(k->name);
     CHECK(&hm::by_name(k->name) == k);
   }
