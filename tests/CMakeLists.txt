@@ -32,12 +32,16 @@ foreach(table brief freak)
 endforeach()
 vpr_add_test(test_cues SOURCES unit/cues/test_cues.cpp DEPS vpr::cues vpr::features vpr_testdata)
 vpr_add_test(test_eval SOURCES unit/eval/test_eval.cpp DEPS vpr::eval vpr_testdata)
+vpr_add_test(test_search SOURCES unit/search/test_index.cpp unit/search/test_bf.cpp
+  DEPS vpr::search vpr_testdata opencv_core opencv_features2d)
+vpr_add_test(test_hbst SOURCES unit/search/test_hbst.cpp DEPS vpr::search vpr::features vpr_testdata)
 vpr_add_test(test_cli
   SOURCES unit/cli/test_tool.cpp
   DEPS vpr::cli vpr_testdata)
 vpr_add_test(test_formats
   SOURCES formats/test_conformance.cpp
   DEPS vpr::io vpr_testdata)
+vpr_add_test(test_index_conformance SOURCES formats/test_index_conformance.cpp DEPS vpr::search vpr_testdata)
 
 add_subdirectory(cli)
 add_subdirectory(package)

@@ -57,6 +57,18 @@ DescriptorSet random_set(const SetShape& s) {
   return set;
 }
 
+std::uint32_t naive_search_distance(const Header& h, const ImageRecord& a, std::size_t i, const ImageRecord& b,
+                                    std::size_t j) {
+  std::uint32_t d = 0;
+  for (std::uint32_t k = 0; k < h.descriptor_bits; ++k) d += a.descriptors.get(i, k) != b.descriptors.get(j, k) ? 1U : 0U;
+  for (const CueLayout& c : h.cues) {
+    if (c.mode != "weighted") continue;
+    for (std::uint32_t k = 0; k < c.bits; ++k)
+      d += c.weight * (a.cue_bits.get(i, c.offset + k) != b.cue_bits.get(j, c.offset + k) ? 1U : 0U);
+  }
+  return d;
+}
+
 TempDir::TempDir() {
   static std::mt19937_64 rng{std::random_device{}()};
   for (int i = 0; i < 100; ++i) {

@@ -26,6 +26,11 @@ DescriptorSet random_set(const SetShape& shape);
 // A random packed string of `bits` bits with zero padding into row r of m.
 void randomize_row(BitMatrix& m, std::size_t r, std::mt19937_64& rng);
 
+// The search distance between descriptor i of a and descriptor j of b, bit by bit: Hamming distance of
+// the descriptors plus weight x Hamming distance of every weighted-mode cue (formats/cues.md).
+std::uint32_t naive_search_distance(const Header& h, const ImageRecord& a, std::size_t i, const ImageRecord& b,
+                                    std::size_t j);
+
 // A fresh, empty directory under the system temp dir, removed by the destructor.
 class TempDir {
  public:

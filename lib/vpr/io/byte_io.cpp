@@ -2,13 +2,16 @@
 
 #include <fcntl.h>
 #include <unistd.h>
+#include <zlib.h>
 
+#include <algorithm>
 #include <array>
 #include <atomic>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <mutex>
 #include <random>
 
@@ -308,6 +311,17 @@ void ByteSink::commit() {
     owns_fd_ = false;
     if (::close(fd_) != 0) throw IoError(name_ + ": write failed: " + errno_text(errno));
   }
+}
+
+std::uint32_t crc32_update(std::uint32_t crc, const void* data, std::size_t n) {
+  const auto* p = static_cast<const Bytef*>(data);
+  while (n > 0) {  // zlib takes uInt lengths
+    const auto take = static_cast<uInt>(std::min<std::size_t>(n, std::numeric_limits<uInt>::max()));
+    crc = static_cast<std::uint32_t>(::crc32(crc, p, take));
+    p += take;
+    n -= take;
+  }
+  return crc;
 }
 
 }  // namespace vpr::io

@@ -93,11 +93,12 @@ class ByteSink {
   const std::string& name() const { return name_; }
   void write(const void* data, std::size_t n);
   void write(const std::string& s) { write(s.data(), s.size()); }
+  // Hands the buffered bytes to the file or pipe now (streaming outputs, one result at a time).
+  void flush();
   // Flushes; for files, commits (renames onto the final name). Without commit() nothing appears.
   void commit();
 
  private:
-  void flush();
   std::string path_, name_;
   std::unique_ptr<AtomicFile> file_;
   int fd_ = -1;
@@ -107,6 +108,10 @@ class ByteSink {
 
 // Writes all of `data` to `fd`, retrying on EINTR; throws IoError naming `name` (ENOSPC, EPIPE, ...).
 void write_fd(int fd, const void* data, std::size_t n, const std::string& name);
+
+// CRC-32 (zlib / ISO-HDLC polynomial, as Python's zlib.crc32) of `crc`'s data followed by n more bytes;
+// start with crc = 0. Used by every checksummed binary format.
+std::uint32_t crc32_update(std::uint32_t crc, const void* data, std::size_t n);
 
 // Temporary paths of the live AtomicFiles, for the signal handler: removes them with unlink(2)
 // (async-signal-safe). Installed by the CLI layer.

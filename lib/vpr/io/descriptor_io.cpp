@@ -72,7 +72,11 @@ std::optional<Encoding> detect_encoding(std::span<const std::uint8_t> bytes) {
 }
 
 std::unique_ptr<DescriptorReader> open_reader(const std::string& path) {
-  auto source = std::make_unique<ByteSource>(path);
+  return open_reader(std::make_unique<ByteSource>(path));
+}
+
+std::unique_ptr<DescriptorReader> open_reader(std::unique_ptr<ByteSource> source) {
+  const std::string path = source->path();
   // Enough to see past leading blank lines of a text file.
   const auto head = source->peek(256);
   if (head.empty()) throw TruncatedError(source->name() + ": truncated: empty input, not a descriptor set");

@@ -8,6 +8,7 @@
 #include <string>
 
 #include <vpr/core/descriptor_set.hpp>
+#include <vpr/io/byte_io.hpp>
 
 namespace vpr::io {
 
@@ -58,6 +59,8 @@ class DescriptorWriter {
 
 // Opens `path` ("-" = stdin) and detects its encoding from the magic bytes.
 std::unique_ptr<DescriptorReader> open_reader(const std::string& path);
+// The same on a source that is already open (and maybe peeked at, never read from).
+std::unique_ptr<DescriptorReader> open_reader(std::unique_ptr<ByteSource> source);
 // Creates `path` ("-" = stdout) in `encoding`, writing `header` (validated first).
 std::unique_ptr<DescriptorWriter> open_writer(const std::string& path, Encoding encoding, const Header& header);
 

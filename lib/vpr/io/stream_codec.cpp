@@ -26,17 +26,6 @@ using Tag = std::array<char, 4>;
 constexpr Tag kImageTag{'I', 'M', 'G', '1'};
 constexpr Tag kEndTag{'E', 'N', 'D', '!'};
 
-std::uint32_t crc_update(std::uint32_t crc, const void* data, std::size_t n) {
-  const auto* p = static_cast<const Bytef*>(data);
-  while (n > 0) {
-    const auto take = static_cast<uInt>(std::min<std::size_t>(n, std::numeric_limits<uInt>::max()));
-    crc = static_cast<std::uint32_t>(::crc32(crc, p, take));
-    p += take;
-    n -= take;
-  }
-  return crc;
-}
-
 std::string tag_text(const Tag& tag) {
   std::string s;
   for (char c : tag) {
@@ -114,7 +103,7 @@ class StreamWriter final : public DescriptorWriter {
 
  private:
   void emit() {
-    crc_ = crc_update(crc_, buf_.data(), buf_.size());
+    crc_ = crc32_update(crc_, buf_.data(), buf_.size());
     sink_.write(buf_.data(), buf_.size());
   }
 
@@ -160,7 +149,7 @@ class StreamReader final : public DescriptorReader {
       const std::uint32_t crc_before = crc_;
       std::array<std::uint8_t, kRecordHeadBytes> head{};
       const std::size_t got = src_->read(head.data(), head.size());
-      crc_ = crc_update(crc_, head.data(), got);
+      crc_ = crc32_update(crc_, head.data(), got);
       if (got == 0)
         throw TruncatedError(name_ + ": truncated: input ends after " + std::to_string(count_) +
                              " records without the end record");
@@ -191,7 +180,7 @@ class StreamReader final : public DescriptorReader {
  private:
   void read_exact(void* out, std::size_t n, const std::string& what) {
     src_->read_exact(out, n, what);
-    crc_ = crc_update(crc_, out, n);
+    crc_ = crc32_update(crc_, out, n);
   }
 
   // Reads a payload of a declared length, growing the buffer only as bytes actually arrive, so a
@@ -204,7 +193,7 @@ class StreamReader final : public DescriptorReader {
       const std::size_t at = data.size();
       data.resize(at + take);
       const std::size_t got = src_->read(data.data() + at, take);
-      crc_ = crc_update(crc_, data.data() + at, got);
+      crc_ = crc32_update(crc_, data.data() + at, got);
       if (got < take)
         throw TruncatedError(name_ + ": truncated: input ends inside " + what + " (" +
                              std::to_string(length - left + got) + " of " + std::to_string(length) + " bytes)");

@@ -1,0 +1,10 @@
+# One folder per method; registry.cpp lists them.
+vpr_add_library(search
+  SOURCES
+    metric.cpp
+    index.cpp
+    index_file.cpp
+    registry.cpp
+    bf/bf.cpp
+    hbst/hbst.cpp
+  PUBLIC_DEPS vpr::io)

@@ -1,0 +1,158 @@
+// formats/index.md sec. 1-3 and 5; the payloads (sec. 4) belong to the methods.
+#include <vpr/search/index_file.hpp>
+
+#include <array>
+#include <cstring>
+
+#include <vpr/core/error.hpp>
+#include <vpr/io/byte_io.hpp>
+#include <vpr/search/payload.hpp>
+#include <vpr/search/registry.hpp>
+
+namespace vpr::search {
+
+namespace {
+
+constexpr std::array<std::uint8_t, 8> kMagic{0x89, 'V', 'P', 'R', 'I', 'X', '\r', '\n'};
+constexpr std::array<char, 4> kEndTag{'E', 'N', 'D', '!'};
+constexpr std::uint32_t kMaxHeaderBytes = 64U << 20;
+constexpr std::uint32_t kMaxNameBytes = 64U << 10;
+
+}  // namespace
+
+bool is_index_file(std::span<const std::uint8_t> bytes) {
+  return bytes.size() >= kMagic.size() && std::memcmp(bytes.data(), kMagic.data(), kMagic.size()) == 0;
+}
+
+void save_index(const Index& index, const Header& header, double build_seconds, const std::string& path) {
+  nlohmann::json info = {{"method", index.method()},
+                         {"params", index.params()},
+                         {"layout", to_json(header)},
+                         {"images", index.images().size()},
+                         {"descriptors", index.descriptors()},
+                         {"build_seconds", build_seconds}};
+  const std::string text = info.dump();
+  if (text.size() > kMaxHeaderBytes) throw UsageError("index header is larger than 64 MiB (too much provenance)");
+
+  io::ByteSink sink(path);
+  PayloadWriter out(sink);
+  out.write(kMagic.data(), kMagic.size());
+  out.put(kIndexVersion.major);
+  out.put(kIndexVersion.minor);
+  out.put(static_cast<std::uint32_t>(text.size()));
+  out.write(text.data(), text.size());
+  for (const ImageInfo& image : index.images()) {
+    out.put(image.id);
+    out.put(image.width);
+    out.put(image.height);
+    out.put(image.descriptors);
+    out.put(static_cast<std::uint32_t>(image.name.size()));
+    out.write(image.name.data(), image.name.size());
+  }
+  const std::uint64_t before = out.written();
+  index.save_payload(out);
+  const std::uint64_t payload = out.written() - before;
+  const std::uint32_t crc = out.crc();
+  sink.write(kEndTag.data(), kEndTag.size());
+  sink.write(&payload, sizeof payload);
+  sink.write(&crc, sizeof crc);
+  sink.commit();
+}
+
+LoadedIndex load_index(const std::string& path) {
+  io::ByteSource source(path);
+  return load_index(source);
+}
+
+LoadedIndex load_index(io::ByteSource& source) {
+  PayloadReader in(source);
+  const std::string& name = source.name();
+
+  std::array<std::uint8_t, 8> magic{};
+  in.read(magic.data(), magic.size(), "magic");
+  if (!is_index_file(magic)) throw FormatError(name + ": not an index file (wrong magic bytes)");
+  LoadedIndex loaded;
+  loaded.version.major = in.get<std::uint16_t>("version");
+  loaded.version.minor = in.get<std::uint16_t>("version");
+  if (loaded.version.major > kIndexVersion.major)
+    throw VersionError(name + ": index format version " + loaded.version.str() + " is newer than this program reads (" +
+                       kIndexVersion.str() + "); upgrade vpr-cues");
+  if (loaded.version.major < 1) throw FormatError(name + ": index format version " + loaded.version.str() + " does not exist");
+  const auto length = in.get<std::uint32_t>("header length");
+  if (length > kMaxHeaderBytes) in.fail("header length " + std::to_string(length) + " exceeds 64 MiB");
+  std::string text(length, '\0');
+  in.read(text.data(), length, "header");
+
+  const Method* method = nullptr;
+  std::uint64_t images = 0, descriptors = 0;
+  try {
+    loaded.info = nlohmann::json::parse(text);
+    if (!loaded.info.is_object()) in.fail("header is not a JSON object");
+    method = &search::method(loaded.info.at("method").get<std::string>());
+    loaded.header = header_from_json(loaded.info.at("layout"), name);
+    validate(loaded.header, name);
+    for (const char* key : {"images", "descriptors"})
+      if (!loaded.info.at(key).is_number_unsigned()) in.fail(std::string("header: ") + key + " is not an unsigned integer");
+    if (loaded.info.contains("build_seconds") && !loaded.info["build_seconds"].is_number())
+      in.fail("header: build_seconds is not a number");
+    images = loaded.info.at("images").get<std::uint64_t>();
+    descriptors = loaded.info.at("descriptors").get<std::uint64_t>();
+  } catch (const nlohmann::json::exception& e) {
+    in.fail(std::string("header: ") + e.what());
+  } catch (const UsageError& e) {
+    in.fail(std::string("header: ") + e.what());
+  }
+  if (images > std::numeric_limits<std::uint32_t>::max()) in.fail("header: image count out of range");
+  const nlohmann::json params = check_params(*method, loaded.info.value("params", nlohmann::json::object()), name);
+  loaded.index = method->create(params, loaded.header);
+
+  std::vector<ImageInfo> table;
+  std::uint64_t counted = 0;
+  for (std::uint64_t i = 0; i < images; ++i) {
+    const std::string where = "image table entry " + std::to_string(i);
+    ImageInfo image;
+    image.id = in.get<std::uint64_t>(where);
+    image.width = in.get<std::uint32_t>(where);
+    image.height = in.get<std::uint32_t>(where);
+    image.descriptors = in.get<std::uint32_t>(where);
+    const auto name_length = in.get<std::uint32_t>(where);
+    if (name_length > kMaxNameBytes) in.fail(where + ": name length " + std::to_string(name_length) + " exceeds 64 KiB");
+    image.name.resize(name_length);
+    in.read(image.name.data(), name_length, where);
+    if (image.name.find_first_of(std::string("\t\r\n\0", 4)) != std::string::npos)
+      in.fail(where + ": image name contains a tab, CR, LF or NUL");
+    counted += image.descriptors;
+    table.push_back(std::move(image));
+  }
+  if (counted != descriptors)
+    in.fail("image table holds " + std::to_string(counted) + " descriptors, header says " + std::to_string(descriptors));
+  loaded.index->restore_images(std::move(table));
+
+  const std::uint64_t before = in.consumed();
+  try {
+    loaded.index->load_payload(in);
+  } catch (const TruncatedError&) {
+    throw;
+  } catch (const FormatError& e) {
+    // The checksum comes after the payload, so a structural error is found first: it means a damaged
+    // file or one that another writer got wrong.
+    throw FormatError(std::string(e.what()) + " (the index file is corrupt or was not written by a conforming writer)");
+  }
+  const std::uint64_t payload = in.consumed() - before;
+  const std::uint32_t crc = in.crc();
+
+  std::array<char, 4> tag{};
+  source.read_exact(tag.data(), tag.size(), "end record");
+  if (tag != kEndTag) in.fail("payload of method " + method->name + " does not end where the end record should start");
+  std::uint64_t recorded = 0;
+  std::uint32_t recorded_crc = 0;
+  source.read_exact(&recorded, sizeof recorded, "end record");
+  source.read_exact(&recorded_crc, sizeof recorded_crc, "end record");
+  if (recorded != payload)
+    in.fail("payload is " + std::to_string(payload) + " bytes, the end record says " + std::to_string(recorded));
+  if (recorded_crc != crc) in.fail("checksum mismatch (the file is corrupt)");
+  if (!source.peek(1).empty()) in.fail("unexpected bytes after the end record");
+  return loaded;
+}
+
+}  // namespace vpr::search

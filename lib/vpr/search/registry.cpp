@@ -1,0 +1,122 @@
+#include <vpr/search/registry.hpp>
+
+#include <cmath>
+#include <sstream>
+
+#include <vpr/core/error.hpp>
+#include <vpr/core/spec.hpp>
+#include <vpr/search/bf/bf.hpp>
+#include <vpr/search/hbst/hbst.hpp>
+
+namespace vpr::search {
+
+namespace {
+
+std::string number_text(double v, Param::Type type) {
+  if (type == Param::Type::integer) return std::to_string(static_cast<long long>(v));
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+// Checks one value; returns it as JSON of the parameter's type. `fail` builds the exception.
+template <class Fail>
+nlohmann::json check_value(const Param& p, double v, const Fail& fail) {
+  if (!std::isfinite(v)) fail("is not a finite number");
+  if (p.type == Param::Type::integer && v != std::floor(v)) fail("must be an integer");
+  if (v < p.min || v > p.max || (p.min_exclusive && v == p.min))
+    fail("must be in " + std::string(p.min_exclusive ? "(" : "[") + number_text(p.min, p.type) + ", " +
+         number_text(p.max, p.type) + "]");
+  if (p.type == Param::Type::integer) return static_cast<std::int64_t>(v);
+  return v;
+}
+
+std::string known_methods() {
+  std::string s;
+  for (const Method& m : methods()) s += (s.empty() ? "" : ", ") + m.name;
+  return s;
+}
+
+std::string known_params(const Method& m) {
+  if (m.params.empty()) return "it takes no parameters";
+  std::string s;
+  for (const Param& p : m.params) s += (s.empty() ? "" : ", ") + p.key;
+  return "its parameters are " + s;
+}
+
+}  // namespace
+
+const std::vector<Method>& methods() {
+  static const std::vector<Method> all{bf::method(), hbst::method()};
+  return all;
+}
+
+const Method& method(const std::string& name) {
+  for (const Method& m : methods())
+    if (m.name == name) return m;
+  throw UsageError("unknown search method '" + name + "' (known: " + known_methods() + ")");
+}
+
+std::pair<const Method*, nlohmann::json> parse_method_spec(const std::string& text, const std::string& what) {
+  const Spec spec = parse_spec(text, what);
+  const Method& m = method(spec.name);
+  if (spec.arg) throw UsageError(what + " " + text + ": '" + *spec.arg + "' is not key=value; " + known_params(m));
+  nlohmann::json params = nlohmann::json::object();
+  for (const auto& [key, value] : spec.params) {
+    const Param* p = nullptr;
+    for (const Param& q : m.params)
+      if (q.key == key) p = &q;
+    if (p == nullptr) throw UsageError(what + " " + text + ": unknown parameter '" + key + "' (" + known_params(m) + ")");
+    const auto fail = [&](const std::string& why) { throw UsageError(what + " " + text + ": " + key + "=" + value + " " + why); };
+    double v = 0;
+    std::size_t used = 0;
+    try {
+      v = std::stod(value, &used);
+    } catch (const std::exception&) {
+      fail("is not a number");
+    }
+    if (used != value.size()) fail("is not a number");
+    params[key] = check_value(*p, v, fail);
+  }
+  for (const Param& p : m.params)
+    if (!params.contains(p.key))
+      params[p.key] = p.type == Param::Type::integer ? nlohmann::json(static_cast<std::int64_t>(p.fallback)) : nlohmann::json(p.fallback);
+  return {&m, params};
+}
+
+nlohmann::json check_params(const Method& m, const nlohmann::json& stored, const std::string& what) {
+  if (!stored.is_object()) throw FormatError(what + ": method parameters are not a JSON object");
+  nlohmann::json params = nlohmann::json::object();
+  for (const Param& p : m.params) {
+    const auto fail = [&](const std::string& why) { throw FormatError(what + ": parameter " + p.key + " " + why); };
+    if (!stored.contains(p.key)) {
+      params[p.key] = p.type == Param::Type::integer ? nlohmann::json(static_cast<std::int64_t>(p.fallback)) : nlohmann::json(p.fallback);
+      continue;
+    }
+    const nlohmann::json& v = stored.at(p.key);
+    if (!v.is_number()) fail("is not a number");
+    params[p.key] = check_value(p, v.get<double>(), fail);
+  }
+  return params;
+}
+
+std::unique_ptr<Index> create_index(const std::string& spec, const Header& layout) {
+  auto [m, params] = parse_method_spec(spec, "--method");
+  return m->create(params, layout);
+}
+
+std::string methods_help() {
+  std::string s;
+  for (const Method& m : methods()) {
+    std::string spec = m.name;
+    char sep = ':';
+    for (const Param& p : m.params) {
+      spec += sep + p.key + "=" + number_text(p.fallback, p.type);
+      sep = ',';
+    }
+    s += (s.empty() ? "" : " | ") + spec;
+  }
+  return s;
+}
+
+}  // namespace vpr::search

@@ -1,0 +1,53 @@
+// Search methods addressed by spec strings (`bf`, `hbst:leaf=50,delta=0.1`): one entry per method
+// folder, each with its parameters, their defaults and ranges.
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include <vpr/core/descriptor_set.hpp>
+#include <vpr/search/index.hpp>
+
+namespace vpr::search {
+
+struct Param {
+  enum class Type { integer, real };
+  std::string key;
+  Type type = Type::integer;
+  double fallback = 0;  // default
+  double min = 0;       // inclusive
+  double max = 0;       // inclusive
+  bool min_exclusive = false;
+  std::string help;
+};
+
+struct Method {
+  std::string name;
+  std::string summary;  // one line for --help and docs
+  std::vector<Param> params;
+  // Creates an empty index; `params` holds every parameter (checked against `params` above).
+  std::function<std::unique_ptr<Index>(const nlohmann::json& params, const Header& layout)> create;
+};
+
+// Every method, in the order --help lists them.
+const std::vector<Method>& methods();
+// The method named `name`; throws UsageError listing the known ones.
+const Method& method(const std::string& name);
+
+// Parses a spec string (`hbst:leaf=50`) into the method and its complete, checked parameters.
+// Throws UsageError naming `what` (the option) for an unknown method or parameter or a bad value.
+std::pair<const Method*, nlohmann::json> parse_method_spec(const std::string& spec, const std::string& what);
+// Checks stored parameters (an index file's) and fills defaults; throws FormatError naming `what`.
+nlohmann::json check_params(const Method& m, const nlohmann::json& params, const std::string& what);
+
+// An empty index of the method the spec names, for descriptors of `layout`.
+std::unique_ptr<Index> create_index(const std::string& spec, const Header& layout);
+
+// "bf | hbst:leaf=50,delta=0.1 | ..." for --help: every method with its parameters' defaults.
+std::string methods_help();
+
+}  // namespace vpr::search

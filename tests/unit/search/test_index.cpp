@@ -1,0 +1,143 @@
+// The index framework: spec strings, thresholds, ranking order, the index file (formats/index.md).
+#include <catch2/catch.hpp>
+
+#include <fstream>
+
+#include <vpr/core/error.hpp>
+#include <vpr/search/index_file.hpp>
+#include <vpr/search/registry.hpp>
+
+#include "testdata.hpp"
+
+using namespace vpr;
+using vpr::search::Hit;
+
+TEST_CASE("search: threshold from ratio follows the paper's floor-and-strict-less rule", "[search]") {
+  CHECK(search::threshold_from_ratio(0.1, 256) == 24);  // tau 25.6 -> d < 25
+  CHECK(search::threshold_from_ratio(0.1, 272) == 26);  // BRIEF-256 + 16 cue bits: tau 27.2 -> d < 27
+  CHECK(search::threshold_from_ratio(0.1, 270) == 26);  // tau exactly 27 -> d < 27
+  CHECK(search::threshold_from_ratio(0.1, 512) == 50);
+  CHECK(search::threshold_from_ratio(0.0, 256) == 0);
+  CHECK(search::threshold_from_ratio(1.0, 64) == 63);
+  CHECK_THROWS_AS(search::threshold_from_ratio(-0.1, 256), UsageError);
+  CHECK_THROWS_AS(search::threshold_from_ratio(1.5, 256), UsageError);
+}
+
+TEST_CASE("search: method specs are parsed, completed and checked", "[search]") {
+  auto [bf, bf_params] = search::parse_method_spec("bf", "--method");
+  CHECK(bf->name == "bf");
+  CHECK(bf_params == nlohmann::json::object());
+  auto [hbst, params] = search::parse_method_spec("hbst:leaf=10", "--method");
+  CHECK(hbst->name == "hbst");
+  CHECK(params["leaf"] == 10);
+  CHECK(params["delta"] == 0.1);
+  for (const char* bad : {"nope", "bf:x=1", "bf:fast", "hbst:leaf=0", "hbst:leaf=1.5", "hbst:leaf=abc", "hbst:delta=0",
+                          "hbst:delta=0.6", "hbst:delta=nan", "hbst:leaf=10,leaf=11", "hbst:size=3"})
+    CHECK_THROWS_AS(search::parse_method_spec(bad, "--method"), UsageError);
+  try {
+    search::parse_method_spec("hbst:size=3", "--method");
+  } catch (const UsageError& e) {
+    CHECK_THAT(e.what(), Catch::Contains("size") && Catch::Contains("leaf") && Catch::Contains("delta"));
+  }
+  const auto set = test::random_set({});
+  CHECK(search::create_index("hbst:leaf=7", set.header)->spec() == "hbst:delta=0.1,leaf=7");
+  CHECK(search::create_index("bf", set.header)->spec() == "bf");
+  CHECK_THAT(search::methods_help(), Catch::Contains("bf") && Catch::Contains("hbst:leaf=50,delta=0.1"));
+}
+
+TEST_CASE("search: hits rank by score, ties by image position", "[search]") {
+  std::vector<Hit> hits{{3, 0.5, 5}, {1, 0.25, 2}, {2, 0.5, 5}, {0, 0.75, 7}};
+  search::rank_hits(hits, 0);
+  REQUIRE(hits.size() == 4);
+  CHECK(hits[0].image == 0);
+  CHECK(hits[1].image == 2);
+  CHECK(hits[2].image == 3);
+  CHECK(hits[3].image == 1);
+  std::vector<Hit> top{{3, 0.5, 5}, {1, 0.25, 2}, {2, 0.5, 5}, {0, 0.75, 7}};
+  search::rank_hits(top, 2);
+  REQUIRE(top.size() == 2);
+  CHECK(top[0].image == 0);
+  CHECK(top[1].image == 2);
+}
+
+namespace {
+
+struct Built {
+  DescriptorSet set;
+  std::unique_ptr<search::Index> index;
+};
+
+Built build(const std::string& spec, const test::SetShape& shape) {
+  Built b{test::random_set(shape), nullptr};
+  b.index = search::create_index(spec, b.set.header);
+  for (const auto& r : b.set.images) b.index->add(r);
+  b.index->train();
+  return b;
+}
+
+std::vector<Hit> ranked(const search::Index& index, const ImageRecord& q, std::uint32_t threshold) {
+  search::QueryOptions o;
+  o.threshold = threshold;
+  auto hits = index.query(q, o);
+  search::rank_hits(hits, 0);
+  return hits;
+}
+
+}  // namespace
+
+TEST_CASE("search: index files round-trip and reject damage", "[search][index-file]") {
+  test::TempDir dir;
+  for (const char* spec : {"bf", "hbst:leaf=4"}) {
+    for (const test::SetShape shape : {test::SetShape{256, 0, 0, 0, 0, 6, 30, 3}, test::SetShape{200, 9, 2, 12, 1, 5, 25, 4}}) {
+      INFO(spec << " base " << shape.base_bits);
+      Built b = build(spec, shape);
+      const std::string path = dir.file("db.vpri");
+      search::save_index(*b.index, b.set.header, 1.5, path);
+      const auto loaded = search::load_index(path);
+      CHECK(loaded.index->method() == b.index->method());
+      CHECK(loaded.index->spec() == b.index->spec());
+      CHECK(loaded.index->images() == b.index->images());
+      CHECK(loaded.index->descriptors() == b.index->descriptors());
+      CHECK(loaded.header == b.set.header);
+      CHECK(loaded.info["build_seconds"] == 1.5);
+      CHECK(loaded.index->stats() == b.index->stats());
+      for (const auto& q : b.set.images) CHECK(ranked(*loaded.index, q, 40) == ranked(*b.index, q, 40));
+
+      const std::string bytes = test::read_file(path);
+      // Cut anywhere: never accepted.
+      for (std::size_t cut : {std::size_t{0}, std::size_t{5}, std::size_t{15}, std::size_t{40}, bytes.size() / 2,
+                              bytes.size() - 17, bytes.size() - 1}) {
+        test::write_file(path, bytes.substr(0, cut));
+        CHECK_THROWS_AS(search::load_index(path), FormatError);
+      }
+      // A flipped byte in the payload: the checksum (or a structural check) catches it.
+      for (std::size_t at : {bytes.size() - 30, bytes.size() - 100, bytes.size() / 2 + 3}) {
+        std::string bad = bytes;
+        bad[at] = static_cast<char>(bad[at] ^ 0x10);
+        test::write_file(path, bad);
+        CHECK_THROWS_AS(search::load_index(path), FormatError);
+      }
+      test::write_file(path, bytes + "x");
+      CHECK_THROWS_WITH(search::load_index(path), Catch::Contains("after the end record"));
+      std::string newer = bytes;
+      newer[8] = 2;  // major version 2
+      test::write_file(path, newer);
+      CHECK_THROWS_AS(search::load_index(path), VersionError);
+      test::write_file(path, "\x89VPRDS\r\n rest");
+      CHECK_THROWS_WITH(search::load_index(path), Catch::Contains("not an index file"));
+    }
+  }
+}
+
+TEST_CASE("search: a query layout that differs from the index's is refused naming both", "[search]") {
+  Built b = build("bf", {256, 0, 0, 0, 0, 2, 5, 1});
+  const auto other = test::random_set({256, 9, 1, 0, 0, 1, 5, 2});
+  try {
+    b.index->check_layout(other.header, "queries.vprs");
+    FAIL("accepted a different layout");
+  } catch (const FormatError& e) {
+    CHECK_THAT(e.what(), Catch::Contains("queries.vprs") && Catch::Contains(other.header.layout_string()) &&
+                             Catch::Contains(b.set.header.layout_string()));
+  }
+  CHECK_NOTHROW(b.index->check_layout(b.set.header, "db"));
+}
