@@ -1,5 +1,7 @@
-vpr_add_tool(inspect SOURCES inspect/main.cpp inspect/inspect.cpp DEPS vpr::cli)
+vpr_add_tool(inspect SOURCES inspect/main.cpp inspect/inspect.cpp DEPS vpr::cli vpr::search)
 vpr_add_tool(extract SOURCES extract/main.cpp extract/extract.cpp DEPS vpr::cli vpr::features)
 vpr_add_tool(augment SOURCES augment/main.cpp augment/augment.cpp DEPS vpr::cli vpr::cues)
 vpr_add_tool(groundtruth SOURCES groundtruth/main.cpp groundtruth/groundtruth.cpp DEPS vpr::cli vpr::eval)
 vpr_add_tool(evaluate SOURCES evaluate/main.cpp evaluate/evaluate.cpp DEPS vpr::cli vpr::eval)
+vpr_add_tool(index SOURCES index/main.cpp index/index.cpp DEPS vpr::cli vpr::search)
+vpr_add_tool(query SOURCES query/main.cpp query/query.cpp DEPS vpr::cli vpr::search vpr::eval)

@@ -33,3 +33,23 @@ add_executable(bench_augment bench_augment.cpp)
 target_link_libraries(bench_augment PRIVATE vpr::cues vpr::features opencv_core opencv_imgcodecs vpr_warnings)
 target_compile_definitions(bench_augment PRIVATE VPR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 set_target_properties(bench_augment PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+
+# vpr_bench_data: shared benchmark data, a KITTI-scale sequence (454 x 1000) of real ORB descriptors of
+# the repository's images extended by jittered copies (bench_data.hpp).
+add_library(vpr_bench_data STATIC bench_data.cpp)
+target_include_directories(vpr_bench_data PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(vpr_bench_data PUBLIC vpr::features vpr::search PRIVATE vpr_warnings)
+target_compile_definitions(vpr_bench_data PRIVATE VPR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# bench_hbst: HBST on the paper's incremental protocol at KITTI scale (ms per frame, completeness
+# against a brute force in the same run, bytes per descriptor) vs the HBST library's numbers.
+add_executable(bench_hbst bench_hbst.cpp)
+target_link_libraries(bench_hbst PRIVATE vpr_bench_data vpr::search vpr_warnings)
+set_target_properties(bench_hbst PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+
+# bench_bf: exact brute force on the paper's incremental protocol at KITTI scale (ms per frame, one
+# and two threads, every kernel forced) vs cv::BFMatcher with crossCheck on the same frames, with
+# the match counts per image asserted identical.
+add_executable(bench_bf bench_bf.cpp)
+target_link_libraries(bench_bf PRIVATE vpr_bench_data vpr::search opencv_core opencv_features2d vpr_warnings)
+set_target_properties(bench_bf PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)

@@ -8,6 +8,7 @@
 #include <vpr/cli/tool.hpp>
 #include <vpr/core/error.hpp>
 #include <vpr/core/summary.hpp>
+#include <vpr/search/index_file.hpp>
 
 namespace vpr::tools {
 
@@ -83,12 +84,53 @@ void print_summary(const io::DescriptorReader& reader, const SetSummary& s, bool
               << h.history[i].version << "\n";
 }
 
+// What vpr-inspect shows of an index file (formats/index.md): the header, the method's structure.
+nlohmann::json index_summary(const search::LoadedIndex& loaded, const std::string& name) {
+  const search::Index& index = *loaded.index;
+  const std::uint64_t n = index.descriptors();
+  nlohmann::json j = {{"file", name},
+                      {"kind", "index"},
+                      {"version", loaded.version.str()},
+                      {"method", index.method()},
+                      {"spec", index.spec()},
+                      {"params", index.params()},
+                      {"layout", index.layout().layout_string()},
+                      {"augmented_bits", index.layout().augmented_bits()},
+                      {"images", index.images().size()},
+                      {"descriptors", n},
+                      {"memory_bytes", index.memory_bytes()},
+                      {"bytes_per_descriptor", n > 0 ? static_cast<double>(index.memory_bytes()) / static_cast<double>(n) : 0.0},
+                      {"stats", index.stats()}};
+  if (loaded.info.contains("build_seconds")) j["build_seconds"] = loaded.info["build_seconds"];
+  return j;
+}
+
+void print_index_summary(const nlohmann::json& j, const Header& h) {
+  std::cout << "file:                " << j["file"].get<std::string>() << " (index, version " << j["version"].get<std::string>() << ")\n";
+  std::cout << "method:              " << j["spec"].get<std::string>() << "\n";
+  std::cout << "layout:              " << j["layout"].get<std::string>() << ", " << j["augmented_bits"] << " augmented bits\n";
+  std::cout << "images:              " << j["images"] << "\n";
+  std::cout << "descriptors:         " << j["descriptors"] << "\n";
+  std::cout << "memory:              " << j["memory_bytes"] << " bytes (" << fmt(j["bytes_per_descriptor"].get<double>(), 1)
+            << " per descriptor)\n";
+  for (const auto& [key, value] : j["stats"].items()) {
+    std::string label = key + ":";
+    label.resize(std::max<std::size_t>(label.size() + 1, 21), ' ');
+    std::cout << label << (value.is_string() ? value.get<std::string>() : value.dump()) << "\n";
+  }
+  std::cout << "history:             ";
+  if (h.history.empty()) std::cout << "none\n";
+  for (std::size_t i = 0; i < h.history.size(); ++i)
+    std::cout << (i == 0 ? "" : "                     ") << h.history[i].time << " " << h.history[i].program << " "
+              << h.history[i].version << "\n";
+}
+
 }  // namespace
 
 int RunInspect(int argc, char** argv) {
   cli::Tool tool("vpr-inspect",
-                 "Show, summarise, check and re-encode a descriptor set (stream, HDF5 or text).\n"
-                 "Without options, prints the header as JSON.");
+                 "Show, summarise, check and re-encode a descriptor set (stream, HDF5 or text), or show and\n"
+                 "check an index file. Without options, prints the header as JSON.");
   InspectOptions opt;
   auto& app = tool.app();
   tool.add_input_option(opt.input);
@@ -106,7 +148,27 @@ int RunInspect(int argc, char** argv) {
   check->excludes(dump)->excludes(output);
 
   return tool.run(argc, argv, [&] {
-    auto reader = io::open_reader(opt.input);
+    auto source = std::make_unique<io::ByteSource>(opt.input);
+    if (search::is_index_file(source->peek(8))) {
+      const std::string name = source->name();
+      if (opt.dump || opt.from_text || app.count("--output") > 0 || app.count("--output-format") > 0)
+        throw UsageError(name + " is an index file; --dump, --from-text, -o and -O apply to descriptor sets");
+      // Loading checks everything (structure, counts, checksum), so --check is a load.
+      const search::LoadedIndex loaded = search::load_index(*source);
+      const nlohmann::json j = index_summary(loaded, name);
+      if (opt.check)
+        std::cout << name << ": ok: index " << j["spec"].get<std::string>() << ", " << j["images"] << " images, "
+                  << j["descriptors"] << " descriptors of " << loaded.header.descriptor_bits << " bits (index "
+                  << j["version"].get<std::string>() << ")\n";
+      else if (opt.summary && !opt.json)
+        print_index_summary(j, loaded.header);
+      else if (opt.summary)
+        std::cout << j.dump(2) << "\n";
+      else
+        std::cout << loaded.info.dump(2) << "\n";
+      return;
+    }
+    auto reader = io::open_reader(std::move(source));
     if (opt.from_text && reader->encoding() != io::Encoding::text)
       throw FormatError(reader->name() + ": --from-text: the input is " + io::to_string(reader->encoding()) +
                         ", not the text form");

@@ -60,6 +60,7 @@ class Tool {
 
   CLI::App& app() { return app_; }
   CommonOptions& common() { return common_; }
+  const CommonOptions& common() const { return common_; }
   const std::string& name() const { return name_; }
 
   // Adds the positional descriptor-set input (default "-", stdin; the encoding is detected).

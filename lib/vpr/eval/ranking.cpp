@@ -2,6 +2,7 @@
 #include <vpr/eval/ranking.hpp>
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -113,6 +114,30 @@ Ranking read_ranking(const std::string& path) {
   std::ostringstream s;
   s << in.rdbuf();
   return parse_ranking(s.str(), path);
+}
+
+namespace {
+
+std::string shortest(double v) {
+  char buf[32];
+  const auto res = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, res.ptr);
+}
+
+}  // namespace
+
+std::string ranking_preamble(const nlohmann::json& meta) {
+  return "#! " + meta.dump() + "\n# query\trank\treference\tscore\tmatches\tseconds\n";
+}
+
+std::string ranking_lines(const QueryResult& result) {
+  const std::string tail = "\t" + shortest(result.seconds) + "\n";
+  if (result.items.empty()) return result.query + "\t0\t-\t\t" + tail;
+  std::string out;
+  for (const RankedItem& item : result.items)
+    out += result.query + "\t" + std::to_string(item.rank) + "\t" + item.reference + "\t" + shortest(item.score) + "\t" +
+           std::to_string(item.matches) + tail;
+  return out;
 }
 
 }  // namespace vpr::eval

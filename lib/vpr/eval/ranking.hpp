@@ -36,4 +36,10 @@ struct Ranking {
 Ranking read_ranking(const std::string& path);
 Ranking parse_ranking(const std::string& text, const std::string& name);
 
+// Writing (vpr-query): the start of a ranking, one `#!` line with `meta` and the column header
+// (sec. 1), then the data lines of each query as it finishes (sec. 2, 3): its items in rank order,
+// or one line with reference `-` if it has none. Numbers are written in their shortest round-trip form.
+std::string ranking_preamble(const nlohmann::json& meta);
+std::string ranking_lines(const QueryResult& result);
+
 }  // namespace vpr::eval

@@ -1,0 +1,29 @@
+// Shared benchmark data: a sequence at the paper's KITTI scale (REFERENCE.md sec. 5: 454 frames x
+// 1000 ORB descriptors) made of real ORB descriptors of the repository's images.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include <vpr/core/descriptor_set.hpp>
+
+namespace vpr::bench {
+
+// A sequence at the paper's KITTI scale made of REAL ORB descriptors (vpr::features::Extractor,
+// descriptor "orb", max 1000 features) of the repo's images (tests/data: corridor ref and query
+// traversals, ukbench_first56, opencv_graf_homography), extended to `images` images of exactly
+// `per_image` descriptors by jittered copies: frame f is a copy of real image f * R / images (R real
+// images, in that order, so consecutive frames come from the same or the next real image) with 1..4
+// random bits flipped per descriptor, as consecutive KITTI frames share similar descriptors. A real
+// image with fewer than `per_image` keypoints is first padded with jittered copies of its own
+// descriptors (keypoints copied along); one with more keeps its strongest. Deterministic for a seed;
+// nothing is cached on disk (extraction takes about a second).
+struct Sequence {
+  vpr::Header header;
+  std::vector<vpr::ImageRecord> images;
+  std::vector<std::size_t> source;  // per frame: the real image it copies (frames sharing one are "easy" pairs)
+};
+Sequence kitti_scale_sequence(std::size_t images = 454, std::size_t per_image = 1000, std::uint64_t seed = 1);
+
+}  // namespace vpr::bench

@@ -1,0 +1,253 @@
+#!/usr/bin/env bash
+# CLI tests of vpr-index and vpr-query (docs/vpr-index.md, docs/vpr-query.md) and of vpr-inspect on
+# index files, on the real corridor images (tests/data/corridor).
+. "$(dirname "$0")/lib.sh"
+DATA="$VPR_SRC/tests/data"
+PY=${VPR_PYTHON:-python3}
+[ -n "$PY" ] || PY=python3
+
+# ORB descriptor sets of the corridor references and queries (cached in $WORK for one case).
+corridor_sets() {
+  [ -s "$WORK/ref.vprs" ] && return
+  (cd "$DATA/corridor" && vpr-extract -q --list ref.txt -o "$WORK/ref.vprs" && vpr-extract -q --list query.txt -o "$WORK/query.vprs") ||
+    fail "extracting the corridor images failed"
+}
+
+data_lines() { grep -vc '^#' "$1"; }
+
+case_help() {
+  run vpr-index --help
+  expect_status 0
+  for opt in --method --output; do expect_out_contains "$opt"; done
+  expect_out_contains "hbst:leaf=50,delta=0.1"
+  run vpr-query --help
+  expect_status 0
+  for opt in --index --incremental --method --every --min-gap --threshold --threshold-ratio --score --top --label --output; do
+    expect_out_contains "$opt"
+  done
+}
+
+case_bad_usage() {
+  corridor_sets
+  run vpr-index "$WORK/ref.vprs" -o "$WORK/x.vpri"
+  expect_status 2
+  expect_err_contains "--method"
+  run vpr-index -m nope "$WORK/ref.vprs" -o "$WORK/x.vpri"
+  expect_status 2
+  expect_err_contains "unknown search method 'nope' (known: bf, hbst"
+  run vpr-index -m hbst:leaf=0 "$WORK/ref.vprs" -o "$WORK/x.vpri"
+  expect_status 2
+  expect_err_contains "leaf=0 must be in [1,"
+  run vpr-index -m hbst:depth=3 "$WORK/ref.vprs" -o "$WORK/x.vpri"
+  expect_status 2
+  expect_err_contains "unknown parameter 'depth'"
+  [ ! -e "$WORK/x.vpri" ] || fail "a refused run left an index"
+  run vpr-query "$WORK/query.vprs"
+  expect_status 2
+  expect_err_contains "give --index FILE, or --incremental --method SPEC"
+  run vpr-query --incremental "$WORK/ref.vprs"
+  expect_status 2
+  expect_err_contains "--incremental needs --method"
+  run vpr-index -m bf "$WORK/ref.vprs" -o "$WORK/db.vpri"
+  expect_status 0
+  run vpr-query -i "$WORK/db.vpri" --score votes "$WORK/query.vprs"
+  expect_status 2
+  expect_err_contains "--score votes: method bf offers mutual, nearest"
+  run vpr-query -i "$WORK/db.vpri" --min-gap 5 "$WORK/query.vprs"
+  expect_status 2
+  run vpr-query -i "$WORK/db.vpri" --threshold-ratio 2 "$WORK/query.vprs"
+  expect_status 2
+  expect_no_stdout
+}
+
+# Index, query and evaluate the real corridor images with both methods.
+case_corridor_end_to_end() {
+  corridor_sets
+  run vpr-groundtruth pairs "$DATA/corridor/gt.txt" -o "$WORK/gt.tsv"
+  expect_status 0
+  local m
+  for m in bf hbst; do
+    run vpr-index -m "$m" "$WORK/ref.vprs" -o "$WORK/db.vpri"
+    expect_status 0
+    expect_err_contains "111 images"
+    run vpr-query -i "$WORK/db.vpri" "$WORK/query.vprs" --threshold 40 -o "$WORK/r.tsv"
+    expect_status 0
+    head -2 "$WORK/r.tsv" | tail -1 | grep -qx $'# query\trank\treference\tscore\tmatches\tseconds' || fail "$m: no column header"
+    # Every query appears, contiguously, ranks from 0, scores non-increasing, matches / score consistent.
+    "$PY" - "$WORK/r.tsv" "$m" <<'PYEOF' || fail "$m: malformed ranking"
+import json, sys
+lines = open(sys.argv[1]).read().splitlines()
+meta = json.loads(lines[0][2:])
+assert meta["method"].startswith(sys.argv[2].split(":")[0]), meta["method"]
+assert meta["threshold"] == 40 and meta["descriptor"] == "orb" and meta["protocol"] == "index"
+assert "build_seconds" in meta and meta["history"][0]["program"] == "vpr-extract"
+by = {}
+order = []
+for l in lines[2:]:
+    q, rank, ref, score, matches, sec = l.split("\t")
+    if q not in by: by[q] = []; order.append(q)
+    assert order[-1] == q, "lines of a query are not contiguous"
+    by[q].append((int(rank), ref, float(score) if score else None, int(matches) if matches else 0, float(sec)))
+assert len(by) == 111, len(by)
+for q, items in by.items():
+    assert [r for r, *_ in items] == list(range(len(items)))
+    scores = [s for _, _, s, _, _ in items if s is not None]
+    assert scores == sorted(scores, reverse=True)
+    assert len({sec for *_, sec in items}) == 1
+PYEOF
+    run vpr-evaluate -q -g "$WORK/gt.tsv" "$WORK/r.tsv" -o "$WORK/m.json"
+    expect_status 0
+    "$PY" - "$WORK/m.json" "$m" <<'PYEOF' || fail "$m: mAP too low"
+import json, sys
+m = json.load(open(sys.argv[1]))["rankings"][0]
+print(sys.argv[2], "corridor mAP", m["map"], "R@1", m["recall_at"]["1"], file=sys.stderr)
+# A random ranking has an mAP near 0.05 here; measured: bf 0.32, hbst (approximate) 0.12.
+assert m["map"] > {"bf": 0.25, "hbst": 0.09}[sys.argv[2]], m["map"]
+PYEOF
+  done
+  # --top 1: at most one line per query.
+  run vpr-query -i "$WORK/db.vpri" "$WORK/query.vprs" --top 1 -o "$WORK/top.tsv"
+  expect_status 0
+  [ "$(data_lines "$WORK/top.tsv")" -eq 111 ] || fail "--top 1 wrote $(data_lines "$WORK/top.tsv") lines"
+}
+
+case_pipes_and_files_agree() {
+  corridor_sets
+  vpr-index -q -m bf "$WORK/ref.vprs" -o "$WORK/db.vpri" || fail "index"
+  vpr-query -q -i "$WORK/db.vpri" "$WORK/query.vprs" -o "$WORK/file.tsv" || fail "query file"
+  vpr-inspect "$WORK/query.vprs" -o - -f | vpr-query -q -i "$WORK/db.vpri" - >"$WORK/pipe.tsv" || fail "query pipe"
+  vpr-index -q -m bf "$WORK/ref.vprs" -f | vpr-query -q -i - "$WORK/query.vprs" >"$WORK/idxpipe.tsv" || fail "index through a pipe"
+  cut -f1-5 "$WORK/file.tsv" | grep -v '^#' >"$WORK/a"
+  cut -f1-5 "$WORK/pipe.tsv" | grep -v '^#' >"$WORK/b"
+  cut -f1-5 "$WORK/idxpipe.tsv" | grep -v '^#' >"$WORK/c"
+  cmp -s "$WORK/a" "$WORK/b" || fail "ranking from a pipe differs from the ranking from a file"
+  cmp -s "$WORK/a" "$WORK/c" || fail "ranking from an index on stdin differs"
+  # Threads change nothing but the time.
+  vpr-query -q -t 2 -i "$WORK/db.vpri" "$WORK/query.vprs" | cut -f1-5 | grep -v '^#' >"$WORK/d"
+  cmp -s "$WORK/a" "$WORK/d" || fail "-t 2 changed the ranking"
+}
+
+# The first query's lines arrive while the queries are still being produced.
+case_streams_per_query() {
+  corridor_sets
+  vpr-index -q -m bf "$WORK/ref.vprs" -o "$WORK/db.vpri" || fail "index"
+  # Split the stream encoding after the second record (formats/descriptor-set.md sec. 4).
+  "$PY" - "$WORK/query.vprs" "$WORK/head" "$WORK/tail" <<'PYEOF' || fail "splitting the stream"
+import struct, sys
+b = open(sys.argv[1], "rb").read()
+L = struct.unpack_from("<I", b, 12)[0]
+at = 16 + L
+for _ in range(2):
+    at += 12 + struct.unpack_from("<Q", b, at + 4)[0]
+open(sys.argv[2], "wb").write(b[:at]); open(sys.argv[3], "wb").write(b[at:])
+PYEOF
+  mkfifo "$WORK/fifo"
+  vpr-query -q -i "$WORK/db.vpri" "$WORK/fifo" >"$WORK/out.tsv" 2>"$WORK/err" &
+  local pid=$! i
+  exec 3>"$WORK/fifo"
+  cat "$WORK/head" >&3
+  for i in $(seq 50); do
+    grep -q '^query/0000001.jpg' "$WORK/out.tsv" 2>/dev/null && break
+    sleep 0.1
+  done
+  grep -q '^query/0000001.jpg' "$WORK/out.tsv" || { exec 3>&-; kill $pid; fail "no line of the second query before the input ended"; }
+  cat "$WORK/tail" >&3
+  exec 3>&-
+  wait $pid || fail "vpr-query failed: $(cat "$WORK/err")"
+  [ "$(cut -f1 "$WORK/out.tsv" | grep -v '^#' | sort -u | wc -l)" -eq 111 ] || fail "not every query was ranked"
+}
+
+case_layout_mismatch() {
+  corridor_sets
+  vpr-index -q -m bf "$WORK/ref.vprs" -o "$WORK/db.vpri" || fail "index"
+  vpr-augment -q --cue kc:9x9 --weight 2 "$WORK/query.vprs" -o "$WORK/query.kc.vprs" || fail "augment"
+  run vpr-query -i "$WORK/db.vpri" "$WORK/query.kc.vprs"
+  expect_status 1
+  expect_err_contains "query.kc.vprs: descriptor layout orb 256 bits + kc:9x9,weight=2"
+  expect_err_contains "differs from the index's orb 256 bits = 256 stored bits"
+  run vpr-index -m bf "$WORK/ref.vprs" "$WORK/query.kc.vprs" -o "$WORK/both.vpri"
+  expect_status 1
+  expect_err_contains "differs from the index's"
+  [ ! -e "$WORK/both.vpri" ] || fail "a failed vpr-index left its output"
+  run vpr-index -m bf "$WORK/ref.vprs" "$WORK/ref.vprs" -o "$WORK/both.vpri"
+  expect_status 1
+  expect_err_contains "image name 'ref/0000000.jpg' was already added"
+}
+
+case_corrupt_index() {
+  corridor_sets
+  local m size
+  for m in bf hbst; do
+    vpr-index -q -m $m "$WORK/ref.vprs" -o "$WORK/db.vpri" || fail "index"
+    size=$(stat -c %s "$WORK/db.vpri")
+    head -c $((size / 2)) "$WORK/db.vpri" >"$WORK/cut.vpri"
+    run vpr-query -i "$WORK/cut.vpri" "$WORK/query.vprs"
+    expect_status 1
+    expect_err_contains "truncated"
+    expect_no_stdout
+    cp "$WORK/db.vpri" "$WORK/flip.vpri"
+    printf '\xff' | dd of="$WORK/flip.vpri" bs=1 seek=$((size - 40)) conv=notrunc status=none
+    run vpr-query -i "$WORK/flip.vpri" "$WORK/query.vprs"
+    expect_status 1
+    expect_err_contains "corrupt"
+    run vpr-inspect --check "$WORK/flip.vpri"
+    expect_status 1
+  done
+}
+
+case_inspect_index() {
+  corridor_sets
+  vpr-index -q -m hbst:leaf=20 "$WORK/ref.vprs" -o "$WORK/db.vpri" || fail "index"
+  run vpr-inspect "$WORK/db.vpri"
+  expect_status 0
+  "$PY" -c 'import json,sys; j=json.load(open(sys.argv[1])); assert j["method"]=="hbst" and j["params"]["leaf"]==20 and j["images"]==111, j' "$WORK/stdout" ||
+    fail "header JSON of the index"
+  run vpr-inspect --summary "$WORK/db.vpri"
+  expect_status 0
+  for key in "method:              hbst:delta=0.1,leaf=20" "images:              111" "bytes" depth leaves leaf_size; do
+    expect_out_contains "$key"
+  done
+  run vpr-inspect --summary --json "$WORK/db.vpri"
+  expect_status 0
+  "$PY" -c 'import json,sys; j=json.load(open(sys.argv[1])); assert j["stats"]["depth"]>=1 and j["bytes_per_descriptor"]>32, j' "$WORK/stdout" ||
+    fail "summary JSON of the index"
+  run vpr-inspect --check "$WORK/db.vpri"
+  expect_status 0
+  expect_out_contains "ok: index hbst:delta=0.1,leaf=20, 111 images"
+  run vpr-inspect --dump "$WORK/db.vpri"
+  expect_status 2
+  expect_err_contains "is an index file"
+  vpr-index -q -m bf "$WORK/ref.vprs" -o "$WORK/bf.vpri" || fail "index"
+  run vpr-inspect --summary "$WORK/bf.vpri"
+  expect_status 0
+  expect_out_contains "32.0 per descriptor"
+}
+
+# The paper's KITTI protocol on the corridor reference sequence: every 2nd frame, min gap 10.
+case_incremental() {
+  corridor_sets
+  local m
+  for m in bf hbst; do
+    run vpr-query --incremental -m $m --every 2 --min-gap 10 --threshold 40 "$WORK/ref.vprs" -o "$WORK/inc.tsv"
+    expect_status 0
+    "$PY" - "$WORK/inc.tsv" <<'PYEOF' || fail "$m: incremental ranking breaks the protocol"
+import json, sys
+lines = open(sys.argv[1]).read().splitlines()
+meta = json.loads(lines[0][2:])
+assert meta["protocol"] == "incremental" and meta["every"] == 2 and meta["min_gap"] == 10
+queries, pairs = [], 0
+for l in lines[2:]:
+    q, rank, ref, score, matches, sec = l.split("\t")
+    qi = int(q.split("/")[1][:7])
+    if not queries or queries[-1] != qi: queries.append(qi)
+    if ref == "-": continue
+    ri = int(ref.split("/")[1][:7])
+    assert ri % 2 == 0 and qi - ri >= 10, (q, ref)
+    pairs += 1
+assert queries == list(range(0, 111, 2)), queries
+assert pairs > 0
+PYEOF
+  done
+}
+
+run_case "$@"

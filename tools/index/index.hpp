@@ -1,0 +1,6 @@
+#pragma once
+
+namespace vpr::tools {
+// vpr-index: docs/vpr-index.md
+int RunIndex(int argc, char** argv);
+}

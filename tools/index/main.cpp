@@ -1,0 +1,3 @@
+#include "index.hpp"
+
+int main(int argc, char** argv) { return vpr::tools::RunIndex(argc, argv); }

@@ -1,0 +1,191 @@
+// vpr-query: rank the database images of an index for every query image, or run the paper's
+// incremental protocol on one sequence (docs/vpr-query.md, formats/ranking.md).
+#include "query.hpp"
+
+#include <chrono>
+#include <cstdio>
+#include <optional>
+
+#include <vpr/cli/tool.hpp>
+#include <vpr/core/error.hpp>
+#include <vpr/eval/ranking.hpp>
+#include <vpr/io/byte_io.hpp>
+#include <vpr/search/index_file.hpp>
+#include <vpr/search/registry.hpp>
+
+namespace vpr::tools {
+
+namespace {
+
+struct QueryCli {
+  std::string input = "-";
+  std::string index;
+  std::string method;
+  bool incremental = false;
+  std::size_t every = 1;
+  std::size_t min_gap = 0;
+  std::uint32_t threshold = 0;
+  double ratio = 0.1;
+  std::string score;
+  std::size_t top = 0;
+  std::string label;
+};
+
+double since(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+}
+
+// The `#!` metadata (formats/ranking.md sec. 4): what a sweep or a legend needs.
+nlohmann::json metadata(const search::Index& index, const Header& queries, const search::QueryOptions& opt,
+                        const QueryCli& o, const cli::Tool& tool) {
+  nlohmann::json cues = nlohmann::json::array(), weights = nlohmann::json::array();
+  for (const CueLayout& c : queries.cues) {
+    cues.push_back(c.spec);
+    weights.push_back(c.weight);
+  }
+  nlohmann::json meta = {{"descriptor", queries.descriptor},
+                         {"bits", queries.descriptor_bits},
+                         {"augmented_bits", queries.augmented_bits()},
+                         {"cues", cues},
+                         {"weights", weights},
+                         {"method", index.spec()},
+                         {"score", opt.score},
+                         {"threshold", opt.threshold},
+                         {"protocol", o.incremental ? "incremental" : "index"}};
+  if (!queries.cues.empty()) {
+    bool same = true;
+    for (const CueLayout& c : queries.cues) same = same && c.weight == queries.cues.front().weight;
+    if (same) meta["lambda"] = queries.cues.front().weight;
+  } else {
+    meta["lambda"] = 0;
+  }
+  if (o.incremental) {
+    meta["every"] = o.every;
+    meta["min_gap"] = o.min_gap;
+  }
+  if (!o.label.empty()) meta["label"] = o.label;
+  nlohmann::json history = to_json(queries)["history"];
+  if (!tool.common().no_history) {
+    Header self;
+    self.history.push_back(tool.provenance());
+    history.push_back(to_json(self)["history"][0]);
+  }
+  meta["history"] = history;
+  return meta;
+}
+
+eval::QueryResult to_result(const search::Index& index, const ImageRecord& query, std::vector<search::Hit>& hits,
+                            std::size_t top, double seconds) {
+  search::rank_hits(hits, top);
+  eval::QueryResult result{query.name, {}, seconds};
+  for (std::size_t r = 0; r < hits.size(); ++r)
+    result.items.push_back({r, index.images()[hits[r].image].name, hits[r].score, hits[r].matches});
+  return result;
+}
+
+}  // namespace
+
+int RunQuery(int argc, char** argv) {
+  cli::Tool tool("vpr-query",
+                 "Rank the database images of an index for every query image and write the ranking TSV\n"
+                 "(formats/ranking.md), one query at a time; or, with --incremental, run the paper's KITTI\n"
+                 "protocol on one sequence (query each image against the earlier ones, then add it, then train).");
+  QueryCli o;
+  auto& app = tool.app();
+  tool.add_input_option(o.input);
+  app.add_option("-i,--index", o.index, "index file written by vpr-index ('-' = stdin)");
+  app.add_flag("--incremental", o.incremental, "the incremental protocol on the input sequence (needs --method)");
+  app.add_option("-m,--method", o.method, "with --incremental: search method and parameters: " + search::methods_help());
+  app.add_option("--every", o.every, "with --incremental: process every N-th image of the sequence")->capture_default_str();
+  app.add_option("--min-gap", o.min_gap,
+                 "with --incremental: report no pair of images fewer than G sequence positions apart")
+      ->capture_default_str();
+  CLI::Option* threshold = app.add_option("--threshold", o.threshold, "descriptors match when their distance is <= T (overrides --threshold-ratio)");
+  app.add_option("--threshold-ratio", o.ratio,
+                 "match threshold as a fraction R of the augmented descriptor length D: distance < floor(R * D), "
+                 "the paper's tau")
+      ->capture_default_str();
+  app.add_option("--score", o.score, "image score, where a method offers several (bf: mutual, nearest; hbst: matches)");
+  app.add_option("-k,--top", o.top, "write only the K best references per query (0 = every reference that scored)")
+      ->capture_default_str();
+  app.add_option("--label", o.label, "name of this run in legends and tables (metadata key 'label')");
+  app.add_option("-o,--output", tool.common().output, "ranking TSV ('-' = stdout)")->capture_default_str();
+
+  return tool.run(argc, argv, [&] {
+    if (o.incremental) {
+      if (o.method.empty()) throw UsageError("--incremental needs --method SPEC");
+      if (!o.index.empty()) throw UsageError("--incremental builds its own index; --index cannot be used with it");
+      if (o.every == 0) throw UsageError("--every must be at least 1");
+    } else {
+      if (o.index.empty()) throw UsageError("give --index FILE, or --incremental --method SPEC");
+      if (!o.method.empty()) throw UsageError("--method is for --incremental; the index file names its method");
+      if (o.every != 1 || o.min_gap != 0) throw UsageError("--every and --min-gap are options of --incremental");
+    }
+    if (o.index == "-" && o.input == "-") throw UsageError("the index and the queries cannot both come from stdin");
+
+    std::unique_ptr<search::Index> index;
+    nlohmann::json build_info;
+    if (!o.incremental) {
+      auto loaded = search::load_index(o.index);
+      index = std::move(loaded.index);
+      build_info = loaded.info;
+    }
+    auto reader = io::open_reader(o.input);
+    const Header& qh = reader->header();
+    if (o.incremental)
+      index = search::create_index(o.method, qh);
+    else
+      index->check_layout(qh, reader->name());
+
+    search::QueryOptions opt;
+    opt.threshold = threshold->count() > 0 ? o.threshold : search::threshold_from_ratio(o.ratio, qh.augmented_bits());
+    opt.score = index->resolve_score(o.score);
+    opt.threads = tool.threads();
+
+    nlohmann::json meta = metadata(*index, qh, opt, o, tool);
+    if (!o.incremental) {
+      meta["index"] = o.index == "-" ? "stdin" : o.index;
+      if (build_info.contains("build_seconds")) meta["build_seconds"] = build_info["build_seconds"];
+    }
+    io::ByteSink out(tool.common().output);
+    out.write(eval::ranking_preamble(meta));
+    out.flush();
+
+    auto bar = tool.progress("vpr-query", "queries");
+    const auto start = std::chrono::steady_clock::now();
+    std::uint64_t queries = 0, pairs = 0;
+    std::vector<std::size_t> positions;  // incremental: the sequence position of each indexed image
+    std::size_t eligible = 0;            // incremental: indexed images at least min_gap positions back
+    ImageRecord record;
+    for (std::size_t k = 0; reader->next(record); ++k) {
+      if (o.incremental && k % o.every != 0) continue;
+      const auto t0 = std::chrono::steady_clock::now();
+      if (o.incremental) {
+        // Earlier images at least min_gap positions back: a prefix of the index that only grows.
+        while (eligible < positions.size() && positions[eligible] + o.min_gap <= k) ++eligible;
+        opt.limit = eligible;
+      }
+      std::vector<search::Hit> hits = index->query(record, opt);
+      if (o.incremental) {
+        index->add(record);
+        index->train();
+        positions.push_back(k);
+      }
+      const eval::QueryResult result = to_result(*index, record, hits, o.top, since(t0));
+      out.write(eval::ranking_lines(result));
+      out.flush();
+      pairs += result.items.size();
+      bar.update(++queries, o.incremental ? std::nullopt : reader->image_count());
+    }
+    out.commit();
+    bar.finish();
+    const double seconds = since(start);
+    char line[200];
+    std::snprintf(line, sizeof line, "%llu queries, %llu pairs in %.2f s (%.2f ms per query); threshold %u, score %s, ",
+                  static_cast<unsigned long long>(queries), static_cast<unsigned long long>(pairs), seconds,
+                  queries > 0 ? 1e3 * seconds / static_cast<double>(queries) : 0.0, opt.threshold, opt.score.c_str());
+    tool.info(line + index->spec());
+  });
+}
+
+}  // namespace vpr::tools

@@ -1,0 +1,6 @@
+#pragma once
+
+namespace vpr::tools {
+// vpr-query: docs/vpr-query.md
+int RunQuery(int argc, char** argv);
+}
