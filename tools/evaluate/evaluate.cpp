@@ -17,10 +17,17 @@ namespace vpr::tools {
 
 namespace {
 
-void write_file(const std::string& path, const std::string& text) {
+void write_file(const std::string& path, const std::string& bytes) {
   io::ByteSink sink(path);
-  sink.write(text);
+  sink.write(bytes);
   sink.commit();
+}
+
+// The format a plot file asks for by its extension; a usage error for anything but .svg or .png.
+eval::PlotFormat plot_format_of(const std::string& option, const std::string& path) {
+  const auto f = eval::plot_format(path);
+  if (!f) throw UsageError(option + ": '" + path + "' must end in .svg or .png (the format is chosen by the extension)");
+  return *f;
 }
 
 std::string label_of(const eval::Ranking& rk) {
@@ -38,29 +45,37 @@ int RunEvaluate(int argc, char** argv) {
   std::vector<std::string> rankings;
   eval::EvalOptions opt;
   auto& app = tool.app();
-  app.add_option("rankings", rankings, "ranking TSV files written by vpr-query")->required();
-  app.add_option("-g,--ground-truth", gt_path, "the ground-truth TSV (vpr-groundtruth)")->required();
+  app.add_option("rankings", rankings, "ranking TSV files written by vpr-query ('-' = stdin)")->required();
+  app.add_option("-g,--ground-truth", gt_path, "the ground-truth TSV (vpr-groundtruth; '-' = stdin)")->required();
   app.add_option("-n,--at", opt.at, "the N of recall@N and precision@N (repeatable)")->capture_default_str();
   app.add_option("--ap-rule", opt.ap_rule, "which AP is 'map': oxford (trapezoids) or step (mean precision at hits)")
       ->check(CLI::IsMember({"oxford", "step"}))->capture_default_str();
   app.add_option("-o,--output", tool.common().output, "metrics output ('-' = stdout)")->capture_default_str();
   app.add_option("--format", format, "output: json or table")->check(CLI::IsMember({"json", "table"}))->capture_default_str();
   app.add_option("--pr-out", pr_out, "write the PR curves as TSV");
-  app.add_option("--plot", plot, "write the PR curves of all rankings as one SVG figure");
-  app.add_option("--plot-sweep", sweep, "PARAM[:METRIC]: SVG of METRIC (default map) against provenance PARAM, one line per descriptor; file name from --plot-sweep-out");
+  app.add_option("--plot", plot, "write the PR curves of all rankings as one figure: FILE.svg or FILE.png");
+  app.add_option("--plot-sweep", sweep, "PARAM[:METRIC]: plot METRIC (default map) against provenance PARAM, one line per descriptor; file name from --plot-sweep-out");
   std::string sweep_out;
-  app.add_option("--plot-sweep-out", sweep_out, "the SVG file of --plot-sweep");
+  app.add_option("--plot-sweep-out", sweep_out, "the figure of --plot-sweep: FILE.svg or FILE.png");
   app.add_option("--title", title, "figure title (default: the ground truth's name)");
 
   return tool.run(argc, argv, [&] {
     for (auto n : opt.at)
       if (n == 0) throw UsageError("--at: N must be at least 1");
-    if (!sweep.empty() && sweep_out.empty()) throw UsageError("--plot-sweep needs --plot-sweep-out FILE.svg");
+    if (!sweep.empty() && sweep_out.empty()) throw UsageError("--plot-sweep needs --plot-sweep-out FILE.svg|FILE.png");
+    if (sweep.empty() && !sweep_out.empty()) throw UsageError("--plot-sweep-out needs --plot-sweep PARAM[:METRIC]");
+    const auto plot_format = plot.empty() ? eval::PlotFormat::kSvg : plot_format_of("--plot", plot);
+    const auto sweep_format = sweep_out.empty() ? eval::PlotFormat::kSvg : plot_format_of("--plot-sweep-out", sweep_out);
+    const auto from_stdin = static_cast<std::size_t>(std::count(rankings.begin(), rankings.end(), "-"));
+    if (from_stdin > 1) throw UsageError("stdin ('-') can be read once: give at most one ranking as '-'");
+    if (from_stdin == 1 && io::is_std_stream(gt_path))
+      throw UsageError("the ground truth and a ranking cannot both come from stdin ('-')");
     const auto gt = eval::read_ground_truth_tsv(gt_path);
     std::vector<eval::Evaluation> evals;
     std::vector<std::string> labels;
-    for (const auto& path : rankings) {
-      const auto rk = eval::read_ranking(path);
+    for (const auto& path_arg : rankings) {
+      const auto rk = eval::read_ranking(path_arg);
+      const std::string path = io::display_name(path_arg, false);
       evals.push_back(eval::evaluate(gt, rk, opt));
       labels.push_back(label_of(rk));
       const auto& e = evals.back();
@@ -76,7 +91,7 @@ int RunEvaluate(int argc, char** argv) {
     }
     std::vector<std::pair<std::string, const eval::Evaluation*>> named;
     for (std::size_t i = 0; i < evals.size(); ++i) named.emplace_back(labels[i], &evals[i]);
-    if (title.empty()) title = std::filesystem::path(gt_path).stem().string();
+    if (title.empty()) title = io::is_std_stream(gt_path) ? "stdin" : std::filesystem::path(gt_path).stem().string();
     nlohmann::json out = {{"format", "vpr-metrics"},
                           {"version", "1.0"},
                           {"ground_truth", {{"path", gt_path}, {"queries", gt.queries().size()}, {"positives", gt.total_positives()}}},
@@ -99,7 +114,7 @@ int RunEvaluate(int argc, char** argv) {
         for (const auto& p : e->by_score) s.points.emplace_back(p.recall, p.precision);
         series.push_back(std::move(s));
       }
-      write_file(plot, eval::svg_plot(series, "Precision-recall: " + title, "recall", "precision", true));
+      write_file(plot, eval::render(eval::line_chart(series, "Precision-recall: " + title, "recall", "precision", true), plot_format));
     }
     if (!sweep.empty()) {
       const auto colon = sweep.find(':');
@@ -109,7 +124,7 @@ int RunEvaluate(int argc, char** argv) {
         const auto& m = evals[i].metrics;
         const auto& prov = m["provenance"];
         if (!prov.contains(param) || !prov[param].is_number())
-          throw UsageError(rankings[i] + ": the ranking's provenance has no number '" + param + "' for --plot-sweep");
+          throw UsageError(io::display_name(rankings[i], false) + ": the ranking's provenance has no number '" + param + "' for --plot-sweep");
         if (!m.contains(metric) || !m[metric].is_number()) throw UsageError("--plot-sweep: '" + metric + "' is not a numeric metric");
         const std::string d = prov.contains("descriptor") ? prov["descriptor"].dump() : std::string("\"ranking\"");
         auto& s = by_desc[d];
@@ -121,7 +136,7 @@ int RunEvaluate(int argc, char** argv) {
         std::sort(s.points.begin(), s.points.end());
         series.push_back(std::move(s));
       }
-      write_file(sweep_out, eval::svg_plot(series, metric + " vs " + param + ": " + title, param, metric, false));
+      write_file(sweep_out, eval::render(eval::line_chart(series, metric + " vs " + param + ": " + title, param, metric, false), sweep_format));
     }
   });
 }

@@ -15,6 +15,7 @@
 
 #include <vpr/core/error.hpp>
 #include <vpr/core/spec.hpp>
+#include <vpr/io/byte_io.hpp>
 
 namespace vpr::eval {
 
@@ -22,12 +23,16 @@ namespace {
 
 int strength(Relevance r) { return r == Relevance::kGood ? 2 : r == Relevance::kOk ? 1 : 0; }
 
-std::ifstream open_text(const std::string& path) {
-  if (std::filesystem::is_directory(path)) throw IoError(path + ": is a folder, expected a file");
-  std::ifstream in(path);
-  if (!in) throw IoError(path + ": cannot open");
-  return in;
+// The whole text of a file ("-" = stdin, named "stdin" in messages), as a stream of lines.
+std::istringstream open_text(const std::string& path) {
+  if (!io::is_std_stream(path) && std::filesystem::is_directory(path)) throw IoError(path + ": is a folder, expected a file");
+  io::ByteSource src(path);
+  const auto bytes = src.read_all();
+  return std::istringstream(std::string(bytes.begin(), bytes.end()));
 }
+
+// The name of an input in messages: "stdin" for "-".
+std::string shown(const std::string& path) { return io::display_name(path, false); }
 
 [[noreturn]] void bad_line(const std::string& path, std::size_t line, const std::string& what) {
   throw FormatError(path + ": line " + std::to_string(line) + ": " + what);
@@ -48,15 +53,14 @@ bool skip_line(std::string& line) {
   return first == std::string::npos || line[first] == '#';
 }
 
-// Calls fn(fields, line number) for every line of `path` that is neither blank nor a comment, the
-// fields split at white space. IoError for a file that cannot be read.
+// Calls fn(fields, line number) for every line of `path` ("-" = stdin) that is neither blank nor a
+// comment, the fields split at white space. IoError for a file that cannot be read.
 void for_each_record(const std::string& path,
                      const std::function<void(const std::vector<std::string>&, std::size_t)>& fn) {
   auto in = open_text(path);
   std::string line;
   for (std::size_t n = 1; std::getline(in, line); ++n)
     if (!skip_line(line)) fn(tokens(line), n);
-  if (in.bad()) throw IoError(path + ": read error");
 }
 
 std::string styled(const NameStyle& s, const std::string& name) { return s.prefix + name + s.suffix; }
@@ -137,8 +141,9 @@ std::vector<std::string> GroundTruth::images() const {
 }
 
 // formats/ground-truth.md sec. 2.
-GroundTruth read_ground_truth_tsv(const std::string& path) {
-  auto in = open_text(path);
+GroundTruth read_ground_truth_tsv(const std::string& path_arg) {
+  const std::string path = shown(path_arg);
+  auto in = open_text(path_arg);
   GroundTruth gt;
   std::string line;
   for (std::size_t n = 1; std::getline(in, line); ++n) {
@@ -160,7 +165,6 @@ GroundTruth read_ground_truth_tsv(const std::string& path) {
     }
     gt.add(cols[0], cols[1], r);
   }
-  if (in.bad()) throw IoError(path + ": read error");
   return gt;
 }
 
@@ -174,9 +178,10 @@ std::string ground_truth_tsv(const GroundTruth& gt) {
   return out;
 }
 
-GroundTruth read_pairs(const std::string& path, const NameStyle& style) {
+GroundTruth read_pairs(const std::string& path_arg, const NameStyle& style) {
+  const std::string path = shown(path_arg);
   GroundTruth gt;
-  for_each_record(path, [&](const std::vector<std::string>& t, std::size_t n) {
+  for_each_record(path_arg, [&](const std::vector<std::string>& t, std::size_t n) {
     const std::string q = styled(style, t[0]);
     if (gt.has_query(q)) bad_line(path, n, "query '" + t[0] + "' listed twice");
     gt.add_query(q);
@@ -185,10 +190,77 @@ GroundTruth read_pairs(const std::string& path, const NameStyle& style) {
   return gt;
 }
 
-GroundTruth read_groups(const std::string& path, const NameStyle& style) {
+std::vector<std::string> read_index_names(const std::string& path) {
+  namespace fs = std::filesystem;
+  std::vector<std::string> names;
+  if (!io::is_std_stream(path) && fs::is_directory(path)) {
+    std::vector<std::string> files;
+    for (const auto& e : fs::directory_iterator(path)) {
+      const std::string file = e.path().filename().string();
+      if (!file.empty() && file[0] != '.' && e.is_regular_file()) files.push_back(file);
+    }
+    std::sort(files.begin(), files.end());
+    for (const auto& f : files) names.push_back((fs::path(path) / f).string());
+    return names;
+  }
+  // As vpr-extract reads an image list: '#' starts a comment, surrounding blanks are trimmed,
+  // blank lines are skipped, the name is kept as written.
+  const std::string name = shown(path);
+  auto in = open_text(path);
+  std::string line;
+  for (std::size_t n = 1; std::getline(in, line); ++n) {
+    if (const auto hash = line.find('#'); hash != std::string::npos) line.erase(hash);
+    const auto first = line.find_first_not_of(" \t\r");
+    if (first == std::string::npos) continue;
+    const auto last = line.find_last_not_of(" \t\r");
+    std::string image = line.substr(first, last - first + 1);
+    if (image.find('\t') != std::string::npos) bad_line(name, n, "image name contains a tab");
+    names.push_back(std::move(image));
+  }
+  return names;
+}
+
+GroundTruth read_index_pairs(const std::string& path_arg, const IndexNames& lists, IndexStats* stats) {
+  const std::string path = shown(path_arg);
+  IndexStats counts;
+  GroundTruth gt;
+  std::set<std::size_t> seen;
+  // The name of index token `t` in `names`; nullptr if it is out of range and dropping is allowed.
+  auto lookup = [&](const std::string& t, const std::vector<std::string>& names, const std::string& list, const char* what,
+                    std::size_t n) -> const std::string* {
+    if (t.empty() || t.size() > 18 || t.find_first_not_of("0123456789") != std::string::npos)
+      bad_line(path, n, std::string(what) + " index '" + t + "' is not a non-negative integer");
+    const auto k = static_cast<std::size_t>(std::stoull(t));
+    if (k < names.size()) return &names[k];
+    if (lists.drop_out_of_range) return nullptr;
+    bad_line(path, n, std::string(what) + " index " + t + " is outside " + list + " (" + std::to_string(names.size()) +
+                          " names" + (names.empty() ? std::string() : ", 0.." + std::to_string(names.size() - 1)) + ")");
+  };
+  for_each_record(path_arg, [&](const std::vector<std::string>& t, std::size_t n) {
+    const std::string* q = lookup(t[0], lists.queries, shown(lists.query_list), "query", n);
+    if (q == nullptr) {
+      ++counts.dropped_queries;
+      return;
+    }
+    if (!seen.insert(static_cast<std::size_t>(q - lists.queries.data())).second)
+      bad_line(path, n, "query index " + t[0] + " listed twice");
+    if (gt.has_query(*q)) bad_line(path, n, "query '" + *q + "' (index " + t[0] + ") listed twice");
+    gt.add_query(*q);
+    for (std::size_t i = 1; i < t.size(); ++i) {
+      const std::string* r = lookup(t[i], lists.references, shown(lists.reference_list), "reference", n);
+      if (r == nullptr) ++counts.dropped_references;
+      else gt.add(*q, *r, Relevance::kGood);
+    }
+  });
+  if (stats != nullptr) *stats = counts;
+  return gt;
+}
+
+GroundTruth read_groups(const std::string& path_arg, const NameStyle& style) {
+  const std::string path = shown(path_arg);
   std::vector<std::pair<std::string, std::string>> items;  // image, group
   std::set<std::string> seen;
-  for_each_record(path, [&](const std::vector<std::string>& t, std::size_t n) {
+  for_each_record(path_arg, [&](const std::vector<std::string>& t, std::size_t n) {
     if (t.size() != 2) bad_line(path, n, "expected 'image group', got " + std::to_string(t.size()) + " fields");
     if (!seen.insert(t[0]).second) bad_line(path, n, "image '" + t[0] + "' listed twice");
     items.emplace_back(styled(style, t[0]), t[1]);
@@ -260,9 +332,10 @@ GroundTruth read_oxford(const std::string& folder, bool paris, const NameStyle& 
   return gt;
 }
 
-GroundTruth read_holidays(const std::string& path, const NameStyle& style) {
+GroundTruth read_holidays(const std::string& path_arg, const NameStyle& style) {
+  const std::string path = shown(path_arg);
   GroundTruth gt;
-  for_each_record(path, [&](const std::vector<std::string>& t, std::size_t n) {
+  for_each_record(path_arg, [&](const std::vector<std::string>& t, std::size_t n) {
     if (t.size() % 2 != 1) bad_line(path, n, "expected 'query 0 ref1 1 ref2 ...' (query, then rank and image pairs)");
     const std::string q = styled(style, t[0]);
     if (gt.has_query(q)) bad_line(path, n, "query '" + t[0] + "' listed twice");
@@ -276,10 +349,11 @@ GroundTruth read_holidays(const std::string& path, const NameStyle& style) {
   return gt;
 }
 
-GroundTruth read_zubud(const std::string& path, int views, const NameStyle& style) {
+GroundTruth read_zubud(const std::string& path_arg, int views, const NameStyle& style) {
+  const std::string path = shown(path_arg);
   if (views < 1) throw UsageError("zubud: --views must be at least 1");
   GroundTruth gt;
-  for_each_record(path, [&](const std::vector<std::string>& t, std::size_t n) {
+  for_each_record(path_arg, [&](const std::vector<std::string>& t, std::size_t n) {
     if (t.size() == 2 && (t[0] == "Query" || t[0] == "query")) return;  // a header line
     if (t.size() != 2) bad_line(path, n, "expected 'query object', got " + std::to_string(t.size()) + " fields");
     std::string object = t[1];
@@ -312,10 +386,11 @@ std::string frame_name(const std::string& pattern, std::size_t i) {
   return pattern.substr(0, pct) + digits + pattern.substr(k + 1);
 }
 
-GroundTruth read_kitti_poses(const std::string& path, const KittiOptions& o) {
+GroundTruth read_kitti_poses(const std::string& path_arg, const KittiOptions& o) {
   if (o.every == 0) throw UsageError("kitti-poses: --every must be at least 1");
   frame_name(o.frame_pattern, 0);  // validates the pattern
-  auto in = open_text(path);
+  const std::string path = shown(path_arg);
+  auto in = open_text(path_arg);
   std::vector<std::array<double, 12>> poses;
   std::string line;
   for (std::size_t n = 1; std::getline(in, line); ++n) {
@@ -327,7 +402,6 @@ GroundTruth read_kitti_poses(const std::string& path, const KittiOptions& o) {
       if (!parse_double(t[i], p[i])) bad_line(path, n, "'" + t[i] + "' is not a number");
     poses.push_back(p);
   }
-  if (in.bad()) throw IoError(path + ": read error");
   GroundTruth gt;
   for (std::size_t q = 0; q < poses.size(); q += o.every) {
     const std::string qname = frame_name(o.frame_pattern, q);

@@ -41,6 +41,9 @@ class GroundTruth {
   std::map<std::string, std::size_t> referenced_;
 };
 
+// Every reader below takes "-" for stdin (named "stdin" in messages), except read_oxford's folder;
+// a file that cannot be read is an IoError naming it.
+
 // formats/ground-truth.md sec. 2: the TSV. Throws FormatError("file: line N: ...").
 GroundTruth read_ground_truth_tsv(const std::string& path);
 std::string ground_truth_tsv(const GroundTruth& gt);
@@ -51,8 +54,29 @@ struct NameStyle {
   std::string suffix;
 };
 
-// `query relevant...` per line (VPR-Bench lists, tests/data/corridor/gt.txt); `#` comments.
+// `query relevant...` per line (tests/data/corridor/gt.txt; VPR-Bench lists hold indices, see
+// read_index_pairs); `#` comments. Names are taken as written (with the style around them).
 GroundTruth read_pairs(const std::string& path, const NameStyle& style = {});
+// The image names of a list, by index: entry k (0-based) is the name of index k. `path` is an
+// image list as vpr-extract reads it ("-" = stdin; one image per line, kept as written; '#' starts
+// a comment; blank lines are skipped; surrounding white space is trimmed), or a folder: its regular
+// files not starting with '.', sorted by name (byte order), each named folder/file (VPR-Bench's
+// packaged query/ and ref/ folders are indexed so).
+std::vector<std::string> read_index_names(const std::string& path);
+
+struct IndexNames {
+  std::string query_list, reference_list;        // where the names came from, for messages
+  std::vector<std::string> queries, references;  // index -> image name
+  bool drop_out_of_range = false;                // drop indices outside the lists instead of failing
+};
+struct IndexStats {
+  std::size_t dropped_queries = 0;     // lines whose query index was outside the list
+  std::size_t dropped_references = 0;  // reference indices outside the list
+};
+// `query_index relevant_index...` per line (VPR-Bench's ground_truth_new.npy as text); `#` comments.
+// Indices are 0-based into lists.queries and lists.references. An index that is not a number, is
+// outside its list (unless drop_out_of_range) or a query given twice: FormatError("file: line N: ...").
+GroundTruth read_index_pairs(const std::string& path, const IndexNames& lists, IndexStats* stats = nullptr);
 // `image group` per line (UKBench): every image is a query, the others of its group are good.
 GroundTruth read_groups(const std::string& path, const NameStyle& style = {});
 // An Oxford/Paris gt_files folder: *_query.txt ("oxc1_NAME x1 y1 x2 y2"), *_good/_ok/_junk.txt.

@@ -1,13 +1,27 @@
+// The figure model, its layout (line_chart) and its two renderers (SVG text, PNG through OpenCV).
 #include <vpr/eval/plot.hpp>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <limits>
 
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <vpr/core/error.hpp>
+
 namespace vpr::eval {
 
 namespace {
+
+const Colour kBlack{0, 0, 0};
+const Colour kWhite{255, 255, 255};
+const Colour kGrid{0xdd, 0xdd, 0xdd};
+
+// ---- SVG ----------------------------------------------------------------------------------------
 
 std::string xml(const std::string& s) {
   std::string o;
@@ -27,16 +41,135 @@ std::string xml(const std::string& s) {
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wformat-nonliteral"
 std::string fmt(const char* f, double a, double b = 0, double c = 0, double d = 0) {
-  char buf[128];
+  char buf[256];
   std::snprintf(buf, sizeof buf, f, a, b, c, d);
   return buf;
 }
 #pragma GCC diagnostic pop
 
+std::string svg_colour(const Colour& c) {
+  if (c == kBlack) return "black";
+  if (c == kWhite) return "white";
+  char buf[8];
+  std::snprintf(buf, sizeof buf, "#%02x%02x%02x", c.r, c.g, c.b);
+  return buf;
+}
+
+std::string svg_width(double w) { return w == 1 ? std::string() : fmt(" stroke-width=\"%g\"", w); }
+
+struct SvgWriter {
+  std::string& o;
+  void operator()(const RectPrim& p) const {
+    o += fmt("<rect x=\"%g\" y=\"%g\" width=\"%g\" height=\"%g\"", p.x, p.y, p.w, p.h);
+    o += " fill=\"" + (p.fill ? svg_colour(*p.fill) : std::string("none")) + "\"";
+    if (p.stroke) o += " stroke=\"" + svg_colour(*p.stroke) + "\"";
+    o += "/>\n";
+  }
+  void operator()(const LinePrim& p) const {
+    o += fmt("<line x1=\"%g\" y1=\"%g\" x2=\"%g\" y2=\"%g\"", p.x1, p.y1, p.x2, p.y2) + svg_width(p.width) + " stroke=\"" +
+         svg_colour(p.colour) + "\"/>\n";
+  }
+  void operator()(const PolylinePrim& p) const {
+    std::string pts;
+    for (const auto& [x, y] : p.points) pts += fmt("%.2f,%.2f ", x, y);
+    o += "<polyline fill=\"none\"" + svg_width(p.width) + " stroke=\"" + svg_colour(p.colour) + "\" points=\"" + pts + "\"/>\n";
+  }
+  void operator()(const CirclePrim& p) const {
+    o += fmt("<circle cx=\"%.2f\" cy=\"%.2f\" r=\"%g\"", p.cx, p.cy, p.r) + " fill=\"" + svg_colour(p.fill) + "\"/>\n";
+  }
+  void operator()(const TextPrim& p) const {
+    o += fmt("<text x=\"%g\" y=\"%g\"", p.x, p.y);
+    if (p.anchor == Anchor::kMiddle) o += " text-anchor=\"middle\"";
+    if (p.anchor == Anchor::kEnd) o += " text-anchor=\"end\"";
+    o += fmt(" font-size=\"%g\"", p.size);
+    if (!(p.colour == kBlack)) o += " fill=\"" + svg_colour(p.colour) + "\"";
+    if (p.vertical) o += fmt(" transform=\"rotate(-90 %g %g)\"", p.x, p.y);
+    o += '>';
+    o += xml(p.text);
+    o += "</text>\n";
+  }
+};
+
+// ---- PNG ----------------------------------------------------------------------------------------
+
+constexpr int kShift = 4;  // sub-pixel bits of OpenCV's drawing coordinates
+constexpr double kOne = 1 << kShift;
+
+cv::Scalar bgr(const Colour& c) { return {static_cast<double>(c.b), static_cast<double>(c.g), static_cast<double>(c.r)}; }
+
+struct PngWriter {
+  cv::Mat& img;
+  double s;  // output pixels per figure pixel
+
+  cv::Point at(double x, double y) const {
+    return {static_cast<int>(std::lround(x * s * kOne)), static_cast<int>(std::lround(y * s * kOne))};
+  }
+  int thick(double w) const { return std::max(1, static_cast<int>(std::lround(w * s))); }
+
+  void operator()(const RectPrim& p) const {
+    const cv::Point a = at(p.x, p.y), b = at(p.x + p.w, p.y + p.h);
+    if (p.fill) cv::rectangle(img, a, b, bgr(*p.fill), cv::FILLED, cv::LINE_8, kShift);
+    if (p.stroke) cv::rectangle(img, a, b, bgr(*p.stroke), thick(1), cv::LINE_AA, kShift);
+  }
+  void operator()(const LinePrim& p) const {
+    cv::line(img, at(p.x1, p.y1), at(p.x2, p.y2), bgr(p.colour), thick(p.width), cv::LINE_AA, kShift);
+  }
+  void operator()(const PolylinePrim& p) const {
+    if (p.points.empty()) return;
+    std::vector<cv::Point> pts;
+    pts.reserve(p.points.size());
+    for (const auto& [x, y] : p.points) pts.push_back(at(x, y));
+    if (pts.size() == 1) pts.push_back(pts[0]);
+    cv::polylines(img, pts, false, bgr(p.colour), thick(p.width), cv::LINE_AA, kShift);
+  }
+  void operator()(const CirclePrim& p) const {
+    cv::circle(img, at(p.cx, p.cy), static_cast<int>(std::lround(p.r * s * kOne)), bgr(p.fill), cv::FILLED, cv::LINE_AA, kShift);
+  }
+  void operator()(const TextPrim& p) const {
+    std::string text = p.text;
+    for (char& c : text)
+      if (static_cast<unsigned char>(c) < 32 || static_cast<unsigned char>(c) > 126) c = '?';
+    if (text.empty()) return;
+    const int face = cv::FONT_HERSHEY_SIMPLEX;
+    // Hershey glyphs are drawn at about 0.7 of the em of an SVG font of the same size.
+    const int thickness = p.size * s >= 30 ? 2 : 1;
+    const double fs = cv::getFontScaleFromHeight(face, static_cast<int>(std::lround(p.size * s * 0.72)), thickness);
+    int baseline = 0;
+    const cv::Size ts = cv::getTextSize(text, face, fs, thickness, &baseline);
+    const double shift = p.anchor == Anchor::kStart ? 0 : p.anchor == Anchor::kMiddle ? ts.width / 2.0 : ts.width;
+    const int pad = thickness + 1;
+    if (!p.vertical) {
+      const cv::Point org(static_cast<int>(std::lround(p.x * s - shift)), static_cast<int>(std::lround(p.y * s)));
+      cv::putText(img, text, org, face, fs, bgr(p.colour), thickness, cv::LINE_AA);
+      return;
+    }
+    // Draw horizontally into a white patch, turn it a quarter anticlockwise, and darken the figure
+    // with it (min), so that what lies under the patch's white stays.
+    cv::Mat patch(ts.height + baseline + 2 * pad, ts.width + 2 * pad, CV_8UC3, cv::Scalar(255, 255, 255));
+    cv::putText(patch, text, cv::Point(pad, pad + ts.height), face, fs, bgr(p.colour), thickness, cv::LINE_AA);
+    cv::Mat turned;
+    cv::rotate(patch, turned, cv::ROTATE_90_COUNTERCLOCKWISE);
+    // The patch's baseline row (pad + height) becomes that column; its column u becomes row width-1-u.
+    const int left = static_cast<int>(std::lround(p.x * s)) - (pad + ts.height);
+    const int top = static_cast<int>(std::lround(p.y * s + shift)) - (turned.rows - 1 - pad);
+    const cv::Rect want(left, top, turned.cols, turned.rows);
+    const cv::Rect clip = want & cv::Rect(0, 0, img.cols, img.rows);
+    if (clip.empty()) return;
+    cv::Mat dst = img(clip);
+    cv::min(dst, turned(cv::Rect(clip.x - left, clip.y - top, clip.width, clip.height)), dst);
+  }
+};
+
 }  // namespace
 
-std::string svg_plot(const std::vector<Series>& series, const std::string& title, const std::string& x_label,
-                     const std::string& y_label, bool unit_square) {
+Colour series_colour(std::size_t i) {
+  static const Colour palette[] = {{0x1f, 0x77, 0xb4}, {0xd6, 0x27, 0x28}, {0x2c, 0xa0, 0x2c}, {0xff, 0x7f, 0x0e},
+                                   {0x94, 0x67, 0xbd}, {0x8c, 0x56, 0x4b}, {0xe3, 0x77, 0xc2}, {0x17, 0xbe, 0xcf}};
+  return palette[i % (sizeof palette / sizeof *palette)];
+}
+
+Figure line_chart(const std::vector<Series>& series, const std::string& title, const std::string& x_label,
+                  const std::string& y_label, bool unit_square) {
   const double W = 720, H = 540, L = 80, R = 200, T = 50, B = 70;
   double x0 = 0, x1 = 1, y0 = 0, y1 = 1;
   if (!unit_square) {
@@ -54,36 +187,93 @@ std::string svg_plot(const std::vector<Series>& series, const std::string& title
   const double pw = W - L - R, ph = H - T - B;
   auto px = [&](double x) { return L + (x - x0) / (x1 - x0) * pw; };
   auto py = [&](double y) { return T + ph - (y - y0) / (y1 - y0) * ph; };
-  static const char* colours[] = {"#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf"};
-  std::string o = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n";
-  o += fmt("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"%g\" height=\"%g\" viewBox=\"0 0 %g %g\" font-family=\"sans-serif\">\n", W, H, W, H);
-  o += "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
-  o += fmt("<text x=\"%g\" y=\"30\" text-anchor=\"middle\" font-size=\"16\">", L + pw / 2) + xml(title) + "</text>\n";
-  o += fmt("<rect x=\"%g\" y=\"%g\" width=\"%g\" height=\"%g\" fill=\"none\" stroke=\"black\"/>\n", L, T, pw, ph);
+  auto tick = [](double v) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.3g", v);
+    return std::string(buf);
+  };
+
+  Figure f;
+  f.width = W;
+  f.height = H;
+  auto& it = f.items;
+  it.push_back(RectPrim{0, 0, W, H, kWhite, std::nullopt});
+  it.push_back(TextPrim{L + pw / 2, 30, title, 16, Anchor::kMiddle, false, kBlack});
+  it.push_back(RectPrim{L, T, pw, ph, std::nullopt, kBlack});
   for (int i = 0; i <= 5; ++i) {
     const double xv = x0 + (x1 - x0) * i / 5, yv = y0 + (y1 - y0) * i / 5;
-    o += fmt("<line x1=\"%g\" y1=\"%g\" x2=\"%g\" y2=\"%g\" stroke=\"#ddd\"/>\n", px(xv), T, px(xv), T + ph);
-    o += fmt("<line x1=\"%g\" y1=\"%g\" x2=\"%g\" y2=\"%g\" stroke=\"#ddd\"/>\n", L, py(yv), L + pw, py(yv));
-    o += fmt("<text x=\"%g\" y=\"%g\" text-anchor=\"middle\" font-size=\"12\">%.3g</text>\n", px(xv), T + ph + 18, xv);
-    o += fmt("<text x=\"%g\" y=\"%g\" text-anchor=\"end\" font-size=\"12\">%.3g</text>\n", L - 6, py(yv) + 4, yv);
+    it.push_back(LinePrim{px(xv), T, px(xv), T + ph, kGrid, 1});
+    it.push_back(LinePrim{L, py(yv), L + pw, py(yv), kGrid, 1});
+    it.push_back(TextPrim{px(xv), T + ph + 18, tick(xv), 12, Anchor::kMiddle, false, kBlack});
+    it.push_back(TextPrim{L - 6, py(yv) + 4, tick(yv), 12, Anchor::kEnd, false, kBlack});
   }
-  o += fmt("<text x=\"%g\" y=\"%g\" text-anchor=\"middle\" font-size=\"14\">", L + pw / 2, H - 25) + xml(x_label) + "</text>\n";
-  o += fmt("<text x=\"20\" y=\"%g\" text-anchor=\"middle\" font-size=\"14\" transform=\"rotate(-90 20 %g)\">", T + ph / 2, T + ph / 2) +
-       xml(y_label) + "</text>\n";
+  // The grid is painted over the frame's edges: draw the frame again on top.
+  it.push_back(RectPrim{L, T, pw, ph, std::nullopt, kBlack});
+  it.push_back(TextPrim{L + pw / 2, H - 25, x_label, 14, Anchor::kMiddle, false, kBlack});
+  it.push_back(TextPrim{20, T + ph / 2, y_label, 14, Anchor::kMiddle, true, kBlack});
   for (std::size_t i = 0; i < series.size(); ++i) {
-    const char* c = colours[i % (sizeof colours / sizeof *colours)];
-    std::string pts;
-    for (const auto& [x, y] : series[i].points) pts += fmt("%.2f,%.2f ", px(x), py(y));
-    o += "<polyline fill=\"none\" stroke-width=\"2\" stroke=\"" + std::string(c) + "\" points=\"" + pts + "\"/>\n";
+    const Colour c = series_colour(i);
+    PolylinePrim line{{}, c, 2};
+    for (const auto& [x, y] : series[i].points) line.points.emplace_back(px(x), py(y));
+    it.push_back(std::move(line));
     if (!unit_square)
-      for (const auto& [x, y] : series[i].points)
-        o += fmt("<circle cx=\"%.2f\" cy=\"%.2f\" r=\"3\"", px(x), py(y)) + " fill=\"" + c + "\"/>\n";
+      for (const auto& [x, y] : series[i].points) it.push_back(CirclePrim{px(x), py(y), 3, c});
     const double ly = T + 12 + 20 * static_cast<double>(i);
-    o += fmt("<line x1=\"%g\" y1=\"%g\" x2=\"%g\" y2=\"%g\" stroke-width=\"3\"", L + pw + 12, ly, L + pw + 36, ly) + " stroke=\"" + c + "\"/>\n";
-    o += fmt("<text x=\"%g\" y=\"%g\" font-size=\"12\">", L + pw + 42, ly + 4) + xml(series[i].label) + "</text>\n";
+    it.push_back(LinePrim{L + pw + 12, ly, L + pw + 36, ly, c, 3});
+    it.push_back(TextPrim{L + pw + 42, ly + 4, series[i].label, 12, Anchor::kStart, false, kBlack});
   }
+  return f;
+}
+
+std::string render_svg(const Figure& figure) {
+  std::string o = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n";
+  o += fmt("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"%g\" height=\"%g\" viewBox=\"0 0 %g %g\" font-family=\"sans-serif\">\n",
+           figure.width, figure.height, figure.width, figure.height);
+  const SvgWriter w{o};
+  for (const auto& p : figure.items) std::visit(w, p);
   o += "</svg>\n";
   return o;
+}
+
+std::vector<std::uint8_t> render_png(const Figure& figure, double scale) {
+  if (!(scale > 0) || figure.width * scale > 20000 || figure.height * scale > 20000)
+    throw UsageError("render_png: bad scale");
+  const int w = std::max(1, static_cast<int>(std::lround(figure.width * scale)));
+  const int h = std::max(1, static_cast<int>(std::lround(figure.height * scale)));
+  cv::Mat img(h, w, CV_8UC3, cv::Scalar(255, 255, 255));
+  const PngWriter pw{img, scale};
+  for (const auto& p : figure.items) std::visit(pw, p);
+  std::vector<std::uint8_t> out;
+  bool ok = false;
+  try {
+    ok = cv::imencode(".png", img, out);
+  } catch (const cv::Exception& e) {
+    throw IoError(std::string("PNG encoding failed: ") + e.what());
+  }
+  if (!ok) throw IoError("PNG encoding failed");
+  return out;
+}
+
+std::optional<PlotFormat> plot_format(const std::string& path) {
+  const auto dot = path.rfind('.');
+  const auto slash = path.rfind('/');
+  if (dot == std::string::npos || (slash != std::string::npos && dot < slash) || dot + 1 == path.size()) return std::nullopt;
+  std::string ext = path.substr(dot + 1);
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (ext == "svg") return PlotFormat::kSvg;
+  if (ext == "png") return PlotFormat::kPng;
+  return std::nullopt;
+}
+
+std::string render(const Figure& figure, PlotFormat format) {
+  if (format == PlotFormat::kSvg) return render_svg(figure);
+  const auto bytes = render_png(figure);
+  return {bytes.begin(), bytes.end()};
+}
+
+std::string svg_plot(const std::vector<Series>& series, const std::string& title, const std::string& x_label,
+                     const std::string& y_label, bool unit_square) {
+  return render_svg(line_chart(series, title, x_label, y_label, unit_square));
 }
 
 }  // namespace vpr::eval

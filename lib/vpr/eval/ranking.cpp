@@ -6,13 +6,13 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
-#include <fstream>
 #include <set>
 #include <sstream>
 #include <unordered_map>
 
 #include <vpr/core/error.hpp>
 #include <vpr/core/spec.hpp>
+#include <vpr/io/byte_io.hpp>
 
 namespace vpr::eval {
 
@@ -109,11 +109,10 @@ Ranking parse_ranking(const std::string& text, const std::string& name) {
 }
 
 Ranking read_ranking(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in || std::filesystem::is_directory(path)) throw IoError(path + ": cannot open");
-  std::ostringstream s;
-  s << in.rdbuf();
-  return parse_ranking(s.str(), path);
+  if (!io::is_std_stream(path) && std::filesystem::is_directory(path)) throw IoError(path + ": cannot open: is a folder");
+  io::ByteSource src(path);  // "-" = stdin, named "stdin" in messages
+  const auto bytes = src.read_all();
+  return parse_ranking(std::string(bytes.begin(), bytes.end()), src.name());
 }
 
 namespace {
@@ -131,12 +130,21 @@ std::string ranking_preamble(const nlohmann::json& meta) {
 }
 
 std::string ranking_lines(const QueryResult& result) {
-  const std::string tail = "\t" + shortest(result.seconds) + "\n";
-  if (result.items.empty()) return result.query + "\t0\t-\t\t" + tail;
+  // Appended piece by piece: GCC 12 warns falsely (-Wrestrict, bug 105329) on long chains of +.
+  const std::string seconds = shortest(result.seconds);
   std::string out;
+  const auto line = [&](const std::string& rank, const std::string& reference, const std::string& score,
+                        const std::string& matches) {
+    for (const std::string* field : {&result.query, &rank, &reference, &score, &matches}) {
+      out += *field;
+      out += '\t';
+    }
+    out += seconds;
+    out += '\n';
+  };
+  if (result.items.empty()) line("0", "-", "", "");
   for (const RankedItem& item : result.items)
-    out += result.query + "\t" + std::to_string(item.rank) + "\t" + item.reference + "\t" + shortest(item.score) + "\t" +
-           std::to_string(item.matches) + tail;
+    line(std::to_string(item.rank), item.reference, shortest(item.score), std::to_string(item.matches));
   return out;
 }
 

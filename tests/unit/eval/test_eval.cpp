@@ -1,7 +1,10 @@
-// AP/mAP, recall@N, the PR schedule and the ground-truth readers (formats/metrics.md, ground-truth.md).
+// AP/mAP, recall@N, the PR schedule, the ground-truth readers (formats/metrics.md, ground-truth.md)
+// and the plots (one figure model, rendered as SVG and PNG).
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -10,7 +13,11 @@
 #include <vpr/core/error.hpp>
 #include <vpr/eval/ground_truth.hpp>
 #include <vpr/eval/metrics.hpp>
+#include <vpr/eval/plot.hpp>
 #include <vpr/eval/ranking.hpp>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 using namespace vpr::eval;
 using Catch::Matchers::Contains;
@@ -221,4 +228,201 @@ TEST_CASE("readers: Holidays, ZuBuD and Paris naming") {
   CHECK(frame_name("image_0/%06d.png", 42) == "image_0/000042.png");
   CHECK_THROWS_AS(frame_name("frame.png", 1), vpr::UsageError);
   fs::remove_all(dir);
+}
+
+namespace {
+
+template <class T>
+std::vector<const T*> items_of(const Figure& f) {
+  std::vector<const T*> out;
+  for (const auto& p : f.items)
+    if (const auto* t = std::get_if<T>(&p)) out.push_back(t);
+  return out;
+}
+
+Figure two_curves() {
+  return line_chart({{"orb-bf", {{0, 1}, {0.4, 0.9}, {0.8, 0.5}, {1, 0.2}}}, {"brief-lsh", {{0, 1}, {0.3, 0.6}, {0.9, 0.3}}}},
+                    "Precision-recall: corridor, BF", "recall", "precision", true);
+}
+
+}  // namespace
+
+TEST_CASE("plot: one figure model for SVG and PNG") {
+  const Figure f = two_curves();
+  CHECK(f.width == 720);
+  CHECK(f.height == 540);
+  std::set<std::string> texts;
+  bool vertical_precision = false;
+  for (const auto* t : items_of<TextPrim>(f)) {
+    texts.insert(t->text);
+    if (t->text == "precision") vertical_precision = t->vertical;
+  }
+  for (const char* want : {"Precision-recall: corridor, BF", "recall", "precision", "orb-bf", "brief-lsh", "0", "0.2", "1"})
+    CHECK(texts.count(want) == 1);
+  CHECK(vertical_precision);
+  const auto lines = items_of<PolylinePrim>(f);
+  REQUIRE(lines.size() == 2);
+  CHECK(lines[0]->colour == series_colour(0));
+  CHECK(lines[1]->colour == series_colour(1));
+  CHECK(items_of<CirclePrim>(f).empty());  // PR curves: no markers
+  // The sweep form marks every point.
+  CHECK(items_of<CirclePrim>(line_chart({{"orb", {{0, 0.5}, {2, 0.6}, {4, 0.55}}}}, "map vs lambda", "lambda", "map", false)).size() == 3);
+
+  const std::string svg = render_svg(f);
+  CHECK(svg == svg_plot({{"orb-bf", {{0, 1}, {0.4, 0.9}, {0.8, 0.5}, {1, 0.2}}}, {"brief-lsh", {{0, 1}, {0.3, 0.6}, {0.9, 0.3}}}},
+                        "Precision-recall: corridor, BF", "recall", "precision", true));
+  CHECK_THAT(svg, Contains("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"720\" height=\"540\""));
+  CHECK_THAT(svg, Contains(">recall</text>"));
+  CHECK_THAT(svg, Contains("transform=\"rotate(-90 20 260)\">precision</text>"));
+  CHECK_THAT(svg, Contains("stroke=\"#1f77b4\" points=\"80.00,50.00 "));
+  CHECK_THAT(svg, Contains("stroke=\"#d62728\""));
+  CHECK(render(f, PlotFormat::kSvg) == svg);
+}
+
+TEST_CASE("plot: the PNG decodes, has the figure's size and every series' colour") {
+  const Figure f = two_curves();
+  const auto png = render_png(f);
+  REQUIRE(png.size() > 8);
+  CHECK(std::string(png.begin() + 1, png.begin() + 4) == "PNG");
+  const cv::Mat img = cv::imdecode(png, cv::IMREAD_COLOR);
+  REQUIRE(!img.empty());
+  CHECK(img.cols == 1440);  // twice the figure's 720 x 540
+  CHECK(img.rows == 1080);
+  CHECK(img.type() == CV_8UC3);
+  auto count = [&](const Colour& c) {
+    std::size_t n = 0;
+    for (int y = 0; y < img.rows; ++y)
+      for (int x = 0; x < img.cols; ++x) {
+        const auto& p = img.at<cv::Vec3b>(y, x);
+        if (p[0] == c.b && p[1] == c.g && p[2] == c.r) ++n;
+      }
+    return n;
+  };
+  const std::size_t white = count({255, 255, 255});
+  const auto total = static_cast<std::size_t>(img.rows) * static_cast<std::size_t>(img.cols);
+  CHECK(white < total * 98 / 100);  // not blank
+  CHECK(white > total / 2);         // but mostly background
+  CHECK(count({0, 0, 0}) > 500);    // frame and text
+  CHECK(count(series_colour(0)) > 200);
+  CHECK(count(series_colour(1)) > 200);
+  CHECK(count(series_colour(2)) == 0);  // no third series
+  // The title is drawn in the band above the plot, the y label left of the tick labels.
+  auto dark_in = [&](int x0, int y0, int x1, int y1) {
+    std::size_t n = 0;
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x) {
+        const auto& p = img.at<cv::Vec3b>(y, x);
+        if (p[0] < 128 && p[1] < 128 && p[2] < 128) ++n;
+      }
+    return n;
+  };
+  CHECK(dark_in(160, 20, 1040, 80) > 200);   // title, centred over the plot (figure x 80..520)
+  CHECK(dark_in(0, 0, 1440, 10) == 0);       // nothing at the very top
+  CHECK(dark_in(10, 440, 60, 600) > 100);    // "precision", turned, about figure (20, 260)
+  CHECK(dark_in(10, 100, 60, 350) == 0);     // ... and centred on the plot's height
+  // Same bytes through render().
+  const auto via = render(f, PlotFormat::kPng);
+  CHECK(via == std::string(png.begin(), png.end()));
+  CHECK(render_png(f, 1.0).size() < png.size());
+}
+
+TEST_CASE("plot: the format comes from the file name") {
+  CHECK(plot_format("pr.svg") == PlotFormat::kSvg);
+  CHECK(plot_format("out/pr.PNG") == PlotFormat::kPng);
+  CHECK(plot_format("pr.png") == PlotFormat::kPng);
+  CHECK_FALSE(plot_format("pr.pdf").has_value());
+  CHECK_FALSE(plot_format("pr").has_value());
+  CHECK_FALSE(plot_format("a.svg/pr").has_value());
+  CHECK_FALSE(plot_format("-").has_value());
+}
+
+TEST_CASE("readers: VPR-Bench index lists become image names") {
+  const auto dir = fs::temp_directory_path() / "vpr_test_eval_index";
+  fs::create_directories(dir);
+  { std::ofstream(dir / "q.txt") << "# queries\nquery/a.jpg\n\n  query/b.jpg  # second\nquery/c.jpg\n"; }
+  { std::ofstream(dir / "r.txt") << "ref/0.jpg\nref/1.jpg\nref/2.jpg\n"; }
+  { std::ofstream(dir / "gt.txt") << "# format: <query index> <relevant ref index> ...\n0 0 1\n1 2\n2\n"; }
+  IndexNames lists;
+  lists.query_list = (dir / "q.txt").string();
+  lists.reference_list = (dir / "r.txt").string();
+  lists.queries = read_index_names(lists.query_list);
+  lists.references = read_index_names(lists.reference_list);
+  REQUIRE(lists.queries == std::vector<std::string>{"query/a.jpg", "query/b.jpg", "query/c.jpg"});
+  const auto gt = read_index_pairs((dir / "gt.txt").string(), lists);
+  CHECK(gt.queries() == lists.queries);
+  CHECK(gt.label("query/a.jpg", "ref/1.jpg") != nullptr);
+  CHECK(gt.label("query/b.jpg", "ref/2.jpg") != nullptr);
+  CHECK(gt.positives("query/c.jpg") == 0);
+  CHECK(gt.total_positives() == 3);
+
+  const std::string bad = (dir / "bad.txt").string();
+  { std::ofstream(bad) << "0 0\n1 3\n"; }
+  CHECK_THROWS_WITH(read_index_pairs(bad, lists), Contains(bad + ": line 2: reference index 3 is outside " + lists.reference_list + " (3 names, 0..2)"));
+  { std::ofstream(bad) << "0 0\n\n3 1\n"; }
+  CHECK_THROWS_WITH(read_index_pairs(bad, lists), Contains(bad + ": line 3: query index 3 is outside"));
+  { std::ofstream(bad) << "0 x1\n"; }
+  CHECK_THROWS_WITH(read_index_pairs(bad, lists), Contains(bad + ": line 1: reference index 'x1' is not a non-negative integer"));
+  { std::ofstream(bad) << "-1 0\n"; }
+  CHECK_THROWS_WITH(read_index_pairs(bad, lists), Contains(bad + ": line 1: query index '-1'"));
+  { std::ofstream(bad) << "0 0\n0 1\n"; }
+  CHECK_THROWS_WITH(read_index_pairs(bad, lists), Contains(bad + ": line 2: query index 0 listed twice"));
+  { std::ofstream(bad) << "0 0 5\n1 1\n7 2\n"; }
+  lists.drop_out_of_range = true;
+  IndexStats stats;
+  const auto dropped = read_index_pairs(bad, lists, &stats);
+  CHECK(stats.dropped_references == 1);
+  CHECK(stats.dropped_queries == 1);
+  CHECK(dropped.queries().size() == 2);
+  CHECK(dropped.total_positives() == 2);
+
+  // A folder is indexed by its files in sorted order, hidden files left out.
+  fs::create_directories(dir / "ref");
+  for (const char* n : {"0002.jpg", "0000.jpg", ".hidden", "0001.jpg"}) std::ofstream(dir / "ref" / n) << "x";
+  fs::create_directories(dir / "ref" / "sub");
+  CHECK(read_index_names((dir / "ref").string()) ==
+        std::vector<std::string>{(dir / "ref/0000.jpg").string(), (dir / "ref/0001.jpg").string(), (dir / "ref/0002.jpg").string()});
+  { std::ofstream(dir / "tab.txt") << "a.jpg\nb\tc.jpg\n"; }
+  CHECK_THROWS_WITH(read_index_names((dir / "tab.txt").string()), Contains("tab.txt: line 2: image name contains a tab"));
+  CHECK_THROWS_AS(read_index_names((dir / "none.txt").string()), vpr::IoError);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("readers: the real GardensPointWalking list with generated name lists") {
+  const std::string file = kData + "/vprbench/GardensPointWalking_gt.txt";
+  // Independent count of the file: queries, positives and the largest reference index.
+  std::size_t queries = 0, positives = 0, max_ref = 0;
+  {
+    std::ifstream in(file);
+    for (std::string line; std::getline(in, line);) {
+      if (line.empty() || line[0] == '#') continue;
+      std::istringstream s(line);
+      std::size_t v = 0;
+      s >> v;
+      ++queries;
+      while (s >> v) {
+        ++positives;
+        max_ref = std::max(max_ref, v);
+      }
+    }
+  }
+  REQUIRE(queries == 200);
+  IndexNames lists{"q.txt", "r.txt", {}, {}, false};
+  char buf[32];
+  for (std::size_t i = 0; i < 200; ++i) {
+    std::snprintf(buf, sizeof buf, "query/Image%03zu.jpg", i);
+    lists.queries.emplace_back(buf);
+  }
+  for (std::size_t i = 0; i <= max_ref; ++i) {
+    std::snprintf(buf, sizeof buf, "ref/Image%03zu.jpg", i);
+    lists.references.emplace_back(buf);
+  }
+  const auto gt = read_index_pairs(file, lists);
+  CHECK(gt.queries().size() == queries);
+  CHECK(gt.total_positives() == positives);
+  CHECK(gt.queries()[5] == "query/Image005.jpg");
+  CHECK(gt.label("query/Image005.jpg", "ref/Image007.jpg") != nullptr);
+  CHECK(gt.label("query/Image005.jpg", "ref/Image008.jpg") == nullptr);
+  // With a list one short, the last index used fails, naming the file and its line.
+  lists.references.pop_back();
+  CHECK_THROWS_WITH(read_index_pairs(file, lists), Contains(file + ": line 202: reference index " + std::to_string(max_ref) + " is outside r.txt"));
 }
