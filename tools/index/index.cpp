@@ -27,22 +27,20 @@ int RunIndex(int argc, char** argv) {
   return tool.run(argc, argv, [&] {
     auto [method, params] = search::parse_method_spec(spec, "--method");
     tool.refuse_binary_terminal(tool.common().output);
-    std::unique_ptr<search::Index> index;
-    Header header;
+    // The first set's layout is the index's; every further set must have it too.
+    if (inputs.empty()) throw UsageError("no descriptor set to index");
+    auto first = io::open_reader(inputs.front());
+    Header header = first->header();
+    const std::unique_ptr<search::Index> index = method->create(params, header);
     std::unordered_map<std::string, std::string> seen;  // image name -> where it was first seen
     auto bar = tool.progress("vpr-index", "images");
     const auto start = std::chrono::steady_clock::now();
     std::uint64_t done = 0;
     nlohmann::json input_names = nlohmann::json::array();
-    for (const std::string& path : inputs) {
-      auto reader = io::open_reader(path);
+    for (std::size_t i = 0; i < inputs.size(); ++i) {
+      auto reader = i == 0 ? std::move(first) : io::open_reader(inputs[i]);
       input_names.push_back(reader->name());
-      if (!index) {
-        header = reader->header();
-        index = method->create(params, header);
-      } else {
-        index->check_layout(reader->header(), reader->name());
-      }
+      if (i > 0) index->check_layout(reader->header(), reader->name());
       ImageRecord record;
       for (std::uint64_t k = 0; reader->next(record); ++k) {
         const std::string where = reader->name() + " record " + std::to_string(k);
