@@ -9,7 +9,8 @@
 // the threshold must equal bf's per database image; otherwise the benchmark stops with exit status 1.
 // The ratio is OpenCV's ms per sampled frame over bf's ms on the same frames.
 //
-// Options: --frames N (454), --per-image N (1000), --sample K (25), --runs R (3, the best is kept).
+// Options: --frames N (454), --per-image N (1000), --sample K (25), --runs R (3, the best is kept),
+// --all-kernels (also the popcnt kernel, which takes minutes; by default avx2 and the best one).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -116,6 +117,8 @@ int main(int argc, char** argv) {
   const std::size_t per_image = arg(argc, argv, "--per-image", 1000);
   const std::size_t sample = std::max<std::size_t>(1, arg(argc, argv, "--sample", 25));
   const std::size_t runs = std::max<std::size_t>(1, arg(argc, argv, "--runs", 3));
+  bool all_kernels = false;
+  for (int i = 1; i < argc; ++i) all_kernels = all_kernels || std::string(argv[i]) == "--all-kernels";
   cv::setNumThreads(1);
   std::setvbuf(stdout, nullptr, _IOLBF, 0);  // progress in a log file as it happens
 
@@ -134,6 +137,7 @@ int main(int argc, char** argv) {
   const std::string before = vpr::hamming::active().name;
   for (const vpr::hamming::Kernel* k : vpr::hamming::compiled()) {
     if (!vpr::hamming::supported(*k) || std::string(k->name) == "generic") continue;
+    if (!all_kernels && std::string(k->name) != "avx2" && std::string(k->name) != before) continue;
     vpr::hamming::select(k->name);
     for (unsigned threads : {1U, 2U}) {
       Run best;

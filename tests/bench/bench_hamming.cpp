@@ -15,8 +15,12 @@
 // search calls it: once per database image of kImageRows rows, kImageQueries queries, over --images
 // distinct images, against many_to_many writing the whole kImageQueries x kImageRows matrix per image,
 // against the blocked path (detail::nearest_by_blocks over the kernel's many_to_many with the portable
-// fold) and against cv::BFMatcher(NORM_HAMMING, crossCheck = true). The mutual pairs of every kernel
-// must equal OpenCV's matches (pairs and distances) on the first images.
+// fold) and against cv::BFMatcher(NORM_HAMMING, crossCheck = true); and nearest with limit = bits / 10
+// - 2 (a match threshold, as the exact search passes it), which kernels may use to skip far pairs. The
+// data are random strings with near duplicates planted (random data have no close pairs): in every
+// image, kPlantedRows rows are copies of distinct random queries with up to limit / 2 bits flipped. The
+// mutual pairs of every kernel must equal OpenCV's matches (pairs and distances) on the first images,
+// and the limited outputs must equal the unlimited ones cut at the limit.
 //
 // Times are the calling thread's CPU time (robust on a shared machine), --wall for wall-clock time.
 // Options: --rows N (default 1048576), --queries 1,8,32,64, --bits 256,512, --images M (default 200),
@@ -59,6 +63,8 @@ constexpr std::size_t kImageRows = 1000;
 constexpr std::size_t kImageQueries = 1000;
 // Images whose mutual pairs are compared with OpenCV's cross-checked matches.
 constexpr std::size_t kCheckedImages = 5;
+// Rows per image of the nearest section that are near copies of queries (10% of the queries).
+constexpr std::size_t kPlantedRows = kImageQueries / 10;
 // Stop repeating a measurement once this much time was spent on it.
 constexpr double kMinSeconds = 0.25;
 
@@ -251,13 +257,55 @@ struct Mutual {
   bool operator==(const Mutual&) const = default;
 };
 
-// The cross-checked matches in `m`: query i and row q_arg[i] when that row's nearest query is i.
+// The cross-checked matches in `m`: query i and row q_arg[i] when that row's nearest query is i (and
+// the query has a neighbour: with a limit, q_arg[i] may be UINT32_MAX).
 std::vector<cv::DMatch> mutual_pairs(const Mutual& m) {
   std::vector<cv::DMatch> pairs;
   for (std::size_t i = 0; i < kImageQueries; ++i)
-    if (m.r_arg[m.q_arg[i]] == i)
+    if (m.q_arg[i] < kImageRows && m.r_arg[m.q_arg[i]] == i)
       pairs.emplace_back(static_cast<int>(i), static_cast<int>(m.q_arg[i]), static_cast<float>(m.q_best[i]));
   return pairs;
+}
+
+// The pairs of `pairs` with a distance <= limit.
+std::vector<cv::DMatch> within(const std::vector<cv::DMatch>& pairs, std::uint32_t limit) {
+  std::vector<cv::DMatch> w;
+  for (const cv::DMatch& p : pairs)
+    if (p.distance <= static_cast<float>(limit)) w.push_back(p);
+  return w;
+}
+
+// `m` with the contract of Kernel::nearest's limit applied: minima above it become "no neighbour".
+Mutual cut_at(Mutual m, std::uint32_t limit) {
+  constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
+  for (std::size_t i = 0; i < m.q_best.size(); ++i)
+    if (m.q_best[i] > limit) m.q_best[i] = m.q_arg[i] = kNone;
+  for (std::size_t j = 0; j < m.r_best.size(); ++j)
+    if (m.r_best[j] > limit) m.r_best[j] = m.r_arg[j] = kNone;
+  return m;
+}
+
+// Random images of kImageRows rows with near duplicates of the queries planted (see the top of the file).
+Words planted_images(const Words& q, std::size_t images, std::size_t words, std::uint32_t max_flips, std::uint64_t seed) {
+  Words db = random_strings(images * kImageRows, words, seed);
+  std::mt19937_64 rng(seed + 1);
+  std::vector<std::size_t> query(kImageQueries), row(kImageRows);
+  for (std::size_t x = 0; x < kImageQueries; ++x) query[x] = x;
+  for (std::size_t x = 0; x < kImageRows; ++x) row[x] = x;
+  for (std::size_t m = 0; m < images; ++m) {
+    std::shuffle(query.begin(), query.end(), rng);
+    std::shuffle(row.begin(), row.end(), rng);
+    for (std::size_t x = 0; x < kPlantedRows; ++x) {
+      std::uint64_t* r = db.data() + (m * kImageRows + row[x]) * words;
+      std::copy_n(q.data() + query[x] * words, words, r);
+      const std::size_t flips = rng() % (max_flips + 1);
+      for (std::size_t f = 0; f < flips; ++f) {
+        const std::size_t bit = rng() % (64 * words);
+        r[bit / 64] ^= std::uint64_t{1} << (bit % 64);
+      }
+    }
+  }
+  return db;
 }
 
 bool same_pairs(std::vector<cv::DMatch> a, std::vector<cv::DMatch> b) {
@@ -271,17 +319,19 @@ bool same_pairs(std::vector<cv::DMatch> a, std::vector<cv::DMatch> b) {
 
 // The nearest section (see the top of the file).
 void bench_nearest(const Options& opt, const std::vector<const hm::Kernel*>& kernels) {
-  std::printf("\nnearest: %zu queries x %zu rows per call (one database image), %zu images; pairs/s = (queries x rows x "
-              "images) / time;\nmatrix = many_to_many (whole matrix per image), blocked = nearest_by_blocks(many_to_many, "
-              "portable fold), ratio(cv) = nearest / BFMatcher(NORM_HAMMING, crossCheck)::match\n\n",
-              kImageQueries, kImageRows, opt.images);
-  std::printf("%5s  %-18s %12s %12s %12s %14s %9s\n", "bits", "kernel", "matrix/s", "blocked/s", "nearest/s",
-              "nearest/matrix", "ratio(cv)");
+  std::printf("\nnearest: %zu queries x %zu rows per call (one database image), %zu images, %zu rows per image near "
+              "copies of queries; pairs/s = (queries x rows x images) / time;\nmatrix = many_to_many (whole matrix per "
+              "image), blocked = nearest_by_blocks(many_to_many, portable fold), nearest = limit UINT32_MAX, limited = "
+              "limit bits/10 - 2,\nratio(cv) = nearest / BFMatcher(NORM_HAMMING, crossCheck)::match\n\n",
+              kImageQueries, kImageRows, opt.images, kPlantedRows);
+  std::printf("%5s %5s  %-18s %12s %12s %12s %12s %14s %15s %9s\n", "bits", "limit", "kernel", "matrix/s", "blocked/s",
+              "nearest/s", "limited/s", "nearest/matrix", "limited/nearest", "ratio(cv)");
   std::uint64_t seed = 1000;
   for (std::size_t bits : opt.bits) {
     const std::size_t words = vpr::words_for(bits);
-    const Words db = random_strings(opt.images * kImageRows, words, seed++);
+    const auto limit = static_cast<std::uint32_t>(bits / 10 - 2);
     const Words q = random_strings(kImageQueries, words, seed++);
+    const Words db = planted_images(q, opt.images, words, limit / 2, seed++);
     const double pairs = static_cast<double>(kImageQueries * kImageRows * opt.images);
     const auto image = [&](std::size_t m) { return db.data() + m * kImageRows * words; };
     const cv::Mat qmat = as_mat(q, 0, kImageQueries, words);
@@ -303,15 +353,16 @@ void bench_nearest(const Options& opt, const std::vector<const hm::Kernel*>& ker
 
     std::vector<std::uint32_t> matrix(kImageQueries * kImageRows);
     Mutual out;
-    const auto nearest = [&](const hm::Kernel& k, std::size_t m, Mutual& o) {
+    const auto nearest = [&](const hm::Kernel& k, std::size_t m, Mutual& o, std::uint32_t lim) {
       k.nearest(q.data(), kImageQueries, words, image(m), kImageRows, words, words, o.q_best.data(), o.q_arg.data(),
-                o.r_best.data(), o.r_arg.data());
+                o.r_best.data(), o.r_arg.data(), lim);
     };
     const auto blocked = [&](const hm::Kernel& k, std::size_t m, Mutual& o) {
       hm::detail::nearest_by_blocks(k.many_to_many, &hm::detail::fold_distances, q.data(), kImageQueries, words,
                                     image(m), kImageRows, words, words, o.q_best.data(), o.q_arg.data(), o.r_best.data(),
-                                    o.r_arg.data());
+                                    o.r_arg.data(), std::numeric_limits<std::uint32_t>::max());
     };
+    constexpr std::uint32_t kUnlimited = std::numeric_limits<std::uint32_t>::max();
     for (const hm::Kernel* k : kernels) {
       const double matrix_rate = pairs / time_best(opt.max_runs, [&] {
         for (std::size_t m = 0; m < opt.images; ++m)
@@ -321,13 +372,17 @@ void bench_nearest(const Options& opt, const std::vector<const hm::Kernel*>& ker
         for (std::size_t m = 0; m < opt.images; ++m) blocked(*k, m, out);
       });
       const double nearest_rate = pairs / time_best(opt.max_runs, [&] {
-        for (std::size_t m = 0; m < opt.images; ++m) nearest(*k, m, out);
+        for (std::size_t m = 0; m < opt.images; ++m) nearest(*k, m, out, kUnlimited);
+      });
+      const double limited_rate = pairs / time_best(opt.max_runs, [&] {
+        for (std::size_t m = 0; m < opt.images; ++m) nearest(*k, m, out, limit);
       });
 
       for (std::size_t m = 0; m < cv_pairs.size(); ++m) {
-        Mutual by_blocks;
-        nearest(*k, m, out);
+        Mutual by_blocks, limited;
+        nearest(*k, m, out, kUnlimited);
         blocked(*k, m, by_blocks);
+        nearest(*k, m, limited, limit);
         const std::string where = std::string("kernel ") + k->name + ", " + std::to_string(bits) + " bits, image " +
                                   std::to_string(m) + ": ";
         if (!(out == by_blocks)) fail(where + "nearest and nearest_by_blocks differ");
@@ -335,12 +390,22 @@ void bench_nearest(const Options& opt, const std::vector<const hm::Kernel*>& ker
         if (!same_pairs(ours, cv_pairs[m]))
           fail(where + std::to_string(ours.size()) + " mutual pairs differ from OpenCV's " +
                std::to_string(cv_pairs[m].size()) + " cross-checked matches");
+        if (!(limited == cut_at(out, limit))) fail(where + "nearest with limit " + std::to_string(limit) +
+                                                   " differs from the unlimited outputs cut at the limit");
+        const std::vector<cv::DMatch> ours_within = mutual_pairs(limited);
+        const std::vector<cv::DMatch> cv_within = within(cv_pairs[m], limit);
+        if (!same_pairs(ours_within, cv_within))
+          fail(where + std::to_string(ours_within.size()) + " mutual pairs within " + std::to_string(limit) +
+               " differ from OpenCV's " + std::to_string(cv_within.size()));
+        if (m == 0 && k == kernels.front())
+          std::printf("(image 0: %zu cross-checked matches, %zu within the limit)\n", cv_pairs[m].size(), cv_within.size());
       }
-      std::printf("%5zu  %-18s %10.3f G %10.3f G %10.3f G %13.2fx %8.1fx\n", bits, k->name, matrix_rate / 1e9,
-                  blocked_rate / 1e9, nearest_rate / 1e9, nearest_rate / matrix_rate, nearest_rate / cv_rate);
+      std::printf("%5zu %5u  %-18s %10.3f G %10.3f G %10.3f G %10.3f G %13.2fx %14.2fx %8.1fx\n", bits, limit, k->name,
+                  matrix_rate / 1e9, blocked_rate / 1e9, nearest_rate / 1e9, limited_rate / 1e9,
+                  nearest_rate / matrix_rate, limited_rate / nearest_rate, nearest_rate / cv_rate);
     }
-    std::printf("%5zu  %-18s %12s %12s %10.3f G %14s %8.1fx\n", bits, "opencv-crosscheck", "-", "-", cv_rate / 1e9, "-",
-                1.0);
+    std::printf("%5zu %5s  %-18s %12s %12s %10.3f G %12s %14s %15s %8.1fx\n", bits, "-", "opencv-crosscheck", "-", "-",
+                cv_rate / 1e9, "-", "-", "-", 1.0);
     std::fflush(stdout);
   }
 }
@@ -437,7 +502,8 @@ int main(int argc, char** argv) {
   bench_nearest(opt, kernels);
   std::printf("\nall kernels agree with OpenCV: BFMatcher's nearest distance of every query, cv::norm on the first "
               "%zu rows x all queries of every configuration, and BFMatcher's cross-checked matches of the first %zu "
-              "images\n",
+              "images (all, and those within the limit with the limited nearest, whose outputs equal the unlimited "
+              "ones cut at the limit)\n",
               std::min(opt.rows, kChunkRows), std::min(opt.images, kCheckedImages));
   return 0;
 }

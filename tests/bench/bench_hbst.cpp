@@ -58,7 +58,7 @@ std::vector<std::vector<std::uint32_t>> exact_matches(const vpr::bench::Sequence
       rb.resize(r.rows());
       ra.resize(r.rows());
       k.nearest(q.data(), nq, q.stride_words(), r.data(), r.rows(), r.stride_words(), q.stride_words(), qb.data(), qa.data(),
-                rb.data(), ra.data());
+                rb.data(), ra.data(), threshold);
       std::uint32_t c = 0;
       for (std::size_t i = 0; i < nq; ++i) c += qb[i] <= threshold ? 1U : 0U;
       per[p] = c;

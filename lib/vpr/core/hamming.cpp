@@ -201,7 +201,7 @@ void fold_distances(const std::uint32_t* d, std::size_t q0, std::size_t nq, std:
 void nearest_by_blocks(ManyToManyFn many_to_many, FoldFn fold, const std::uint64_t* queries, std::size_t nq,
                        std::size_t q_stride, const std::uint64_t* rows, std::size_t nr, std::size_t r_stride,
                        std::size_t words, std::uint32_t* q_best, std::uint32_t* q_arg, std::uint32_t* r_best,
-                       std::uint32_t* r_arg) {
+                       std::uint32_t* r_arg, std::uint32_t limit) {
   std::fill_n(q_best, nq, kNone);
   std::fill_n(q_arg, nq, kNone);
   std::fill_n(r_best, nr, kNone);
@@ -221,6 +221,14 @@ void nearest_by_blocks(ManyToManyFn many_to_many, FoldFn fold, const std::uint64
       fold(d, q0, qn, j0, c, q_best, q_arg, r_best, r_arg);
     }
   }
+  // A minimum above the limit means that every distance of that query (row) is above it.
+  if (limit == kNone) return;
+  const auto cut = [limit](std::uint32_t* best, std::uint32_t* arg, std::size_t n) {
+    for (std::size_t x = 0; x < n; ++x)
+      if (best[x] > limit) best[x] = arg[x] = kNone;
+  };
+  cut(q_best, q_arg, nq);
+  cut(r_best, r_arg, nr);
 }
 
 const Kernel& kernel_from_env_value(const char* value) {

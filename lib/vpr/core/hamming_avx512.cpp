@@ -11,7 +11,9 @@
 //
 // nearest runs the same loops but keeps, instead of writing the distances, running minima of keys
 // distance << 16 | index (see nearest_impl); an unsigned minimum of keys breaks ties to the lowest
-// index on its own.
+// index on its own. With a limit well below the typical distance it prunes: after a prefix of the
+// words, a tile whose 16 partial distances to the query all exceed the limit is skipped for that query
+// (one compare per group of 8 rows and one KORTESTW), which at 256 bits and limit 23 halves the time.
 //
 // Every function that may execute AVX-512 instructions carries the target attribute below and lives
 // in an anonymous namespace; nothing here is compiled with file-wide flags.
@@ -132,24 +134,46 @@ VPR_INLINE_AVX512 void transpose_rows(const std::uint64_t* base, std::size_t lan
   for (std::size_t w0 = 0; w0 < words; w0 += 8) transpose_chunk(base, lane_stride, w0, std::min<std::size_t>(8, words - w0), words, t);
 }
 
-// Distances from one query to the 16 rows of the transposed tile t (t[0, n): even rows, t[n, 2n): odd
-// rows), as 16 consecutive 32-bit values. With kW != 0 the query words come broadcast in qv (kept in
-// registers across tiles), else they are broadcast from q here.
+// Adds the distances over words [w0, w1) from one query to the 16 rows of the transposed tile t (t[0, n):
+// even rows, t[n, 2n): odd rows) to sa (the even rows, one per 64-bit lane) and sb (the odd rows). With
+// kW != 0 the query words come broadcast in qv (kept in registers across tiles), else they are
+// broadcast from q here.
+template <std::size_t kW>
+VPR_INLINE_AVX512 void tile_sums(const __m512i* t, const __m512i* qv, const std::uint64_t* q, std::size_t n,
+                                 std::size_t w0, std::size_t w1, __m512i& sa, __m512i& sb) {
+#pragma GCC unroll 4
+  for (std::size_t w = w0; w < w1; ++w) {
+    const __m512i qw = kW != 0 ? qv[w] : _mm512_set1_epi64(static_cast<long long>(q[w]));
+    sa = _mm512_add_epi64(sa, _mm512_popcnt_epi64(_mm512_xor_si512(t[w], qw)));
+    sb = _mm512_add_epi64(sb, _mm512_popcnt_epi64(_mm512_xor_si512(t[n + w], qw)));
+  }
+}
+
+// The 16 row distances of tile_sums as 16 consecutive 32-bit values. Sums are far below 2^32: dword 2k
+// of the result (row 2k) is the low half of sa's lane k, dword 2k+1 (row 2k+1) the low half of sb's
+// lane k; one VPERMT2D interleaves them.
+VPR_INLINE_AVX512 __m512i interleave_sums(__m512i sa, __m512i sb) {
+  return _mm512_permutex2var_epi32(sa, _mm512_setr_epi32(0, 16, 2, 18, 4, 20, 6, 22, 8, 24, 10, 26, 12, 28, 14, 30), sb);
+}
+
+// Distances from one query to the 16 rows of the transposed tile t (see tile_sums).
 template <std::size_t kW>
 VPR_INLINE_AVX512 __m512i tile_distances(const __m512i* t, const __m512i* qv, const std::uint64_t* q,
                                          std::size_t words) {
   const std::size_t n = kW != 0 ? kW : words;
   __m512i sa = _mm512_setzero_si512();
   __m512i sb = _mm512_setzero_si512();
-#pragma GCC unroll 4
-  for (std::size_t w = 0; w < n; ++w) {
-    const __m512i qw = kW != 0 ? qv[w] : _mm512_set1_epi64(static_cast<long long>(q[w]));
-    sa = _mm512_add_epi64(sa, _mm512_popcnt_epi64(_mm512_xor_si512(t[w], qw)));
-    sb = _mm512_add_epi64(sb, _mm512_popcnt_epi64(_mm512_xor_si512(t[n + w], qw)));
-  }
-  // Sums are far below 2^32: dword 2k of the result (row 2k) is the low half of sa's lane k, dword
-  // 2k+1 (row 2k+1) the low half of sb's lane k; one VPERMT2D interleaves them.
-  return _mm512_permutex2var_epi32(sa, _mm512_setr_epi32(0, 16, 2, 18, 4, 20, 6, 22, 8, 24, 10, 26, 12, 28, 14, 30), sb);
+  tile_sums<kW>(t, qv, q, n, 0, n, sa, sb);
+  return interleave_sums(sa, sb);
+}
+
+// True if some 64-bit lane of sa or sb (partial sums of tile_sums) is <= the limit (broadcast to 32-bit
+// lanes in lim): one compare per group of 8 rows and one KORTESTW. The sums are below 2^32, so the
+// compares look at the low dwords only (mask 0x5555); they give 16-bit masks directly, where 8-bit
+// masks of 64-bit compares would go through general registers to be widened (no AVX512DQ KORTESTB).
+VPR_INLINE_AVX512 bool any_within(__m512i sa, __m512i sb, __m512i lim) {
+  constexpr __mmask16 kLow = 0x5555;
+  return _mm512_kortestz(_mm512_mask_cmple_epu32_mask(kLow, sa, lim), _mm512_mask_cmple_epu32_mask(kLow, sb, lim)) == 0;
 }
 
 // Software prefetch of the next super-tile, spread over the queries of the block so that memory
@@ -344,13 +368,35 @@ constexpr std::uint32_t kNoKey = 0xFFFFFFFFU;
 // many_to_many_impl without its output: per query, a vector of keys over the tiles of the
 // super-tile (16 lanes of distance << 16 | row), reduced horizontally once per super-tile; per tile,
 // a vector of keys over the queries of the block (distance << 16 | query), folded into r_best once the
-// block has passed over the super-tile. q_best and r_best hold keys until the end.
-template <std::size_t kW>
+// block has passed over the super-tile. q_best and r_best hold keys until the end, where a key whose
+// distance is above the limit becomes "no neighbour".
+//
+// With kFirst != 0 (pruning; 0 < kFirst < words, kFirst < kSecond < words or kSecond == 0, and limit <
+// 64 * kFirst), the distances of a query to the 16 rows of a tile over the first kFirst words, lower
+// bounds of the full distances, are compared with the limit (and again after kSecond words): if all
+// 16 exceed it, the rest of the tile is skipped for that query, and neither the query's key minimum
+// nor the tile's row keys see it. That is exact: every pair of the tile is above the limit, so it can
+// neither be a minimum <= limit nor tie with one (the minima of the queries and rows whose nearest
+// distance is <= limit, and their lowest indices, are unchanged), and a minimum that stays above the
+// limit (or at kNoKey) is reported as no neighbour either way. The zero padding rows of a partial tile
+// have all ones in the index field of their keys (they never win) and at worst prevent a skip. For the
+// same reason the horizontal minimum of a query over a super-tile is skipped when none of its keys is
+// within the limit.
+//
+// kFirst = kSecond = kDynamic (with kW = 0 only) takes the two prefixes from first_words and
+// second_words (0: no second compare).
+constexpr std::size_t kDynamic = ~std::size_t{0};
+
+template <std::size_t kW, std::size_t kFirst, std::size_t kSecond>
 VPR_TARGET_AVX512 void nearest_impl(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride,
                                     const std::uint64_t* rows, std::size_t nr, std::size_t r_stride, std::size_t words,
                                     std::uint32_t* q_best, std::uint32_t* q_arg, std::uint32_t* r_best,
-                                    std::uint32_t* r_arg) {
+                                    std::uint32_t* r_arg, std::uint32_t limit, std::size_t first_words = kFirst,
+                                    std::size_t second_words = kSecond) {
+  static_assert(kW == 0 || (kFirst != kDynamic && kSecond != kDynamic), "dynamic prefixes need kW = 0");
   const std::size_t n = kW != 0 ? kW : words;
+  const std::size_t first = kFirst == kDynamic ? first_words : kFirst;
+  const std::size_t second = kSecond == kDynamic ? second_words : kSecond;
   std::fill_n(q_best, nq, kNoKey);
   std::fill_n(r_best, nr, kNoKey);
 
@@ -359,6 +405,10 @@ VPR_TARGET_AVX512 void nearest_impl(const std::uint64_t* queries, std::size_t nq
   const __m512i* tiles = super.tiles();
   const __m512i none = _mm512_set1_epi32(-1);
   const __m512i lanes = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  const __m512i lim = _mm512_set1_epi32(static_cast<int>(limit));
+  // When pruning (then limit < 2^16), the keys whose distance is within the limit are those <= within_key.
+  const __m512i within_key = _mm512_set1_epi32(static_cast<int>((limit << 16) | 0xFFFFU));
+  constexpr bool kPrune = kFirst != 0;
   // Per tile of the super-tile: the row of each lane, all ones for the padding rows of a partial tile
   // (so that their keys never win); the smallest key over the queries of the block so far.
   alignas(64) __m512i row_index[kMaxGroup];
@@ -389,9 +439,33 @@ VPR_TARGET_AVX512 void nearest_impl(const std::uint64_t* queries, std::size_t nq
         const __m512i query_index = _mm512_set1_epi32(static_cast<int>(i));
         __m512i best = none;
         for (std::size_t g = 0; g < count; ++g) {
-          const __m512i d = _mm512_slli_epi32(tile_distances<kW>(tiles + g * 2 * n, qv, q, n), 16);
+          const __m512i* t = tiles + g * 2 * n;
+          __m512i dist;
+          if constexpr (kPrune) {
+            __m512i sa = _mm512_setzero_si512();
+            __m512i sb = _mm512_setzero_si512();
+            tile_sums<kW>(t, qv, q, n, 0, first, sa, sb);
+            if (!any_within(sa, sb, lim)) continue;
+            std::size_t w = first;
+            if constexpr (kSecond != 0) {
+              if (second != 0) {
+                tile_sums<kW>(t, qv, q, n, first, second, sa, sb);
+                if (!any_within(sa, sb, lim)) continue;
+                w = second;
+              }
+            }
+            tile_sums<kW>(t, qv, q, n, w, n, sa, sb);
+            dist = interleave_sums(sa, sb);
+          } else {
+            dist = tile_distances<kW>(t, qv, q, n);
+          }
+          const __m512i d = _mm512_slli_epi32(dist, 16);
           row_keys[g] = _mm512_min_epu32(row_keys[g], _mm512_or_si512(d, query_index));
           best = _mm512_min_epu32(best, _mm512_or_si512(d, row_index[g]));
+        }
+        if constexpr (kPrune) {
+          // Most queries have no key within the limit in a super-tile: skip the horizontal minimum then.
+          if (_mm512_cmple_epu32_mask(best, within_key) == 0) continue;
         }
         q_best[i] = std::min(q_best[i], _mm512_reduce_min_epu32(best));
       }
@@ -404,32 +478,88 @@ VPR_TARGET_AVX512 void nearest_impl(const std::uint64_t* queries, std::size_t nq
     }
   }
 
-  for (std::size_t i = 0; i < nq; ++i) {
-    q_arg[i] = q_best[i] & (kKeyed - 1);
-    q_best[i] >>= 16;
+  // Distances are below kKeyed, so a key's distance above the limit (kNoKey included, when limit <
+  // 0xFFFF) is "no neighbour"; with limit >= 0xFFFF nothing was skipped and every key is real.
+  const auto decode = [limit](std::uint32_t* best, std::uint32_t* arg, std::size_t count) {
+    for (std::size_t x = 0; x < count; ++x) {
+      const std::uint32_t key = best[x];
+      const bool within = (key >> 16) <= limit;
+      arg[x] = within ? key & (kKeyed - 1) : kNoKey;
+      best[x] = within ? key >> 16 : kNoKey;
+    }
+  };
+  decode(q_best, q_arg, nq);
+  decode(r_best, r_arg, nr);
+}
+
+// The prefix after which nearest_impl first compares with the limit: the fewest words, at least 2, of
+// at least 3.5 times as many bits as limit + 1. Unrelated strings differ in about half their bits
+// (ORB descriptors in a little less), so the prefix distances of a tile of 16 rows are then nearly
+// always all above the limit and the compare branch is well predicted: at 512 bits and limit 49, for
+// instance, a 2-word prefix (64 +- 5.7 bits apart) lets about one random tile in 12 through, a 3-word
+// one (96 +- 6.9) nearly none, which measured 1.5 times faster in all. A prefix of `words` words or
+// more leaves nothing to skip.
+constexpr std::size_t prefix_words(std::uint32_t limit) {
+  return std::max<std::size_t>(2, (7 * (std::uint64_t{limit} + 1) + 127) / 128);
+}
+
+// The second compare, where it can skip 4 words or more: after twice the first prefix.
+constexpr std::size_t second_prefix_words(std::size_t first, std::size_t words) {
+  return words >= 2 * first + 4 ? 2 * first : 0;
+}
+
+template <std::size_t kW, std::size_t kFirst>
+VPR_TARGET_AVX512 void nearest_pruned(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride,
+                                      const std::uint64_t* rows, std::size_t nr, std::size_t r_stride, std::size_t words,
+                                      std::uint32_t* q_best, std::uint32_t* q_arg, std::uint32_t* r_best,
+                                      std::uint32_t* r_arg, std::uint32_t limit) {
+  constexpr std::size_t kSecond = second_prefix_words(kFirst, kW);
+  return nearest_impl<kW, kFirst, kSecond>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best,
+                                           r_arg, limit);
+}
+
+// Fixed widths have compiled-in prefixes of 2 to 4 words (their query words stay in registers); the
+// other widths, and longer prefixes of the fixed ones, take the generic loop with run-time prefixes.
+template <std::size_t kW>
+VPR_TARGET_AVX512 void nearest_words(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride,
+                                     const std::uint64_t* rows, std::size_t nr, std::size_t r_stride, std::size_t words,
+                                     std::uint32_t* q_best, std::uint32_t* q_arg, std::uint32_t* r_best,
+                                     std::uint32_t* r_arg, std::uint32_t limit) {
+  const std::size_t first = prefix_words(limit);
+  if (first >= words)
+    return nearest_impl<kW, 0, 0>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
+  if constexpr (kW > 2) {
+    if (first == 2)
+      return nearest_pruned<kW, 2>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
   }
-  for (std::size_t j = 0; j < nr; ++j) {
-    r_arg[j] = r_best[j] & (kKeyed - 1);
-    r_best[j] >>= 16;
+  if constexpr (kW > 3) {
+    if (first == 3)
+      return nearest_pruned<kW, 3>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
   }
+  if constexpr (kW > 4) {
+    if (first == 4)
+      return nearest_pruned<kW, 4>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
+  }
+  return nearest_impl<0, kDynamic, kDynamic>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best,
+                                             r_arg, limit, first, second_prefix_words(first, words));
 }
 
 // Where keys do not fit, and for empty inputs or zero-word strings, the portable blocked path.
 VPR_TARGET_AVX512 void nearest(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride,
                                const std::uint64_t* rows, std::size_t nr, std::size_t r_stride, std::size_t words,
                                std::uint32_t* q_best, std::uint32_t* q_arg, std::uint32_t* r_best,
-                               std::uint32_t* r_arg) {
+                               std::uint32_t* r_arg, std::uint32_t limit) {
   if (nq == 0 || nr == 0 || words == 0 || nq > kKeyed || nr > kKeyed || 64 * words >= kKeyed)
     return nearest_by_blocks(&many_to_many, &fold_distances, queries, nq, q_stride, rows, nr, r_stride, words, q_best,
-                             q_arg, r_best, r_arg);
+                             q_arg, r_best, r_arg, limit);
   switch (words) {
-    case 1: return nearest_impl<1>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg);
-    case 2: return nearest_impl<2>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg);
-    case 3: return nearest_impl<3>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg);
-    case 4: return nearest_impl<4>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg);
-    case 6: return nearest_impl<6>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg);
-    case 8: return nearest_impl<8>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg);
-    default: return nearest_impl<0>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg);
+    case 1: return nearest_words<1>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
+    case 2: return nearest_words<2>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
+    case 3: return nearest_words<3>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
+    case 4: return nearest_words<4>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
+    case 6: return nearest_words<6>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
+    case 8: return nearest_words<8>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
+    default: return nearest_words<0>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
   }
 }
 

@@ -43,11 +43,12 @@ void fold_distances(const std::uint32_t* d, std::size_t q0, std::size_t nq, std:
                     std::uint32_t* q_best, std::uint32_t* q_arg, std::uint32_t* r_best, std::uint32_t* r_arg);
 // Kernel::nearest from a kernel's many_to_many: distances of blocks of queries x chunks of rows go to a
 // per-thread buffer that stays in L2 and are folded by `fold` block by block; the nq x nr matrix is
-// never held whole.
+// never held whole. The limit is applied afterwards (minima above it become UINT32_MAX): this path
+// computes every distance.
 void nearest_by_blocks(ManyToManyFn many_to_many, FoldFn fold, const std::uint64_t* queries, std::size_t nq,
                        std::size_t q_stride, const std::uint64_t* rows, std::size_t nr, std::size_t r_stride,
                        std::size_t words, std::uint32_t* q_best, std::uint32_t* q_arg, std::uint32_t* r_best,
-                       std::uint32_t* r_arg);
+                       std::uint32_t* r_arg, std::uint32_t limit);
 
 // The kernel that the environment variable value `value` asks for: best() when `value` is null or
 // empty, else the named kernel. Throws UsageError (naming VPR_HAMMING_KERNEL) if the name is unknown

@@ -125,9 +125,9 @@ VPR_TARGET_POPCNT void many_to_many(const std::uint64_t* queries, std::size_t nq
 
 void nearest(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride, const std::uint64_t* rows,
              std::size_t nr, std::size_t r_stride, std::size_t words, std::uint32_t* q_best, std::uint32_t* q_arg,
-             std::uint32_t* r_best, std::uint32_t* r_arg) {
+             std::uint32_t* r_best, std::uint32_t* r_arg, std::uint32_t limit) {
   nearest_by_blocks(&many_to_many, &fold_distances, queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg,
-                    r_best, r_arg);
+                    r_best, r_arg, limit);
 }
 
 }  // namespace

@@ -1,5 +1,6 @@
 #include <vpr/search/registry.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -29,6 +30,33 @@ nlohmann::json check_value(const Param& p, double v, const Fail& fail) {
          number_text(p.max, p.type) + "]");
   if (p.type == Param::Type::integer) return static_cast<std::int64_t>(v);
   return v;
+}
+
+bool is_number(Param::Type t) { return t == Param::Type::integer || t == Param::Type::real; }
+
+nlohmann::json default_value(const Param& p) {
+  if (p.type == Param::Type::integer) return static_cast<std::int64_t>(p.fallback);
+  if (p.type == Param::Type::real) return p.fallback;
+  return p.text_fallback;
+}
+
+// Checks a string value of a choice or text parameter.
+template <class Fail>
+nlohmann::json check_text(const Param& p, const std::string& v, const Fail& fail) {
+  if (p.type == Param::Type::choice) {
+    if (std::find(p.choices.begin(), p.choices.end(), v) == p.choices.end()) {
+      std::string list;
+      for (const auto& c : p.choices) list += (list.empty() ? "" : ", ") + c;
+      fail("is not one of " + list);
+    }
+  } else if (v.empty() && !p.text_fallback.empty()) {
+    fail("must not be empty");
+  }
+  return v;
+}
+
+std::string default_text(const Param& p) {
+  return is_number(p.type) ? number_text(p.fallback, p.type) : p.text_fallback;
 }
 
 std::string known_methods() {
@@ -68,6 +96,10 @@ std::pair<const Method*, nlohmann::json> parse_method_spec(const std::string& te
       if (q.key == key) p = &q;
     if (p == nullptr) throw UsageError(what + " " + text + ": unknown parameter '" + key + "' (" + known_params(m) + ")");
     const auto fail = [&](const std::string& why) { throw UsageError(what + " " + text + ": " + key + "=" + value + " " + why); };
+    if (!is_number(p->type)) {
+      params[key] = check_text(*p, value, fail);
+      continue;
+    }
     double v = 0;
     std::size_t used = 0;
     try {
@@ -79,8 +111,7 @@ std::pair<const Method*, nlohmann::json> parse_method_spec(const std::string& te
     params[key] = check_value(*p, v, fail);
   }
   for (const Param& p : m.params)
-    if (!params.contains(p.key))
-      params[p.key] = p.type == Param::Type::integer ? nlohmann::json(static_cast<std::int64_t>(p.fallback)) : nlohmann::json(p.fallback);
+    if (!params.contains(p.key)) params[p.key] = default_value(p);
   return {&m, params};
 }
 
@@ -90,10 +121,15 @@ nlohmann::json check_params(const Method& m, const nlohmann::json& stored, const
   for (const Param& p : m.params) {
     const auto fail = [&](const std::string& why) { throw FormatError(what + ": parameter " + p.key + " " + why); };
     if (!stored.contains(p.key)) {
-      params[p.key] = p.type == Param::Type::integer ? nlohmann::json(static_cast<std::int64_t>(p.fallback)) : nlohmann::json(p.fallback);
+      params[p.key] = default_value(p);
       continue;
     }
     const nlohmann::json& v = stored.at(p.key);
+    if (!is_number(p.type)) {
+      if (!v.is_string()) fail("is not a string");
+      params[p.key] = check_text(p, v.get<std::string>(), fail);
+      continue;
+    }
     if (!v.is_number()) fail("is not a number");
     params[p.key] = check_value(p, v.get<double>(), fail);
   }
@@ -111,7 +147,8 @@ std::string methods_help() {
     std::string spec = m.name;
     char sep = ':';
     for (const Param& p : m.params) {
-      spec += sep + p.key + "=" + number_text(p.fallback, p.type);
+      if (!is_number(p.type) && p.text_fallback.empty()) continue;  // e.g. an optional file
+      spec += sep + p.key + "=" + default_text(p);
       sep = ',';
     }
     s += (s.empty() ? "" : " | ") + spec;

@@ -15,14 +15,18 @@
 namespace vpr::search {
 
 struct Param {
-  enum class Type { integer, real };
+  // integer, real: a number in [min, max]; choice: one of `choices`; text: any non-empty string
+  // (a file name, say), or empty when the default `text_fallback` is empty.
+  enum class Type { integer, real, choice, text };
   std::string key;
   Type type = Type::integer;
-  double fallback = 0;  // default
+  double fallback = 0;  // default of integer and real
   double min = 0;       // inclusive
   double max = 0;       // inclusive
   bool min_exclusive = false;
   std::string help;
+  std::vector<std::string> choices;  // choice: the accepted values
+  std::string text_fallback;         // default of choice and text
 };
 
 struct Method {

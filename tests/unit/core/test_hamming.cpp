@@ -164,8 +164,11 @@ struct Nearest {
   std::vector<std::uint32_t> q_best, q_arg, r_best, r_arg;
 };
 
-// Kernel::nearest by its definition, from d[i][j] = naive_distance(query i, row j), i < nq, j < nr.
-Nearest naive_nearest(const std::vector<std::vector<std::uint32_t>>& d, std::size_t nq, std::size_t nr) {
+// Kernel::nearest by its definition, from d[i][j] = naive_distance(query i, row j), i < nq, j < nr: the
+// unlimited mutual nearest neighbours, then, as the contract of `limit` says, "no neighbour" for every
+// query or row whose nearest distance is above the limit.
+Nearest naive_nearest(const std::vector<std::vector<std::uint32_t>>& d, std::size_t nq, std::size_t nr,
+                      std::uint32_t limit = kNone) {
   Nearest n{std::vector<std::uint32_t>(nq, kNone), std::vector<std::uint32_t>(nq, kNone),
             std::vector<std::uint32_t>(nr, kNone), std::vector<std::uint32_t>(nr, kNone)};
   for (std::size_t i = 0; i < nq; ++i)
@@ -180,6 +183,12 @@ Nearest naive_nearest(const std::vector<std::vector<std::uint32_t>>& d, std::siz
         n.r_arg[j] = static_cast<std::uint32_t>(i);
       }
     }
+  const auto cut = [limit](std::vector<std::uint32_t>& best, std::vector<std::uint32_t>& arg) {
+    for (std::size_t x = 0; x < best.size(); ++x)
+      if (best[x] > limit) best[x] = arg[x] = kNone;
+  };
+  cut(n.q_best, n.q_arg);
+  cut(n.r_best, n.r_arg);
   return n;
 }
 
@@ -193,11 +202,12 @@ std::vector<std::vector<std::uint32_t>> naive_distances(const std::vector<Words>
 // Runs k.nearest and compares its outputs with `want`; returns a description of the first difference,
 // if any (including a write past the nq or nr entries of an output).
 std::string check_nearest(const hm::Kernel& k, const Layout& q, std::size_t nq, std::size_t q_stride, const Layout& r,
-                          std::size_t nr, std::size_t r_stride, std::size_t words, const Nearest& want) {
+                          std::size_t nr, std::size_t r_stride, std::size_t words, const Nearest& want,
+                          std::uint32_t limit = kNone) {
   Nearest got{std::vector<std::uint32_t>(nq + 1, kSentinel), std::vector<std::uint32_t>(nq + 1, kSentinel),
               std::vector<std::uint32_t>(nr + 1, kSentinel), std::vector<std::uint32_t>(nr + 1, kSentinel)};
   k.nearest(q.data, nq, q_stride, r.data, nr, r_stride, words, got.q_best.data(), got.q_arg.data(), got.r_best.data(),
-            got.r_arg.data());
+            got.r_arg.data(), limit);
   const auto diff = [](const char* what, std::vector<std::uint32_t>& g, const std::vector<std::uint32_t>& w) -> std::string {
     if (g.back() != kSentinel) return std::string(what) + ": wrote past the end";
     g.pop_back();
@@ -231,10 +241,22 @@ std::vector<Words> make_tied_strings(std::size_t words, std::size_t count, std::
   return s;
 }
 
+// The limits the nearest tests try for strings of `words` words: none, 0, small, a typical match
+// threshold (bits / 10), both sides of the limits where the AVX-512 kernel lengthens the prefix it
+// prunes on (2 words up to 35, 3 up to 53, 4 up to 72), large ones and the largest distance.
+std::vector<std::uint32_t> test_limits(std::size_t words) {
+  const auto bits = static_cast<std::uint32_t>(64 * words);
+  std::vector<std::uint32_t> l = {kNone, 0, 3, bits / 10, 35, 36, 53, 54, 72, 73, bits / 2, bits - 1, bits};
+  std::sort(l.begin(), l.end());
+  l.erase(std::unique(l.begin(), l.end()), l.end());
+  return l;
+}
+
 // Kernel::nearest of every runnable kernel against naive_nearest for the first nq queries x the first
-// nr rows, for every nq in q_sizes and nr in r_sizes, with strides of words or more.
+// nr rows, for every nq in q_sizes, nr in r_sizes and limit in `limits`, with strides of words or more.
 void check_nearest_sizes(const std::vector<Words>& queries, const std::vector<Words>& rows,
-                         const std::vector<std::size_t>& q_sizes, const std::vector<std::size_t>& r_sizes) {
+                         const std::vector<std::size_t>& q_sizes, const std::vector<std::size_t>& r_sizes,
+                         const std::vector<std::uint32_t>& limits = {kNone}) {
   const std::size_t words = rows[0].size();
   const std::vector<std::vector<std::uint32_t>> d = naive_distances(queries, rows);
   const std::vector<const hm::Kernel*> kernels = runnable_kernels();
@@ -246,15 +268,75 @@ void check_nearest_sizes(const std::vector<Words>& queries, const std::vector<Wo
       const std::size_t q_stride = words + (config / 3) % 2;
       const Layout r = lay_out(rows, nr, r_stride, config % 2);
       const Layout q = lay_out(queries, nq, q_stride, (config / 2) % 2);
-      const Nearest want = naive_nearest(d, nq, nr);
-      for (const hm::Kernel* k : kernels) {
-        INFO("kernel " << k->name << ", words " << words << ", nq " << nq << ", nr " << nr << ", query stride "
-                       << q_stride << ", row stride " << r_stride);
-        const std::string mismatch = check_nearest(*k, q, nq, q_stride, r, nr, r_stride, words, want);
-        INFO(mismatch);
-        CHECK(mismatch.empty());
+      for (const std::uint32_t limit : limits) {
+        const Nearest want = naive_nearest(d, nq, nr, limit);
+        for (const hm::Kernel* k : kernels) {
+          INFO("kernel " << k->name << ", words " << words << ", nq " << nq << ", nr " << nr << ", limit " << limit
+                         << ", query stride " << q_stride << ", row stride " << r_stride);
+          const std::string mismatch = check_nearest(*k, q, nq, q_stride, r, nr, r_stride, words, want, limit);
+          INFO(mismatch);
+          CHECK(mismatch.empty());
+        }
       }
     }
+}
+
+// Flips `count` distinct bits of s among words [w0, w1) (all of them if count is larger).
+void flip_bits(Words& s, std::size_t w0, std::size_t w1, std::size_t count, std::mt19937_64& rng) {
+  std::vector<std::size_t> bits;
+  for (std::size_t b = 64 * w0; b < 64 * w1; ++b) bits.push_back(b);
+  std::shuffle(bits.begin(), bits.end(), rng);
+  for (std::size_t x = 0; x < std::min(count, bits.size()); ++x) s[bits[x] / 64] ^= std::uint64_t{1} << (bits[x] % 64);
+}
+
+// Queries near rows for a given limit, built to expose a wrong skip of a kernel that prunes on a
+// prefix of the words: per query, by i % 8, a random string or a copy of a random row with (bit counts
+// capped at the bits available, "the prefix" = the first p words, p = 1 + (i / 8) % words, so that
+// every prefix length a kernel may choose is hit)
+//   1: `limit` bits flipped, all in the prefix (prefix distance = distance = limit: a tie at exactly
+//      the limit, which must not be skipped);
+//   2: limit + 1 bits flipped in the prefix (just above the limit everywhere);
+//   3: `limit` bits flipped after the prefix (prefix distance 0);
+//   4: the prefix kept, the rest random (close prefix, far string);
+//   5: the prefix random, the rest kept (far prefix, close rest);
+//   6: limit / 2 bits flipped anywhere, the row also copied to a later row (a tie between rows);
+//   7: one bit flipped in the last word, and the query itself copied to the next query (a tie between
+//      queries).
+// Rows and queries are otherwise random, so that most tiles have one near row among 15 far ones.
+void make_near_pairs(std::size_t words, std::size_t nq, std::size_t nr, std::uint32_t limit, std::mt19937_64& rng,
+                     std::vector<Words>& queries, std::vector<Words>& rows) {
+  rows.assign(nr, Words(words));
+  for (Words& r : rows)
+    for (std::uint64_t& w : r) w = rng();
+  queries.assign(nq, Words(words));
+  for (Words& q : queries)
+    for (std::uint64_t& w : q) w = rng();
+  const std::size_t near = std::min<std::size_t>(limit, 64 * words);
+  for (std::size_t i = 0; i < nq; ++i) {
+    const std::size_t kind = i % 8;
+    if (kind == 0) continue;  // random, or the copy made by kind 7
+    const std::size_t prefix = 1 + (i / 8) % words;
+    const auto p = static_cast<std::ptrdiff_t>(prefix);
+    Words& q = queries[i];
+    const Words random = q;
+    const std::size_t j = rng() % nr;
+    q = rows[j];
+    switch (kind) {
+      case 1: flip_bits(q, 0, prefix, near, rng); break;
+      case 2: flip_bits(q, 0, prefix, near + 1, rng); break;
+      case 3: flip_bits(q, words > prefix ? prefix : 0, words, near, rng); break;
+      case 4: std::copy(random.begin() + p, random.end(), q.begin() + p); break;
+      case 5: std::copy(random.begin(), random.begin() + p, q.begin()); break;
+      case 6:
+        flip_bits(q, 0, words, near / 2, rng);
+        if (j + 1 < nr) rows[j + 1 + rng() % (nr - j - 1)] = rows[j];
+        break;
+      default:  // 7
+        flip_bits(q, words - 1, words, 1, rng);
+        if (i + 1 < nq) queries[i + 1] = q;
+        break;
+    }
+  }
 }
 
 }  // namespace
@@ -376,6 +458,54 @@ TEST_CASE("hamming: nearest matches the naive double loop", "[hamming]") {
   }
 }
 
+TEST_CASE("hamming: nearest with a limit matches the naive double loop", "[hamming]") {
+  // The grid of the test above (fewer sizes) at every limit of test_limits.
+  const std::vector<std::size_t> sizes = {0, 1, 16, 17, 33, 300};
+  std::uint64_t seed = 300;
+  for (std::size_t words : {1UL, 2UL, 3UL, 4UL, 5UL, 6UL, 7UL, 8UL, 9UL, 12UL, 16UL, 17UL, 33UL}) {
+    SECTION("words " + std::to_string(words) + ", random") {
+      std::mt19937_64 rng(seed);
+      const std::vector<Words> rows = make_strings(64 * words, 300, rng);
+      std::vector<Words> queries = make_strings(64 * words, 300, rng);
+      queries[1] = rows[299];
+      queries[2] = rows[16];
+      check_nearest_sizes(queries, rows, sizes, sizes, test_limits(words));
+    }
+    SECTION("words " + std::to_string(words) + ", many ties") {
+      std::mt19937_64 rng(seed + 1);
+      const std::vector<Words> rows = make_tied_strings(words, 300, 3, true, rng);
+      std::vector<Words> queries = make_tied_strings(words, 300, 3, false, rng);
+      for (std::size_t i = 0; i < queries.size(); i += 7) queries[i] = rows[(i * 13) % rows.size()];
+      for (std::size_t i = 3; i < queries.size(); i += 10) queries[i] = Words(words, 0);
+      check_nearest_sizes(queries, rows, sizes, sizes, test_limits(words));
+    }
+    seed += 2;
+  }
+}
+
+TEST_CASE("hamming: nearest with a limit on near pairs (close prefixes, far prefixes, ties at the limit)", "[hamming]") {
+  // Per limit, data planted around that limit (make_near_pairs), with the limit itself and its
+  // neighbours: more queries than one AVX-512 query block and more rows than one super-tile for the
+  // wider strings.
+  std::uint64_t seed = 400;
+  for (std::size_t words : {1UL, 2UL, 3UL, 4UL, 5UL, 6UL, 8UL, 9UL, 16UL, 33UL}) {
+    for (const std::uint32_t planted : test_limits(words)) {
+      if (planted == kNone) continue;
+      SECTION("words " + std::to_string(words) + ", planted at " + std::to_string(planted)) {
+        std::mt19937_64 rng(seed);
+        std::vector<Words> queries, rows;
+        const std::size_t nq = words >= 8 ? 600 : 200;
+        make_near_pairs(words, nq, 333, planted, rng, queries, rows);
+        std::vector<std::uint32_t> limits = {planted, kNone};
+        if (planted > 0) limits.push_back(planted - 1);
+        limits.push_back(planted + 1);
+        check_nearest_sizes(queries, rows, {nq, 17}, {333, 16, 1}, limits);
+      }
+      ++seed;
+    }
+  }
+}
+
 TEST_CASE("hamming: nearest past 16-bit indices and distances", "[hamming]") {
   // The AVX-512 kernel packs a distance and an index into 16 bits each and falls back to blocks of
   // many_to_many beyond that: both sides of each limit, with the winner at an index >= 65536.
@@ -390,14 +520,15 @@ TEST_CASE("hamming: nearest past 16-bit indices and distances", "[hamming]") {
     std::vector<Words> queries = make_strings(64 * c.words, c.nq, rng);
     rows[c.nr - 1] = queries[1];
     queries[c.nq - 1] = rows[1];
-    check_nearest_sizes(queries, rows, {c.nq}, {c.nr});
+    check_nearest_sizes(queries, rows, {c.nq}, {c.nr}, {kNone, 0, static_cast<std::uint32_t>(6 * c.words)});
   }
   for (std::size_t words : {1023UL, 1024UL}) {
     // Every distance is the largest possible, 64 * words.
     INFO("words " << words << ", all distances maximal");
     const std::vector<Words> rows(17, Words(words, ~std::uint64_t{0}));
     const std::vector<Words> queries(3, Words(words, 0));
-    check_nearest_sizes(queries, rows, {3}, {17});
+    const auto bits = static_cast<std::uint32_t>(64 * words);
+    check_nearest_sizes(queries, rows, {3}, {17}, {kNone, bits, bits - 1, 0xFFFFU, 0x10000U});
   }
 }
 

@@ -75,8 +75,11 @@ class BruteForce final : public Index {
       s.r_best.resize(nr);
       s.r_arg.resize(nr);
       if (m.plain()) {
+        // Limited to the threshold: a query counts only if q_best <= threshold, and then its nearest
+        // row's r_best <= threshold too, so those minima (and r_arg) are those of the unlimited
+        // search; the kernel may skip pairs it can prove to be farther.
         m.kernel().nearest(q.data(), nq, stride, rows_.row(first), nr, stride, m.row_words(), s.q_best.data(),
-                           s.q_arg.data(), s.r_best.data(), s.r_arg.data());
+                           s.q_arg.data(), s.r_best.data(), s.r_arg.data(), options.threshold);
       } else {
         s.dist.resize(nq * nr);
         m.many_to_many(q.data(), nq, stride, rows_.row(first), nr, stride, s.dist.data(), s.tmp);

@@ -526,8 +526,8 @@ Method method() {
   m.name = "hbst";
   m.summary = "Hamming binary search tree (Schlegel & Grisetti 2018): one leaf per query descriptor, approximate, fast";
   m.params = {
-      {"leaf", Param::Type::integer, 50, 1, 1e9, false, "a leaf with at least this many descriptors is split"},
-      {"delta", Param::Type::real, 0.1, 0, 0.5, true, "a split bit's fraction of ones f must satisfy |0.5 - f| < delta"},
+      {"leaf", Param::Type::integer, 50, 1, 1e9, false, "a leaf with at least this many descriptors is split", {}, {}},
+      {"delta", Param::Type::real, 0.1, 0, 0.5, true, "a split bit's fraction of ones f must satisfy |0.5 - f| < delta", {}, {}},
   };
   m.create = [](const nlohmann::json& params, const Header& layout) -> std::unique_ptr<Index> {
     return std::make_unique<HbstIndex>(layout, static_cast<std::uint32_t>(params.at("leaf").get<std::int64_t>()),
