@@ -35,6 +35,8 @@ vpr_add_test(test_eval SOURCES unit/eval/test_eval.cpp DEPS vpr::eval vpr_testda
 vpr_add_test(test_search SOURCES unit/search/test_index.cpp unit/search/test_bf.cpp
   DEPS vpr::search vpr_testdata opencv_core opencv_features2d)
 vpr_add_test(test_hbst SOURCES unit/search/test_hbst.cpp DEPS vpr::search vpr::features vpr_testdata)
+vpr_add_test(test_bow SOURCES unit/search/test_bow.cpp DEPS vpr::search vpr::features vpr_testdata)
+vpr_add_test(test_lsh SOURCES unit/search/test_lsh.cpp DEPS vpr::search vpr::features vpr_testdata)
 vpr_add_test(test_cli
   SOURCES unit/cli/test_tool.cpp
   DEPS vpr::cli vpr_testdata)

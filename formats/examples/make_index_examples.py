@@ -681,8 +681,8 @@ def main():
     bad("empty-file.vpri", b"", "truncated", "input ends inside magic")
     bad("bad-magic.vpri", b"\x89VPRIY\r\n" + tiny_data[8:], "format", "not an index file (wrong magic bytes)")
     bad("descriptor-set-magic.vpri", b"\x89VPRDS\r\n" + tiny_data[8:], "format", "not an index file")
-    bad("newer-major.vpri", tiny_file(version=(2, 0)), "version", "2.0 is newer than this program reads (1.0)")
-    bad("newer-major-2.3.vpri", tiny_file(version=(2, 3)), "version", "2.3 is newer than this program reads (1.0)")
+    bad("newer-major.vpri", tiny_file(version=(2, 0)), "version", "2.0 is newer than this program reads (1.1)")
+    bad("newer-major-2.3.vpri", tiny_file(version=(2, 3)), "version", "2.3 is newer than this program reads (1.1)")
     bad("version-0.vpri", tiny_file(version=(0, 9)), "format", "0.9 does not exist")
     header_start = 16
     bad("truncated-preamble.vpri", tiny_data[:14], "truncated", "input ends inside header length")

@@ -53,3 +53,16 @@ set_target_properties(bench_hbst PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_B
 add_executable(bench_bf bench_bf.cpp)
 target_link_libraries(bench_bf PRIVATE vpr_bench_data vpr::search opencv_core opencv_features2d vpr_warnings)
 set_target_properties(bench_bf PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+
+# bench_lsh: multi-probe LSH on the paper's incremental protocol at KITTI scale (ms per frame,
+# completeness against bf in the same run) vs OpenCV's FLANN LSH 10/20/2 rebuilt per frame.
+add_executable(bench_lsh bench_lsh.cpp)
+target_link_libraries(bench_lsh PRIVATE vpr_bench_data vpr::search opencv_core opencv_features2d opencv_flann vpr_warnings)
+set_target_properties(bench_lsh PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+
+# bench_bow: bag of binary words on the paper's incremental protocol at KITTI scale (ms per frame with
+# a pre-trained vocabulary, vocabulary training time on 1 and 2 threads, loading a 1M-word
+# vocabulary) vs DBoW2's numbers measured on this machine kind.
+add_executable(bench_bow bench_bow.cpp)
+target_link_libraries(bench_bow PRIVATE vpr_bench_data vpr::search vpr_warnings)
+set_target_properties(bench_bow PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)

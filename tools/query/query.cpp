@@ -105,7 +105,7 @@ int RunQuery(int argc, char** argv) {
                  "match threshold as a fraction R of the augmented descriptor length D: distance < floor(R * D), "
                  "the paper's tau")
       ->capture_default_str();
-  app.add_option("--score", o.score, "image score, where a method offers several (bf: mutual, nearest; hbst: matches)");
+  app.add_option("--score", o.score, "image score, where a method offers several (bf: mutual, nearest; hbst: matches; lsh: votes; bow: vocabulary, associations)");
   app.add_option("-k,--top", o.top, "write only the K best references per query (0 = every reference that scored)")
       ->capture_default_str();
   app.add_option("--label", o.label, "name of this run in legends and tables (metadata key 'label')");

@@ -7,4 +7,7 @@ vpr_add_library(search
     registry.cpp
     bf/bf.cpp
     hbst/hbst.cpp
+    lsh/lsh.cpp
+    bow/vocabulary.cpp
+    bow/bow.cpp
   PUBLIC_DEPS vpr::io)

@@ -7,7 +7,9 @@
 #include <vpr/core/error.hpp>
 #include <vpr/core/spec.hpp>
 #include <vpr/search/bf/bf.hpp>
+#include <vpr/search/bow/bow.hpp>
 #include <vpr/search/hbst/hbst.hpp>
+#include <vpr/search/lsh/lsh.hpp>
 
 namespace vpr::search {
 
@@ -75,7 +77,7 @@ std::string known_params(const Method& m) {
 }  // namespace
 
 const std::vector<Method>& methods() {
-  static const std::vector<Method> all{bf::method(), hbst::method()};
+  static const std::vector<Method> all{bf::method(), hbst::method(), lsh::method(), bow::method()};
   return all;
 }
 
