@@ -49,11 +49,9 @@ Run incremental(const vpr::bench::Sequence& seq, unsigned threads, std::size_t s
   double total = 0, sampled = 0;
   std::size_t n_sampled = 0;
   for (std::size_t k = 0; k < seq.images.size(); ++k) {
-    const auto t0 = Clock::now();
-    auto hits = index->query(seq.images[k], opt);
-    index->add(seq.images[k]);
-    index->train();
-    const double ms = ms_since(t0);
+    vpr::bench::StepTimes step;
+    auto hits = vpr::bench::incremental_step(*index, seq.images[k], opt, step);
+    const double ms = 1e3 * (step.query + step.add + step.train);
     total += ms;
     if (k % sample == 0) {
       sampled += ms;

@@ -48,18 +48,9 @@ Result run(const vpr::bench::Sequence& seq, const std::string& spec, const std::
   o.score = score;
   o.threshold = threshold;
   Result r;
-  double tq = 0, ta = 0, tt = 0;
+  vpr::bench::StepTimes times;
   for (std::size_t f = 0; f < seq.images.size(); ++f) {
-    const double t0 = now();
-    std::vector<vpr::search::Hit> hits = index->query(seq.images[f], o);
-    const double t1 = now();
-    index->add(seq.images[f]);
-    const double t2 = now();
-    index->train();
-    const double t3 = now();
-    tq += t1 - t0;
-    ta += t2 - t1;
-    tt += t3 - t2;
+    std::vector<vpr::search::Hit> hits = vpr::bench::incremental_step(*index, seq.images[f], o, times);
     bool has_easy = false;
     for (std::size_t p = 0; p < f; ++p) has_easy = has_easy || seq.source[p] == seq.source[f];
     if (!has_easy) continue;
@@ -68,9 +59,9 @@ Result run(const vpr::bench::Sequence& seq, const std::string& spec, const std::
     if (!hits.empty() && seq.source[hits.front().image] == seq.source[f]) ++r.found;
   }
   const double n = static_cast<double>(seq.images.size());
-  r.query_ms = 1e3 * tq / n;
-  r.add_ms = 1e3 * ta / n;
-  r.train_ms = 1e3 * tt / n;
+  r.query_ms = 1e3 * times.query / n;
+  r.add_ms = 1e3 * times.add / n;
+  r.train_ms = 1e3 * times.train / n;
   r.stats = index->stats().dump();
   return r;
 }

@@ -1,6 +1,7 @@
 #include "bench_data.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -105,6 +106,23 @@ Sequence kitti_scale_sequence(std::size_t images, std::size_t per_image, std::ui
     seq.images.push_back(std::move(frame));
   }
   return seq;
+}
+
+std::vector<vpr::search::Hit> incremental_step(vpr::search::Index& index, const vpr::ImageRecord& frame,
+                                               const vpr::search::QueryOptions& options, StepTimes& times) {
+  using Clock = std::chrono::steady_clock;
+  const auto seconds = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
+  const auto t0 = Clock::now();
+  std::vector<vpr::search::Hit> hits = index.query(frame, options);
+  const auto t1 = Clock::now();
+  index.add(frame);
+  const auto t2 = Clock::now();
+  index.train();
+  const auto t3 = Clock::now();
+  times.query += seconds(t0, t1);
+  times.add += seconds(t1, t2);
+  times.train += seconds(t2, t3);
+  return hits;
 }
 
 }  // namespace vpr::bench

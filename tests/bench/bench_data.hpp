@@ -7,6 +7,7 @@
 #include <vector>
 
 #include <vpr/core/descriptor_set.hpp>
+#include <vpr/search/index.hpp>
 
 namespace vpr::bench {
 
@@ -25,5 +26,14 @@ struct Sequence {
   std::vector<std::size_t> source;  // per frame: the real image it copies (frames sharing one are "easy" pairs)
 };
 Sequence kitti_scale_sequence(std::size_t images = 454, std::size_t per_image = 1000, std::uint64_t seed = 1);
+
+// Seconds spent in each step of the paper's incremental protocol, summed over frames.
+struct StepTimes {
+  double query = 0, add = 0, train = 0;
+};
+// One frame of the protocol: query `frame` against the index, then add it, then train; the time of
+// each step is added to `times`. Returns the query's hits.
+std::vector<vpr::search::Hit> incremental_step(vpr::search::Index& index, const vpr::ImageRecord& frame,
+                                               const vpr::search::QueryOptions& options, StepTimes& times);
 
 }  // namespace vpr::bench

@@ -84,19 +84,10 @@ Result run_protocol(const vpr::bench::Sequence& seq, const std::string& spec, st
   vpr::search::QueryOptions options;
   options.threshold = threshold;
   Result r;
-  double tq = 0, ta = 0, tt = 0;
+  vpr::bench::StepTimes times;
   std::size_t next = 0;
   for (std::size_t f = 0; f < seq.images.size(); ++f) {
-    const double t0 = now();
-    const std::vector<vpr::search::Hit> hits = index->query(seq.images[f], options);
-    const double t1 = now();
-    index->add(seq.images[f]);
-    const double t2 = now();
-    index->train();
-    const double t3 = now();
-    tq += t1 - t0;
-    ta += t2 - t1;
-    tt += t3 - t2;
+    const std::vector<vpr::search::Hit> hits = vpr::bench::incremental_step(*index, seq.images[f], options, times);
     if (next < sampled.size() && sampled[next] == f) {
       const std::vector<std::uint32_t>& e = exact[next];
       for (const auto& h : hits) {
@@ -116,9 +107,9 @@ Result run_protocol(const vpr::bench::Sequence& seq, const std::string& spec, st
     }
   }
   const double n = static_cast<double>(seq.images.size());
-  r.query_ms = 1e3 * tq / n;
-  r.add_ms = 1e3 * ta / n;
-  r.train_ms = 1e3 * tt / n;
+  r.query_ms = 1e3 * times.query / n;
+  r.add_ms = 1e3 * times.add / n;
+  r.train_ms = 1e3 * times.train / n;
   r.ms = r.query_ms + r.add_ms + r.train_ms;
   r.bytes = index->memory_bytes();
   r.descriptors = index->descriptors();
