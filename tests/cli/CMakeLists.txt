@@ -24,4 +24,4 @@ vpr_cli_cases(evaluate help bad_option missing_file pipeline_corridor svg_parses
 vpr_cli_cases(docs help_matches_docs)
 vpr_cli_cases(search
   help bad_usage corridor_end_to_end pipes_and_files_agree streams_per_query layout_mismatch corrupt_index inspect_index
-  incremental)
+  incremental seed_option)

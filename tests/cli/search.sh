@@ -250,4 +250,20 @@ PYEOF
   done
 }
 
+# --seed feeds a method's seed parameter that the spec leaves at 0; a seed in the spec wins.
+case_seed_option() {
+  corridor_sets
+  vpr-index -q -m lsh --seed 7 "$WORK/ref.vprs" -o "$WORK/a.vpri" || fail "index with --seed"
+  vpr-index -q -m lsh:seed=3 --seed 7 "$WORK/ref.vprs" -o "$WORK/b.vpri" || fail "index with seed=3"
+  "$PY" - "$WORK/a.vpri" "$WORK/b.vpri" <<'PYEOF' || fail "seed parameters"
+import json, struct, sys
+def params(path):
+    b = open(path, "rb").read()
+    n = struct.unpack_from("<I", b, 12)[0]
+    return json.loads(b[16:16 + n])["params"]
+assert params(sys.argv[1])["seed"] == 7, params(sys.argv[1])
+assert params(sys.argv[2])["seed"] == 3, params(sys.argv[2])
+PYEOF
+}
+
 run_case "$@"

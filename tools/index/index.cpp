@@ -95,8 +95,7 @@ int RunIndex(int argc, char** argv) {
   return tool.run(argc, argv, [&] {
     auto [method, params] = search::parse_method_spec(spec, "--method");
     const bool bow = method->name == "bow";
-    if (bow && params.at("seed").get<std::int64_t>() == 0 && tool.common().seed != 0)
-      params["seed"] = static_cast<std::int64_t>(tool.common().seed & ((std::uint64_t{1} << 53) - 1));
+    search::apply_seed(params, tool.common().seed);
     if (train_vocabulary) {
       if (!bow) throw UsageError("--train-vocabulary needs -m bow[:k=..,levels=..], not " + method->name);
       if (!params.at("vocabulary").get<std::string>().empty())

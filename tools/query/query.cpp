@@ -132,10 +132,13 @@ int RunQuery(int argc, char** argv) {
     }
     auto reader = io::open_reader(o.input);
     const Header& qh = reader->header();
-    if (o.incremental)
-      index = search::create_index(o.method, qh);
-    else
+    if (o.incremental) {
+      auto [method, params] = search::parse_method_spec(o.method, "--method");
+      search::apply_seed(params, tool.common().seed);
+      index = method->create(params, qh);
+    } else {
       index->check_layout(qh, reader->name());
+    }
 
     search::QueryOptions opt;
     opt.threshold = threshold->count() > 0 ? o.threshold : search::threshold_from_ratio(o.ratio, qh.augmented_bits());

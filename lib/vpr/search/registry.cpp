@@ -138,6 +138,11 @@ nlohmann::json check_params(const Method& m, const nlohmann::json& stored, const
   return params;
 }
 
+void apply_seed(nlohmann::json& params, std::uint64_t seed) {
+  if (params.contains("seed") && params["seed"] == 0 && seed != 0)
+    params["seed"] = static_cast<std::int64_t>(seed & ((std::uint64_t{1} << 53) - 1));
+}
+
 std::unique_ptr<Index> create_index(const std::string& spec, const Header& layout) {
   auto [m, params] = parse_method_spec(spec, "--method");
   return m->create(params, layout);

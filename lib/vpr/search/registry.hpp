@@ -48,6 +48,10 @@ std::pair<const Method*, nlohmann::json> parse_method_spec(const std::string& sp
 // Checks stored parameters (an index file's) and fills defaults; throws FormatError naming `what`.
 nlohmann::json check_params(const Method& m, const nlohmann::json& params, const std::string& what);
 
+// A parameter `seed` that the spec left at 0 takes `seed` (the tools' --seed; 53 bits, a JSON-safe
+// integer), so that one option seeds every random choice of a run.
+void apply_seed(nlohmann::json& params, std::uint64_t seed);
+
 // An empty index of the method the spec names, for descriptors of `layout`.
 std::unique_ptr<Index> create_index(const std::string& spec, const Header& layout);
 
