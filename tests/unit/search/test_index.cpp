@@ -2,6 +2,7 @@
 #include <catch2/catch.hpp>
 
 #include <fstream>
+#include <thread>
 
 #include <vpr/core/error.hpp>
 #include <vpr/search/index_file.hpp>
@@ -140,4 +141,35 @@ TEST_CASE("search: a query layout that differs from the index's is refused namin
                              Catch::Contains(b.set.header.layout_string()));
   }
   CHECK_NOTHROW(b.index->check_layout(b.set.header, "db"));
+}
+
+TEST_CASE("search: every method answers queries from several threads as from one", "[search][threads]") {
+  // Index::query is const and documented thread-safe on an index that is not being modified.
+  test::TempDir dir;
+  for (const char* spec : {"bf", "hbst:leaf=8", "lsh:key=12", "bow:k=4,levels=3"}) {
+    INFO(spec);
+    Built b = build(spec, {256, 0, 0, 0, 0, 12, 60, 21});
+    search::save_index(*b.index, b.set.header, 0, dir.file("db.vpri"));
+    const auto loaded = search::load_index(dir.file("db.vpri"));
+    std::vector<std::vector<Hit>> want;
+    for (const auto& q : b.set.images) want.push_back(ranked(*loaded.index, q, 60));
+    std::vector<std::vector<std::vector<Hit>>> got(4);
+    std::vector<std::thread> pool;
+    for (std::size_t t = 0; t < got.size(); ++t)
+      pool.emplace_back([&, t] {
+        for (int round = 0; round < 3; ++round)
+          for (std::size_t k = 0; k < b.set.images.size(); ++k) {
+            // Each thread walks the queries in its own order (a rotation, reversed for odd threads).
+            const std::size_t n = b.set.images.size();
+            const std::size_t i = (t % 2 == 0 ? k + 5 * t : n - 1 - k + 5 * t) % n;
+            auto hits = ranked(*loaded.index, b.set.images[i], 60);
+            if (round == 2) {
+              if (got[t].empty()) got[t].resize(b.set.images.size());
+              got[t][i] = std::move(hits);
+            }
+          }
+      });
+    for (auto& th : pool) th.join();
+    for (const auto& g : got) CHECK(g == want);
+  }
 }
