@@ -31,6 +31,7 @@ foreach(table brief freak)
   set_tests_properties(patterns.${table}_table_reproduces PROPERTIES ENVIRONMENT "VPR_SRC=${PROJECT_SOURCE_DIR}" TIMEOUT 120)
 endforeach()
 vpr_add_test(test_cues SOURCES unit/cues/test_cues.cpp DEPS vpr::cues vpr::features vpr_testdata)
+vpr_add_test(test_segment SOURCES unit/segment/test_segment.cpp DEPS vpr::segment vpr_testdata)
 vpr_add_test(test_eval SOURCES unit/eval/test_eval.cpp DEPS vpr::eval vpr_testdata opencv_core opencv_imgcodecs)
 vpr_add_test(test_search SOURCES unit/search/test_index.cpp unit/search/test_bf.cpp
   DEPS vpr::search vpr_testdata opencv_core opencv_features2d)
