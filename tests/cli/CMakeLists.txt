@@ -26,3 +26,4 @@ vpr_cli_cases(search
   help bad_usage corridor_end_to_end pipes_and_files_agree streams_per_query layout_mismatch corrupt_index inspect_index
   incremental seed_option)
 vpr_cli_cases(segment help bad_usage unreadable builtin_maps onnx_model corridor_augment)
+vpr_cli_cases(experiments paper_rules_small)
