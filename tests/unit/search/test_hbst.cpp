@@ -38,18 +38,8 @@ namespace {
 
 
 
-std::vector<Hit> run(const search::Index& index, const ImageRecord& q, std::uint32_t threshold,
-                     std::size_t limit = SIZE_MAX) {
-  search::QueryOptions o;
-  o.threshold = threshold;
-  o.limit = limit;
-  auto hits = index.query(q, o);
-  search::rank_hits(hits, 0);
-  return hits;
-}
 
 
-void flip(BitMatrix& m, std::size_t r, std::size_t bit) { m.set(r, bit, !m.get(r, bit)); }
 
 // ---- the payload (formats/index.md sec. 4.2), parsed independently of the implementation ----
 
@@ -200,70 +190,9 @@ std::size_t check_tree(const Tree& t, std::size_t leaf, double delta, bool split
   return max_depth;
 }
 
-// Seeded random sets with planted copies: queries whose descriptors are exact or noisy copies of
-// database descriptors (the source image is known) and random ones.
-struct Planted {
-  ImageRecord query;
-  std::vector<int> source;  // per query descriptor: source image, or -1
-  std::vector<int> flips;   // bits flipped in the copy
-};
-
-Planted planted(const DescriptorSet& db, std::size_t n, std::uint32_t max_flips, std::mt19937_64& rng) {
-  const Header& h = db.header;
-  Planted p;
-  p.query = ImageRecord::empty_for(h);
-  p.query.name = "query";
-  p.query.descriptors.resize(n);
-  if (h.cue_bits > 0) p.query.cue_bits.resize(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    p.query.keypoints.push_back({});
-    const std::size_t s = rng() % db.images.size();
-    const ImageRecord& src = db.images[s];
-    if (i % 4 != 3 && src.size() > 0) {
-      const std::size_t r = rng() % src.size();
-      std::copy_n(src.descriptors.row(r), src.descriptors.stride_words(), p.query.descriptors.row(i));
-      if (h.cue_bits > 0) std::copy_n(src.cue_bits.row(r), src.cue_bits.stride_words(), p.query.cue_bits.row(i));
-      const int f = max_flips == 0 ? 0 : static_cast<int>(rng() % (max_flips + 1));
-      for (int k = 0; k < f; ++k) flip(p.query.descriptors, i, rng() % h.descriptor_bits);
-      p.source.push_back(static_cast<int>(s));
-      p.flips.push_back(f);
-    } else {
-      test::randomize_row(p.query.descriptors, i, rng);
-      if (h.cue_bits > 0) test::randomize_row(p.query.cue_bits, i, rng);
-      p.source.push_back(-1);
-      p.flips.push_back(0);
-    }
-  }
-  return p;
-}
 
 
-// Every reported match is real (per query descriptor, per image), counts are consistent with the
-// per-descriptor answers, and exact copies are always found.
-void check_exact(const search::Index& index, const DescriptorSet& db, const Planted& p, std::uint32_t threshold) {
-  const Header& h = db.header;
-  const std::size_t nq = p.query.size();
-  std::map<std::uint32_t, std::uint32_t> counts;
-  for (std::size_t i = 0; i < nq; ++i) {
-    const auto hits = run(index, single(h, p.query, i), threshold);
-    for (const Hit& hit : hits) {
-      REQUIRE(hit.image < db.images.size());
-      REQUIRE(hit.matches == 1);
-      const ImageRecord& r = db.images[hit.image];
-      bool real = false;
-      for (std::size_t j = 0; j < r.size() && !real; ++j) real = test::naive_search_distance(h, p.query, i, r, j) <= threshold;
-      REQUIRE(real);
-      ++counts[hit.image];
-    }
-    if (p.source[i] >= 0 && p.flips[i] == 0) REQUIRE(matches_of(hits, static_cast<std::uint32_t>(p.source[i])) == 1);
-  }
-  const auto hits = run(index, p.query, threshold);
-  REQUIRE(hits.size() == counts.size());
-  for (const Hit& hit : hits) {
-    REQUIRE(counts[hit.image] == hit.matches);
-    REQUIRE(hit.score == Approx(static_cast<double>(hit.matches) / static_cast<double>(nq)));
-  }
-}
+
 
 // Writes a payload of an explicit tree (rows of 2 words).
 struct W {
@@ -364,7 +293,7 @@ TEST_CASE("hbst: every reported match is real; planted exact copies are always f
         if (std::string(spec) != "hbst:leaf=1000") REQUIRE(index->stats()["depth"] > 3);
         std::mt19937_64 rng(seed * 7);
         const Planted p = planted(db, 40, 12, rng);
-        for (std::uint32_t t : {0U, 8U, 30U, 60U}) check_exact(*index, db, p, t);
+        for (std::uint32_t t : {0U, 8U, 30U, 60U}) check_votes_are_real(*index, db, p, t);
       }
     }
   }
@@ -584,13 +513,13 @@ TEST_CASE("hbst: incremental insertion with train() after each image", "[hbst]")
     for (const auto* index : {batch.get(), incremental.get()}) {
       for (std::uint32_t i = 0; i < db.images.size(); ++i)  // every image finds all of itself
         if (db.images[i].size() > 0) REQUIRE(matches_of(run(*index, db.images[i], 0), i) == db.images[i].size());
-      check_exact(*index, db, p, 0);
-      check_exact(*index, db, p, 12);
+      check_votes_are_real(*index, db, p, 0);
+      check_votes_are_real(*index, db, p, 12);
     }
     // Querying without train() is still exact in its (unsplit) leaves.
     auto untrained = search::create_index("hbst:leaf=6", db.header);
     for (const ImageRecord& r : db.images) untrained->add(r);
-    check_exact(*untrained, db, p, 12);
+    check_votes_are_real(*untrained, db, p, 12);
   }
 }
 
@@ -625,7 +554,7 @@ TEST_CASE("hbst: weighted cue distances are d + W x d_cue, at the threshold boun
   auto deep = build("hbst:leaf=3", db);
   std::mt19937_64 rng(31);
   const Planted p = planted(db, 50, 6, rng);
-  for (std::uint32_t t : {0U, 6U, 4U * 3U + 6U, 50U}) check_exact(*deep, db, p, t);
+  for (std::uint32_t t : {0U, 6U, 4U * 3U + 6U, 50U}) check_votes_are_real(*deep, db, p, t);
 }
 
 TEST_CASE("hbst: save and load round trip", "[hbst]") {

@@ -35,54 +35,11 @@ namespace {
 
 
 
-std::vector<Hit> run(const search::Index& index, const ImageRecord& q, std::uint32_t threshold, std::size_t limit = SIZE_MAX) {
-  search::QueryOptions o;
-  o.threshold = threshold;
-  o.limit = limit;
-  auto hits = index.query(q, o);
-  search::rank_hits(hits, 0);
-  return hits;
-}
 
 
-void flip(BitMatrix& m, std::size_t r, std::size_t bit) { m.set(r, bit, !m.get(r, bit)); }
 
 
-// Queries made of exact copies (i % 4 == 0), noisy copies and random descriptors.
-struct Planted {
-  ImageRecord query;
-  std::vector<int> source;
-  std::vector<int> flips;
-};
 
-Planted planted(const DescriptorSet& db, std::size_t n, std::uint32_t max_flips, std::mt19937_64& rng) {
-  const Header& h = db.header;
-  Planted p;
-  p.query = ImageRecord::empty_for(h);
-  p.query.name = "query";
-  p.query.descriptors.resize(n);
-  if (h.cue_bits > 0) p.query.cue_bits.resize(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    p.query.keypoints.push_back({});
-    const std::size_t s = rng() % db.images.size();
-    const ImageRecord& src = db.images[s];
-    if (i % 4 != 3 && src.size() > 0) {
-      const std::size_t r = rng() % src.size();
-      std::copy_n(src.descriptors.row(r), src.descriptors.stride_words(), p.query.descriptors.row(i));
-      if (h.cue_bits > 0) std::copy_n(src.cue_bits.row(r), src.cue_bits.stride_words(), p.query.cue_bits.row(i));
-      const int f = (i % 4 == 0 || max_flips == 0) ? 0 : static_cast<int>(rng() % (max_flips + 1));
-      for (int k = 0; k < f; ++k) flip(p.query.descriptors, i, rng() % h.descriptor_bits);
-      p.source.push_back(static_cast<int>(s));
-      p.flips.push_back(f);
-    } else {
-      test::randomize_row(p.query.descriptors, i, rng);
-      if (h.cue_bits > 0) test::randomize_row(p.query.cue_bits, i, rng);
-      p.source.push_back(-1);
-      p.flips.push_back(0);
-    }
-  }
-  return p;
-}
 
 // The exact votes: per image p < limit, the query descriptors with a descriptor of p within t (naive).
 std::vector<Hit> naive_votes(const DescriptorSet& db, const ImageRecord& q, std::uint32_t t, std::size_t limit = SIZE_MAX) {
@@ -101,32 +58,6 @@ std::vector<Hit> naive_votes(const DescriptorSet& db, const ImageRecord& q, std:
   return hits;
 }
 
-// Every reported vote is real; per-descriptor answers add up to the whole query's; exact copies are
-// always found (their key is the source's in every table).
-void check_real(const search::Index& index, const DescriptorSet& db, const Planted& p, std::uint32_t threshold) {
-  const Header& h = db.header;
-  const std::size_t nq = p.query.size();
-  std::map<std::uint32_t, std::uint32_t> counts;
-  for (std::size_t i = 0; i < nq; ++i) {
-    const auto hits = run(index, single(h, p.query, i), threshold);
-    for (const Hit& hit : hits) {
-      REQUIRE(hit.image < db.images.size());
-      REQUIRE(hit.matches == 1);
-      const ImageRecord& r = db.images[hit.image];
-      bool real = false;
-      for (std::size_t j = 0; j < r.size() && !real; ++j) real = test::naive_search_distance(h, p.query, i, r, j) <= threshold;
-      REQUIRE(real);
-      ++counts[hit.image];
-    }
-    if (p.source[i] >= 0 && p.flips[i] == 0) REQUIRE(matches_of(hits, static_cast<std::uint32_t>(p.source[i])) == 1);
-  }
-  const auto hits = run(index, p.query, threshold);
-  REQUIRE(hits.size() == counts.size());
-  for (const Hit& hit : hits) {
-    REQUIRE(counts[hit.image] == hit.matches);
-    REQUIRE(hit.score == Approx(static_cast<double>(hit.matches) / static_cast<double>(nq)));
-  }
-}
 
 // ---- files ----
 
@@ -245,7 +176,7 @@ TEST_CASE("lsh: every vote is real; planted exact copies are always found; exhau
       for (const char* spec : {"lsh", "lsh:tables=3,key=12,probe=0", "lsh:tables=2,key=6,probe=3,seed=9"}) {
         INFO("seed " << seed << " weighted bits " << weighted << " " << spec);
         auto index = build(spec, db);
-        for (std::uint32_t t : {0U, 8U, 30U, 60U}) check_real(*index, db, p, t);
+        for (std::uint32_t t : {0U, 8U, 30U, 60U}) check_votes_are_real(*index, db, p, t);
       }
       // Keys of 3 bits probed at level 3: every bucket is probed, so the votes are exactly the brute force's.
       auto all = build("lsh:tables=1,key=3,probe=3", db);
@@ -393,7 +324,7 @@ TEST_CASE("lsh: incremental adds answer as a batch build", "[lsh]") {
   test::TempDir dir;
   CHECK(split_file(saved(*inc, dir, "i")).payload == split_file(saved(*batch, dir, "b")).payload);
   // Small buckets (key 9 over ~4500 descriptors) moved and the pool compacted: still every vote real.
-  check_real(*inc, db, p, 40);
+  check_votes_are_real(*inc, db, p, 40);
 }
 
 TEST_CASE("lsh: save and load round trip", "[lsh]") {
