@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <cstring>
+#include <iostream>
 #include <map>
 #include <random>
 #include <memory>
@@ -14,6 +15,7 @@
 
 #include <vpr/core/descriptor_set.hpp>
 #include <vpr/io/byte_io.hpp>
+#include <vpr/search/index_file.hpp>
 #include <vpr/search/registry.hpp>
 
 #include "testdata.hpp"
@@ -182,6 +184,50 @@ inline void check_votes_are_real(const search::Index& index, const DescriptorSet
     REQUIRE(counts[hit.image] == hit.matches);
     REQUIRE(hit.score == Approx(static_cast<double>(hit.matches) / static_cast<double>(nq)));
   }
+}
+
+// The damage every index file must survive (file: a saved index of `db`; scratch: a path to write
+// to): cut anywhere (every 97th prefix, then every one from 40 bytes before the payload), and every
+// `flip_stride`-th payload byte flipped, all rejected; then each payload bit flipped with a recomputed
+// checksum, so that only the payload's own rules can catch it: rejected, or loaded into an index that
+// answers with real images and counts only. Prints and returns the number of those flips rejected.
+inline std::size_t check_damage(const std::string& file, const std::string& scratch, const DescriptorSet& db,
+                                std::size_t flip_stride, const std::string& label) {
+  const FileParts parts = split_file(file);
+  for (std::size_t n = 0; n < file.size(); n += (n + 40 >= parts.before.size() ? 1U : 97U)) {
+    test::write_file(scratch, file.substr(0, n));
+    INFO("cut at " << n << " of " << file.size());
+    CHECK_THROWS_AS(search::load_index(scratch), FormatError);  // TruncatedError is a FormatError
+  }
+  test::write_file(scratch, file.substr(0, parts.before.size() + parts.payload.size() / 2));
+  CHECK_THROWS_AS(search::load_index(scratch), TruncatedError);
+
+  for (std::size_t i = 0; i < parts.payload.size(); i += flip_stride) {
+    std::string bad = file;
+    bad[parts.before.size() + i] = static_cast<char>(bad[parts.before.size() + i] ^ 0x5A);
+    test::write_file(scratch, bad);
+    INFO("flipped payload byte " << i);
+    CHECK_THROWS_AS(search::load_index(scratch), FormatError);
+  }
+  std::size_t caught = 0, loaded = 0;
+  for (std::size_t i = 0; i < parts.payload.size(); ++i) {
+    std::string p = parts.payload;
+    p[i] = static_cast<char>(p[i] ^ (1 << (i % 8)));
+    test::write_file(scratch, with_payload(parts.before, p));
+    try {
+      auto l = search::load_index(scratch);
+      ++loaded;
+      for (std::uint32_t img = 0; img < db.images.size(); ++img)
+        for (const Hit& hit : run(*l.index, db.images[img], 40)) {
+          REQUIRE(hit.image < db.images.size());
+          REQUIRE(hit.matches <= db.images[img].size());
+        }
+    } catch (const FormatError&) {
+      ++caught;
+    }
+  }
+  std::cout << label << " payload bit flips with a valid checksum: " << caught << " rejected, " << loaded << " loaded\n";
+  return caught;
 }
 
 }  // namespace vpr::searchtest

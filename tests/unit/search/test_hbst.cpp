@@ -614,48 +614,10 @@ TEST_CASE("hbst: truncated and corrupted index files fail cleanly", "[hbst]") {
   const DescriptorSet db = test::random_set(shape);
   auto index = build("hbst:leaf=4", db);
   const std::string file = saved(*index, dir);
-  const FileParts parts = split_file(file);
   const std::string cut = dir.file("cut.hbst");
 
-  // Every prefix inside the payload and some before it.
-  for (std::size_t n = 0; n < file.size(); n += (n >= parts.before.size() - 40 ? 1U : 97U)) {
-    test::write_file(cut, file.substr(0, n));
-    INFO("cut at " << n << " of " << file.size());
-    CHECK_THROWS_AS(search::load_index(cut), FormatError);  // TruncatedError is a FormatError
-  }
-  test::write_file(cut, file.substr(0, parts.before.size() + parts.payload.size() / 2));
-  CHECK_THROWS_AS(search::load_index(cut), TruncatedError);
-
-  // Every byte of the payload flipped: never a crash, always a FormatError.
-  for (std::size_t i = 0; i < parts.payload.size(); i += 3) {
-    std::string bad = file;
-    bad[parts.before.size() + i] = static_cast<char>(bad[parts.before.size() + i] ^ 0x5A);
-    test::write_file(cut, bad);
-    INFO("flipped payload byte " << i);
-    CHECK_THROWS_AS(search::load_index(cut), FormatError);
-  }
-  // The same with a recomputed checksum: only the payload's own rules can catch it. None may crash;
-  // an index that loads answers queries with real matches only.
-  std::size_t caught = 0, loaded = 0;
-  for (std::size_t i = 0; i < parts.payload.size(); ++i) {
-    std::string p = parts.payload;
-    p[i] = static_cast<char>(p[i] ^ (1 << (i % 8)));
-    test::write_file(cut, with_payload(parts.before, p));
-    try {
-      auto l = search::load_index(cut);
-      ++loaded;
-      for (std::uint32_t p_img = 0; p_img < db.images.size(); ++p_img)
-        for (const Hit& hit : run(*l.index, db.images[p_img], 40)) {
-          REQUIRE(hit.image < db.images.size());
-          REQUIRE(hit.matches <= db.images[p_img].size());
-        }
-    } catch (const FormatError&) {
-      ++caught;
-    }
-  }
-  std::cout << "hbst payload bit flips with a valid checksum: " << caught << " rejected, " << loaded
-            << " loaded (flips inside descriptor rows that keep the path, or of the splittable flag)\n";
-  CHECK(caught > 0);
+  // Flips inside descriptor rows that keep the path, or of the splittable flag, still load.
+  CHECK(check_damage(file, cut, db, 3, "hbst") > 0);
 }
 
 TEST_CASE("hbst: every structural rule of the payload is checked", "[hbst]") {

@@ -379,43 +379,8 @@ TEST_CASE("lsh: truncated, corrupted and structurally wrong payloads fail cleanl
   const std::string cut = dir.file("cut.lsh");
   REQUIRE(parts.payload.size() == 12 + 3 * 5 * 4 + 8 + 16 * index->descriptors());
 
-  for (std::size_t n = 0; n < file.size(); n += (n + 40 >= parts.before.size() ? 1U : 97U)) {
-    test::write_file(cut, file.substr(0, n));
-    INFO("cut at " << n << " of " << file.size());
-    CHECK_THROWS_AS(search::load_index(cut), FormatError);
-  }
-  test::write_file(cut, file.substr(0, parts.before.size() + parts.payload.size() / 2));
-  CHECK_THROWS_AS(search::load_index(cut), TruncatedError);
-
-  for (std::size_t i = 0; i < parts.payload.size(); ++i) {
-    std::string bad = file;
-    bad[parts.before.size() + i] = static_cast<char>(bad[parts.before.size() + i] ^ 0x5A);
-    test::write_file(cut, bad);
-    INFO("flipped payload byte " << i);
-    CHECK_THROWS_AS(search::load_index(cut), FormatError);
-  }
-  // With a recomputed checksum only the payload's rules can catch a flip; none may crash, and an index
-  // that loads answers with real votes only.
-  std::size_t caught = 0, loaded = 0;
-  for (std::size_t i = 0; i < parts.payload.size(); ++i) {
-    std::string p = parts.payload;
-    p[i] = static_cast<char>(p[i] ^ (1 << (i % 8)));
-    test::write_file(cut, with_payload(parts.before, p));
-    try {
-      auto l = search::load_index(cut);
-      ++loaded;
-      for (std::uint32_t img = 0; img < db.images.size(); ++img)
-        for (const Hit& hit : run(*l.index, db.images[img], 40)) {
-          REQUIRE(hit.image < db.images.size());
-          REQUIRE(hit.matches <= db.images[img].size());
-        }
-    } catch (const FormatError&) {
-      ++caught;
-    }
-  }
-  std::cout << "lsh payload bit flips with a valid checksum: " << caught << " rejected, " << loaded
-            << " loaded (flips of valid row bits or of a position to another valid one)\n";
-  CHECK(caught > 0);
+  // Flips of valid row bits, or of a position to another valid one, still load.
+  CHECK(check_damage(file, cut, db, 1, "lsh") > 0);
 
   const auto rejects = [&](const std::string& payload, const std::string& needle) {
     INFO("expecting: " << needle);

@@ -32,6 +32,7 @@
 #include <vpr/core/error.hpp>
 #include <vpr/core/hamming.hpp>
 #include <vpr/search/payload.hpp>
+#include <vpr/search/votes.hpp>
 
 namespace vpr::search::hbst {
 
@@ -77,12 +78,9 @@ inline bool bit_of(const std::uint64_t* row, std::uint32_t bit) { return ((row[b
 // per-thread clock that only grows, so they never need resetting; counters are zeroed after each
 // query for the images that were voted for.
 struct Scratch {
-  std::vector<std::uint32_t> count;
-  std::vector<std::uint64_t> stamp;
-  std::vector<std::uint32_t> voted;
+  ImageVotes votes;
   std::vector<std::uint32_t> dist;
   std::vector<std::uint32_t> part;
-  std::uint64_t clock = 0;
 };
 
 class HbstIndex final : public Index {
@@ -284,22 +282,8 @@ std::vector<Hit> HbstIndex::query(const ImageRecord& q, const QueryOptions& opti
   if (nq == 0 || limit == 0) return {};
 
   thread_local Scratch s;
-  if (s.count.size() < limit) {
-    s.count.resize(limit, 0);
-    s.stamp.resize(limit, 0);
-  }
-  // Zeroes the counters of the voted images however the query ends.
-  struct Cleanup {
-    Scratch& s;
-    ~Cleanup() {
-      for (std::uint32_t img : s.voted) s.count[img] = 0;
-      s.voted.clear();
-    }
-  } cleanup{s};
-
-  const hamming::Kernel& kernel = metric().kernel();
+  s.votes.start(limit);
   const Metric& m = metric();
-  const bool plain = m.plain();
   const std::uint32_t threshold = options.threshold;
   for (std::size_t i = 0; i < nq; ++i) {
     const std::uint64_t* row = rows.row(i);
@@ -309,33 +293,15 @@ std::vector<Hit> HbstIndex::query(const ImageRecord& q, const QueryOptions& opti
     if (s.dist.size() < n) s.dist.resize(n);
     const std::uint64_t* e = leaf.entries.data();
     std::uint32_t* dist = s.dist.data();
-    if (plain) {
-      kernel.one_to_many(row, e + 1, n, entry_words_, row_words_, dist);
-    } else {
-      if (s.part.size() < n) s.part.resize(n);
-      const auto& segs = m.segments();
-      kernel.one_to_many(row, e + 1, n, entry_words_, segs.front().words, dist);
-      for (std::size_t k = 1; k < segs.size(); ++k) {
-        const Segment& g = segs[k];
-        kernel.one_to_many(row + g.word, e + 1 + g.word, n, entry_words_, g.words, s.part.data());
-        for (std::size_t j = 0; j < n; ++j) dist[j] += g.weight * s.part[j];
-      }
-    }
-    const std::uint64_t stamp = ++s.clock;
+    m.many_to_many(row, 1, row_words_, e + 1, n, entry_words_, dist, s.part);
+    s.votes.next_descriptor();
     for (std::size_t j = 0; j < n; ++j) {
       if (dist[j] > threshold) continue;
       const auto img = static_cast<std::uint32_t>(e[j * entry_words_]);
-      if (img >= limit || s.stamp[img] == stamp) continue;
-      s.stamp[img] = stamp;
-      if (s.count[img]++ == 0) s.voted.push_back(img);
+      if (img < limit) s.votes.vote(img);
     }
   }
-
-  std::vector<Hit> hits;
-  hits.reserve(s.voted.size());
-  for (std::uint32_t img : s.voted)
-    hits.push_back({img, static_cast<double>(s.count[img]) / static_cast<double>(nq), s.count[img]});
-  return hits;
+  return s.votes.hits(nq);
 }
 
 std::uint64_t HbstIndex::memory_bytes() const {

@@ -37,6 +37,7 @@
 #include <vpr/core/error.hpp>
 #include <vpr/core/hamming.hpp>
 #include <vpr/search/payload.hpp>
+#include <vpr/search/votes.hpp>
 
 #if defined(__linux__)
 #include <sys/mman.h>
@@ -287,24 +288,14 @@ void near_metric(const Metric& m, const std::uint64_t* q, const std::uint64_t* r
 // zeroed. Counters are zeroed after each query for the images that were voted for.
 struct Scratch {
   std::vector<std::uint64_t> seen;   // per database row: checked for the current query descriptor
-  std::vector<std::uint32_t> voted_by;  // per image: the last query descriptor that voted for it
-  std::vector<std::uint32_t> count;  // per image: votes of this query
-  std::vector<std::uint32_t> voted;  // images with count > 0
+  ImageVotes votes;
   std::vector<std::pair<std::uint32_t, std::uint32_t>> probes;  // (table, key) of one query descriptor
   std::vector<std::pair<const std::uint32_t*, std::uint32_t>> buckets;  // their non-empty buckets
   std::vector<std::uint32_t> candidates;                        // new row ids of one query descriptor
   std::vector<std::uint32_t> near;                              // those within the threshold
-  std::uint32_t clock = 0;
   void clear_seen() {
     for (std::uint32_t id : candidates) seen[id >> 6] &= ~(std::uint64_t{1} << (id & 63U));
     candidates.clear();
-  }
-  std::uint32_t tick() {
-    if (++clock == 0) {
-      std::fill(voted_by.begin(), voted_by.end(), 0);
-      clock = 1;
-    }
-    return clock;
   }
 };
 
@@ -441,17 +432,11 @@ std::vector<Hit> LshIndex::query(const ImageRecord& q, const QueryOptions& optio
   thread_local Scratch tls;
   Scratch& s = tls;
   if (s.seen.size() * 64 < rows_.rows()) s.seen.resize((rows_.rows() + 63) / 64, 0);
-  if (s.count.size() < limit) {
-    s.count.resize(limit, 0);
-    s.voted_by.resize(limit, 0);
-  }
+  s.votes.start(limit);
+  // Clears the rows' seen bits however the query ends.
   struct Cleanup {
     Scratch& s;
-    ~Cleanup() {
-      for (std::uint32_t img : s.voted) s.count[img] = 0;
-      s.voted.clear();
-      s.clear_seen();
-    }
+    ~Cleanup() { s.clear_seen(); }
   } cleanup{s};
 
   const Metric& m = metric();
@@ -460,7 +445,6 @@ std::vector<Hit> LshIndex::query(const ImageRecord& q, const QueryOptions& optio
   const std::uint32_t threshold = options.threshold;
   const std::uint32_t* image_of = image_of_.data();
   std::uint64_t* seen = s.seen.data();
-  std::uint32_t* voted_by = s.voted_by.data();
 
   // Per query descriptor: (1) the filter-positive probe keys of every table, their home slots
   // prefetched; (2) their buckets' ids, each new one (stamp) a candidate; (3) the candidates' exact
@@ -469,7 +453,6 @@ std::vector<Hit> LshIndex::query(const ImageRecord& q, const QueryOptions& optio
   const std::uint64_t* all_rows = rows_.data();
   for (std::size_t i = 0; i < nq; ++i) {
     const std::uint64_t* row = rows.row(i);
-    const std::uint32_t now = s.tick();
     s.probes.clear();
     for (std::uint32_t t = 0; t < tables_data_.size(); ++t) {
       const Table& tab = tables_data_[t];
@@ -507,19 +490,10 @@ std::vector<Hit> LshIndex::query(const ImageRecord& q, const QueryOptions& optio
       near_plain_popcnt(row, all_rows, stride, words, s.candidates.data(), s.candidates.size(), threshold, s.near);
     else
       near_metric(m, row, all_rows, stride, s.candidates.data(), s.candidates.size(), threshold, s.near);
-    for (std::uint32_t id : s.near) {
-      const std::uint32_t img = image_of[id];
-      if (voted_by[img] == now) continue;  // this query descriptor already voted for the image
-      voted_by[img] = now;
-      if (s.count[img]++ == 0) s.voted.push_back(img);
-    }
+    s.votes.next_descriptor();
+    for (std::uint32_t id : s.near) s.votes.vote(image_of[id]);
   }
-
-  std::vector<Hit> hits;
-  hits.reserve(s.voted.size());
-  for (std::uint32_t img : s.voted)
-    hits.push_back({img, static_cast<double>(s.count[img]) / static_cast<double>(nq), s.count[img]});
-  return hits;
+  return s.votes.hits(nq);
 }
 
 void LshIndex::load_payload(PayloadReader& in) {
