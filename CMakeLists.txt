@@ -11,6 +11,7 @@ endif()
 
 option(VPR_BUILD_TESTS "Build the unit, format and CLI tests" ON)
 option(VPR_BUILD_BENCHMARKS "Build the benchmarks in tests/bench" ON)
+option(VPR_BUILD_LEARNERS "Build the programs that learn the committed descriptor tables (tools/learn) and their tests" ON)
 option(VPR_WARNINGS_AS_ERRORS "Treat compiler warnings as errors" OFF)
 option(VPR_BUILD_FUZZERS "Build the libFuzzer targets in tests/fuzz (clang; see tests/fuzz/README.md)" OFF)
 # Sanitizers for every target (libraries, tools, tests, benchmarks): a comma list for
@@ -65,7 +66,8 @@ if(VPR_BUILD_BENCHMARKS)
   add_subdirectory(tests/bench)
 endif()
 
-# Exported CMake package `vpr` with targets vpr::core, vpr::io, vpr::cli.
+# Exported CMake package `vpr`: every library module (vpr::core, vpr::io, vpr::features, vpr::cues,
+# vpr::segment, vpr::search, vpr::eval, vpr::cli) and vpr_warnings, as vpr_add_library installs them.
 include(CMakePackageConfigHelpers)
 set(VPR_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/vpr)
 install(EXPORT vprTargets NAMESPACE vpr:: DESTINATION ${VPR_CMAKE_DIR} FILE vprTargets.cmake)

@@ -21,36 +21,46 @@ add_library(vpr_matching_eval STATIC support/matching_eval.cpp)
 target_include_directories(vpr_matching_eval PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
 target_link_libraries(vpr_matching_eval PUBLIC vpr::features PRIVATE vpr_warnings)
 
+# Descriptor records of the bundled real images (the corridor and ukbench fixtures of several tests).
+add_library(vpr_real_data STATIC support/real_data.cpp)
+target_include_directories(vpr_real_data PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_link_libraries(vpr_real_data PUBLIC vpr::core PRIVATE vpr::features vpr_warnings)
+target_compile_definitions(vpr_real_data PRIVATE VPR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
 vpr_add_test(test_features
   SOURCES unit/features/test_brief_freak.cpp unit/features/test_matching.cpp unit/features/test_learned.cpp
   DEPS vpr::features vpr_testdata vpr_matching_eval Threads::Threads)
-# The committed BRIEF and FREAK tables are exactly what their seeded generators make.
-foreach(table brief freak)
-  add_test(NAME patterns.${table}_table_reproduces
-    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/patterns_reproduce.sh ${table} $<TARGET_FILE:vpr-learn-freak-pairs>)
-  set_tests_properties(patterns.${table}_table_reproduces PROPERTIES ENVIRONMENT "VPR_SRC=${PROJECT_SOURCE_DIR}" TIMEOUT 120)
-endforeach()
-# The committed LDAHash models are what a full, seeded training run makes, byte for byte.
-add_test(NAME models.ldahash_reproduces
-  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/patterns_reproduce.sh ldahash $<TARGET_FILE:vpr-learn-ldahash>)
-set_tests_properties(models.ldahash_reproduces PROPERTIES ENVIRONMENT "VPR_SRC=${PROJECT_SOURCE_DIR}" TIMEOUT 600
-  PROCESSORS 2)
-# The same for the BinBoost model, and its learner on a few images (threads, options, output form).
-add_test(NAME models.binboost_learner
-  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/patterns_reproduce.sh binboost-small $<TARGET_FILE:vpr-learn-binboost>)
-set_tests_properties(models.binboost_learner PROPERTIES ENVIRONMENT "VPR_SRC=${PROJECT_SOURCE_DIR}" TIMEOUT 300)
-add_test(NAME models.binboost_reproduces
-  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/patterns_reproduce.sh binboost $<TARGET_FILE:vpr-learn-binboost>)
-set_tests_properties(models.binboost_reproduces PROPERTIES ENVIRONMENT "VPR_SRC=${PROJECT_SOURCE_DIR}" TIMEOUT 900
-  PROCESSORS 2)
-vpr_add_test(test_cues SOURCES unit/cues/test_cues.cpp DEPS vpr::cues vpr::features vpr_testdata)
+# The committed BRIEF table is exactly what its seeded generator (Python) makes.
+add_test(NAME patterns.brief_table_reproduces COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/patterns_reproduce.sh brief)
+set_tests_properties(patterns.brief_table_reproduces PROPERTIES ENVIRONMENT "VPR_SRC=${PROJECT_SOURCE_DIR}" TIMEOUT 120)
+# The learned tables and models are what their learners (tools/learn) make, byte for byte; the
+# learners are programs, not library code, and a build without them (the sanitizer builds) skips these.
+if(VPR_BUILD_LEARNERS)
+  add_test(NAME patterns.freak_table_reproduces
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/patterns_reproduce.sh freak $<TARGET_FILE:vpr-learn-freak-pairs>)
+  set_tests_properties(patterns.freak_table_reproduces PROPERTIES ENVIRONMENT "VPR_SRC=${PROJECT_SOURCE_DIR}" TIMEOUT 120)
+  # The full, seeded training runs of the LDAHash and BinBoost models.
+  add_test(NAME models.ldahash_reproduces
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/patterns_reproduce.sh ldahash $<TARGET_FILE:vpr-learn-ldahash>)
+  set_tests_properties(models.ldahash_reproduces PROPERTIES ENVIRONMENT "VPR_SRC=${PROJECT_SOURCE_DIR}" TIMEOUT 600
+    PROCESSORS 2)
+  add_test(NAME models.binboost_reproduces
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/patterns_reproduce.sh binboost $<TARGET_FILE:vpr-learn-binboost>)
+  set_tests_properties(models.binboost_reproduces PROPERTIES ENVIRONMENT "VPR_SRC=${PROJECT_SOURCE_DIR}" TIMEOUT 900
+    PROCESSORS 2)
+  # The BinBoost learner on a few images (threads, options, output form).
+  add_test(NAME models.binboost_learner
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/patterns_reproduce.sh binboost-small $<TARGET_FILE:vpr-learn-binboost>)
+  set_tests_properties(models.binboost_learner PROPERTIES ENVIRONMENT "VPR_SRC=${PROJECT_SOURCE_DIR}" TIMEOUT 300)
+endif()
+vpr_add_test(test_cues SOURCES unit/cues/test_cues.cpp DEPS vpr::cues vpr::features vpr_testdata vpr_real_data)
 vpr_add_test(test_segment SOURCES unit/segment/test_segment.cpp DEPS vpr::segment vpr_testdata)
 vpr_add_test(test_eval SOURCES unit/eval/test_eval.cpp DEPS vpr::eval vpr_testdata opencv_core opencv_imgcodecs)
 vpr_add_test(test_search SOURCES unit/search/test_index.cpp unit/search/test_bf.cpp
   DEPS vpr::search vpr_testdata opencv_core opencv_features2d)
-vpr_add_test(test_hbst SOURCES unit/search/test_hbst.cpp DEPS vpr::search vpr::features vpr_testdata)
-vpr_add_test(test_bow SOURCES unit/search/test_bow.cpp DEPS vpr::search vpr::features vpr_testdata)
-vpr_add_test(test_lsh SOURCES unit/search/test_lsh.cpp DEPS vpr::search vpr::features vpr_testdata)
+vpr_add_test(test_hbst SOURCES unit/search/test_hbst.cpp DEPS vpr::search vpr_testdata vpr_real_data)
+vpr_add_test(test_bow SOURCES unit/search/test_bow.cpp DEPS vpr::search vpr_testdata vpr_real_data)
+vpr_add_test(test_lsh SOURCES unit/search/test_lsh.cpp DEPS vpr::search vpr_testdata vpr_real_data)
 vpr_add_test(test_cli
   SOURCES unit/cli/test_tool.cpp
   DEPS vpr::cli vpr_testdata)

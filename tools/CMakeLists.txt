@@ -11,3 +11,6 @@ vpr_add_tool(segment SOURCES segment/main.cpp segment/segment.cpp DEPS vpr::cli 
 configure_file(slurm-sweep/vpr-slurm-sweep.in ${PROJECT_BINARY_DIR}/bin/vpr-slurm-sweep @ONLY
   FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE WORLD_READ WORLD_EXECUTE)
 install(PROGRAMS ${PROJECT_BINARY_DIR}/bin/vpr-slurm-sweep DESTINATION ${CMAKE_INSTALL_BINDIR})
+if(VPR_BUILD_LEARNERS)
+  add_subdirectory(learn)
+endif()

@@ -22,7 +22,7 @@
 //     skipped), the sum in double precision in the order j = 0..d-1; bit k is bit k % 8 (LSB first)
 //     of byte k / 8.
 // The weak learners (rectangles, orientations, thresholds), their weights b and the biases are the
-// model: learned by models/learn_binboost.cpp by boosting on matching and non-matching patch pairs of
+// model: learned by tools/learn/learn_binboost.cpp by boosting on matching and non-matching patch pairs of
 // the training images (models/README.md) and compiled in (models/binboost_064.inc). The model is named
 // "binboost-064" and identified by the FNV-1a 64-bit hash of its little-endian data (per weak learner
 // x0, y0, x1, y1, e as bytes, then T and b as float bits; then the biases); the extractor records both

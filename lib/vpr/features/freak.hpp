@@ -31,7 +31,7 @@
 // Bits: bit k = 1 iff I(a_k) - I(b_k) > 1e-6 (a tolerance far above rounding noise, so that equal
 // fields give 0 on every translate of the image) for the k-th learned pair (a_k, b_k) of
 // freak_pairs(); bit k is bit k % 8 (LSB first) of byte k / 8. The 512 pairs were learned as in the
-// paper (variance order, then greedy decorrelation) by patterns/learn_freak_pairs.cpp from
+// paper (variance order, then greedy decorrelation) by tools/learn/learn_freak_pairs.cpp from
 // freak_all_pairs() on training images; the table is compiled in (patterns/freak_pairs_512.inc).
 //
 // Keypoints whose pattern (for any rotation) does not fit in the image, or whose position is not

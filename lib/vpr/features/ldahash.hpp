@@ -10,7 +10,7 @@
 //   * bit i (i = 0..127) = 1 iff sum_j P[i][j] x[j] > t[i], the sum in double precision in the
 //     order j = 0..127 (so the bit is the same on every machine with IEEE doubles); bit i is bit
 //     i % 8 (LSB first) of byte i / 8.
-// P (128 x 128) and t are the model: learned by models/learn_ldahash.cpp from matching and
+// P (128 x 128) and t are the model: learned by tools/learn/learn_ldahash.cpp from matching and
 // non-matching SIFT pairs of the training images (models/README.md) and compiled in
 // (models/ldahash_128.inc), in two variants of the paper, each from a basis B of 128 directions:
 //   "lda"  B = A Sigma_P^{-1/2}, A's rows the eigenvectors of Sigma_P^{-1/2} Sigma_N Sigma_P^{-1/2}

@@ -26,6 +26,7 @@
 #include <vpr/features/image.hpp>
 #include <vpr/io/descriptor_io.hpp>
 
+#include "real_data.hpp"
 #include "testdata.hpp"
 
 using namespace vpr;
@@ -850,12 +851,10 @@ TEST_CASE("augment_stream keeps the order with any thread count and reports the 
 
 TEST_CASE("corridor: the same keypoint location in revisited frames is closer with kc than random locations",
           "[cues][real]") {
-  const std::string root = std::string(VPR_SOURCE_DIR) + "/tests/data/corridor/";
-  const auto queries = features::read_image_list(root + "query.txt");
-  const auto refs = features::read_image_list(root + "ref.txt");
+  const std::vector<ImageRecord> queries = test::orb_records("corridor/query.txt");
+  const std::vector<ImageRecord> refs = test::orb_records("corridor/ref.txt");
   REQUIRE(queries.size() == refs.size());
-  const features::Extractor extractor(features::ExtractorOptions{});  // ORB-256, 1000 keypoints
-  Header h = extractor.header();
+  Header h = test::orb_header();
   const std::uint32_t weight = 16;
   const Augmenter kc(h, options({"kc:9x9"}, weight));
   const std::uint32_t base = h.descriptor_bits, full = kc.header().descriptor_bits;
@@ -867,8 +866,8 @@ TEST_CASE("corridor: the same keypoint location in revisited frames is closer wi
   std::uint64_t same_n = 0, random_n = 0, nn_base_hits = 0, nn_kc_hits = 0, nn_total = 0;
   const std::size_t pairs = std::min<std::size_t>(queries.size(), 40);
   for (std::size_t p = 0; p < pairs; ++p) {
-    const ImageRecord q = apply(kc, extractor.extract(features::load_gray(queries[p].path)));
-    const ImageRecord r = apply(kc, extractor.extract(features::load_gray(refs[p].path)));
+    const ImageRecord q = apply(kc, queries[p]);
+    const ImageRecord r = apply(kc, refs[p]);
     if (q.size() == 0 || r.size() == 0) continue;
     for (std::size_t i = 0; i < q.size(); ++i) {
       // Nearest neighbour by descriptor distance, with and without the cue: is it at the same place?

@@ -14,8 +14,6 @@
 #include <sstream>
 
 #include <vpr/core/error.hpp>
-#include <vpr/features/extractor.hpp>
-#include <vpr/features/image.hpp>
 #include <vpr/io/byte_io.hpp>
 #include <vpr/search/bow/bow.hpp>
 #include <vpr/search/bow/vocabulary.hpp>
@@ -24,6 +22,7 @@
 
 #include "../memory_probe.hpp"
 #include "search_support.hpp"
+#include "real_data.hpp"
 #include "testdata.hpp"
 
 using namespace vpr;
@@ -374,21 +373,14 @@ TEST_CASE("bow: incremental rule: trained at the first train(), rebuilt when the
 // Ranking quality on UKBench's first 56 images (14 objects x 4 views), every image as the query
 // against the others (itself excluded), ground truth = the same group of 4.
 TEST_CASE("bow: ranking quality on ukbench_first56", "[bow][real]") {
-  const std::string root = std::string(VPR_SOURCE_DIR) + "/tests/data/ukbench_first56/";
-  features::ExtractorOptions opt;
-  opt.descriptor = "orb";
-  opt.max_features = 1000;
-  const features::Extractor extractor(opt);
-  const Header h = extractor.header();
-  std::vector<ImageRecord> images;
+  const Header h = test::orb_header();
+  std::vector<std::string> names;
   for (int i = 0; i < 56; ++i) {
     char name[64];
     std::snprintf(name, sizeof name, "images/ukbench%05d.jpg", i);
-    ImageRecord r = extractor.extract(features::load_gray(root + name));
-    r.id = static_cast<std::uint64_t>(i);
-    r.name = name;
-    images.push_back(std::move(r));
+    names.emplace_back(name);
   }
+  const std::vector<ImageRecord> images = test::orb_records("ukbench_first56", names);
   const auto evaluate = [&](const std::string& spec, const std::string& score, std::uint32_t threshold) {
     auto index = search::create_index(spec, h);
     search::bow::configure_training(*index, 2, nullptr);

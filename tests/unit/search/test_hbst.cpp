@@ -19,12 +19,8 @@
 #include <vpr/search/registry.hpp>
 
 #include "search_support.hpp"
+#include "real_data.hpp"
 #include "testdata.hpp"
-
-#include <fstream>
-
-#include <vpr/features/extractor.hpp>
-#include <vpr/features/image.hpp>
 
 using namespace vpr;
 using vpr::search::Hit;
@@ -721,21 +717,8 @@ TEST_CASE("hbst: every structural rule of the payload is checked", "[hbst]") {
 // fraction of the exact (query descriptor, image) matches within the paper's threshold that HBST finds
 // when every 5th image is queried against all the others.
 TEST_CASE("hbst: completeness against brute force on real ORB descriptors", "[hbst][real]") {
-  const std::string root = std::string(VPR_SOURCE_DIR) + "/tests/data/corridor/";
-  features::ExtractorOptions opt;
-  opt.descriptor = "orb";
-  opt.max_features = 1000;
-  const features::Extractor extractor(opt);
-  const Header h = extractor.header();
-  std::vector<ImageRecord> images;
-  std::ifstream list(root + "ref.txt");
-  for (std::string line; std::getline(list, line);) {
-    if (line.empty() || line[0] == '#') continue;
-    ImageRecord r = extractor.extract(features::load_gray(root + line));
-    r.id = images.size();
-    r.name = line;
-    images.push_back(std::move(r));
-  }
+  const Header h = test::orb_header();
+  const std::vector<ImageRecord> images = test::orb_records("corridor/ref.txt");
   REQUIRE(images.size() == 111);
   auto index = search::create_index("hbst:leaf=50,delta=0.1", h);
   for (const auto& r : images) index->add(r);

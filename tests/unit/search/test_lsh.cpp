@@ -14,13 +14,12 @@
 
 #include <vpr/core/error.hpp>
 #include <vpr/core/hamming.hpp>
-#include <vpr/features/extractor.hpp>
-#include <vpr/features/image.hpp>
 #include <vpr/io/byte_io.hpp>
 #include <vpr/search/index_file.hpp>
 #include <vpr/search/registry.hpp>
 
 #include "search_support.hpp"
+#include "real_data.hpp"
 #include "testdata.hpp"
 
 using namespace vpr;
@@ -423,21 +422,8 @@ TEST_CASE("lsh: truncated, corrupted and structurally wrong payloads fail cleanl
 // descriptor's nearest neighbour in the image within the threshold) that LSH finds when every 5th
 // image is queried against all the others.
 TEST_CASE("lsh: recall against brute force on real ORB descriptors", "[lsh][real]") {
-  const std::string root = std::string(VPR_SOURCE_DIR) + "/tests/data/corridor/";
-  features::ExtractorOptions opt;
-  opt.descriptor = "orb";
-  opt.max_features = 1000;
-  const features::Extractor extractor(opt);
-  const Header h = extractor.header();
-  std::vector<ImageRecord> images;
-  std::ifstream list(root + "ref.txt");
-  for (std::string line; std::getline(list, line);) {
-    if (line.empty() || line[0] == '#') continue;
-    ImageRecord r = extractor.extract(features::load_gray(root + line));
-    r.id = images.size();
-    r.name = line;
-    images.push_back(std::move(r));
-  }
+  const Header h = test::orb_header();
+  const std::vector<ImageRecord> images = test::orb_records("corridor/ref.txt");
   REQUIRE(images.size() == 111);
   auto bf = search::create_index("bf", h);
   auto l2 = search::create_index("lsh", h);

@@ -1,6 +1,6 @@
 // BinBoost-064 model (Trzcinski et al., CVPR 2013), LEARNED. GENERATED - do not edit; remake it
 // with the command below (see lib/vpr/features/models/README.md).
-// Made by vpr-learn-binboost (lib/vpr/features/models/learn_binboost.cpp):
+// Made by vpr-learn-binboost (tools/learn/learn_binboost.cpp):
 //   vpr-learn-binboost -o lib/vpr/features/models/binboost_064.inc --seed 1 --views 3 --max-keypoints 600 --max-pairs 12000 --learners 32 --pool 1000 --candidates 200 --shrinkage 0.100 --pair tests/data/opencv_graf_homography/graf1.png tests/data/opencv_graf_homography/graf3.png tests/data/opencv_graf_homography/H1to3p.xml H13 IMAGE...
 // Training images (40):
 //   tests/data/ukbench_first56/images/ukbench00000.jpg tests/data/ukbench_first56/images/ukbench00001.jpg tests/data/ukbench_first56/images/ukbench00002.jpg tests/data/ukbench_first56/images/ukbench00003.jpg

@@ -1,6 +1,6 @@
 // LDAHash-128 models (Strecha et al., PAMI 2012), LEARNED. GENERATED - do not edit; remake them
 // with the command below (see lib/vpr/features/models/README.md).
-// Made by vpr-learn-ldahash (lib/vpr/features/models/learn_ldahash.cpp):
+// Made by vpr-learn-ldahash (tools/learn/learn_ldahash.cpp):
 //   vpr-learn-ldahash -o lib/vpr/features/models/ldahash_128.inc --seed 1 --views 3 --max-keypoints 600 --alpha 1.000 --regularization 0.001000 --pair tests/data/opencv_graf_homography/graf1.png tests/data/opencv_graf_homography/graf3.png tests/data/opencv_graf_homography/H1to3p.xml H13 IMAGE...
 // Training images (40):
 //   tests/data/ukbench_first56/images/ukbench00000.jpg tests/data/ukbench_first56/images/ukbench00001.jpg tests/data/ukbench_first56/images/ukbench00002.jpg tests/data/ukbench_first56/images/ukbench00003.jpg

@@ -1,6 +1,6 @@
 // FREAK pairs (Alahi et al., CVPR 2012, sec. 4.2), LEARNED. GENERATED - do not edit; remake it
 // with the command below (see lib/vpr/features/patterns/README.md).
-// Made by vpr-learn-freak-pairs (lib/vpr/features/patterns/learn_freak_pairs.cpp):
+// Made by vpr-learn-freak-pairs (tools/learn/learn_freak_pairs.cpp):
 //   vpr-learn-freak-pairs -o lib/vpr/features/patterns/freak_pairs_512.inc --fast-threshold 10 --max-keypoints 1000 --max-train 50000 --seed 1 --threshold-start 0.20 --threshold-step 0.01 IMAGE...
 // Training images (40):
 //   tests/data/ukbench_first56/images/ukbench00000.jpg tests/data/ukbench_first56/images/ukbench00001.jpg tests/data/ukbench_first56/images/ukbench00002.jpg tests/data/ukbench_first56/images/ukbench00003.jpg

@@ -29,12 +29,8 @@
 //    with the command, the data and every candidate's training FPR at 95% recall.
 // --evaluate IMAGE (repeatable) is a diagnostic: it prints each candidate's FPR95 on patch pairs of
 // those images too; nothing of them enters the model or the output. Output bytes do not depend on -t.
-// Progress bar on stderr when it is a terminal. The output appears only when complete (vpr::io::ByteSink).
-// Exit 0 on success, 1 on a runtime failure, 2 on a usage error.
 #include <opencv2/core.hpp>
 #include <opencv2/features2d.hpp>
-
-#include <unistd.h>
 
 #include <algorithm>
 #include <bit>
@@ -43,7 +39,6 @@
 #include <cstdio>
 #include <exception>
 #include <functional>
-#include <filesystem>
 #include <iostream>
 #include <random>
 #include <sstream>
@@ -57,10 +52,9 @@
 #include "vpr/features/extractor.hpp"
 #include "vpr/features/image.hpp"
 #include "vpr/features/ldahash.hpp"
-#include "vpr/features/models/model_learner.hpp"
-#include "vpr/features/patterns/learner.hpp"
 #include "vpr/features/patch_pairs.hpp"
 #include "vpr/features/warp.hpp"
+#include "learner.hpp"
 
 namespace {
 
@@ -68,61 +62,17 @@ namespace vf = vpr::features;
 constexpr int kD = vf::kSiftDims;
 constexpr int kB = vf::kLdaHashBits;
 
-struct Options {
-  std::string output;
-  std::uint64_t seed = 1;
+struct Options : vpr::learn::CommonLearnerOptions {
   int views = 3;
   int max_keypoints = 600;
   double alpha = 1.0;
   double regularization = 1e-3;
-  unsigned threads = 2;
-  std::vector<std::string> evaluate;  // diagnostic only: never enters the model
-  std::vector<vf::learner::PairFiles> pairs;
-  std::vector<std::string> images;
+  std::vector<std::string> evaluate;    // diagnostic only: never enters the model
+  std::vector<std::string> pair_words;  // --pair, four words each
 };
 
-const char* const kUsage =
-    "usage: vpr-learn-ldahash -o OUTPUT [--seed N] [--views N] [--max-keypoints N] [--alpha A]\n"
-    "                         [--regularization R] [-t THREADS] [--pair FIRST SECOND HOMOGRAPHY NODE]...\n"
-    "                         [--evaluate IMAGE]... IMAGE...\n";
-
-using vpr::features::learner::fixed;
-using vpr::features::learner::hex_float;
-using vpr::features::learner::number;
-
-Options parse(int argc, char** argv) {
-  Options o;
-  auto value = [&](int& i) { return vpr::features::learner::value(argc, argv, i); };
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    if (vpr::features::learner::common_option(arg, argc, argv, i, kUsage, o.output)) continue;
-    if (arg == "--seed") {
-      o.seed = static_cast<std::uint64_t>(number(value(i), arg));
-    } else if (arg == "--views") {
-      o.views = static_cast<int>(number(value(i), arg));
-    } else if (arg == "--max-keypoints") {
-      o.max_keypoints = static_cast<int>(number(value(i), arg));
-    } else if (arg == "--alpha") {
-      o.alpha = number(value(i), arg);
-    } else if (arg == "--regularization") {
-      o.regularization = number(value(i), arg);
-    } else if (arg == "--evaluate") {
-      o.evaluate.push_back(value(i));
-    } else if (arg == "-t" || arg == "--threads") {
-      o.threads = static_cast<unsigned>(number(value(i), arg));
-    } else if (vf::learner::pair_option(arg, argc, argv, i, o.pairs)) {
-    } else if (!arg.empty() && arg[0] == '-') {
-      throw vpr::UsageError("unknown option " + arg);
-    } else {
-      o.images.push_back(arg);
-    }
-  }
-  if (o.output.empty()) throw vpr::UsageError("-o OUTPUT is required");
-  if (o.images.empty() && o.pairs.empty()) throw vpr::UsageError("no training images given");
-  if (o.views < 1 || o.max_keypoints < 1) throw vpr::UsageError("--views and --max-keypoints must be positive");
-  if (!(o.alpha > 0) || !(o.regularization >= 0)) throw vpr::UsageError("--alpha must be positive, --regularization >= 0");
-  return o;
-}
+using vpr::learn::fixed;
+using vpr::learn::hex_float;
 
 // Symmetric inverse square root through the eigen decomposition.
 cv::Mat inverse_sqrt(const cv::Mat& s) {
@@ -161,9 +111,9 @@ constexpr std::pair<int, bool> kCandidates[] = {{kD, false}, {64, false}, {64, t
                                                  {32, false}, {32, true}};
 
 // SIFT vectors of every view's keypoints (the descriptor's own cv::SIFT), views in parallel.
-std::vector<cv::Mat> sift_vectors(const vf::PatchPairs& data, unsigned threads, bool bar) {
+std::vector<cv::Mat> sift_vectors(const vpr::cli::Tool& tool, const vf::PatchPairs& data, unsigned threads) {
   std::vector<cv::Mat> sift(data.views.size());
-  vpr::cli::ProgressBar progress(bar, "SIFT", "views");
+  vpr::cli::ProgressBar progress = tool.progress("SIFT", "views");
   const std::function<cv::Mat(std::size_t)> describe = [&](std::size_t v) {
     std::vector<cv::KeyPoint> k = data.views[v].keypoints;
     cv::Mat out;
@@ -202,9 +152,12 @@ std::string describe(const Model& m) {
   return "top " + std::to_string(m.subspace) + " mixed, " + (m.median ? "median" : "FN+FP") + " thresholds";
 }
 
-int run(int argc, char** argv) {
-  const Options opt = parse(argc, argv);
-  const bool bar = ::isatty(STDERR_FILENO) != 0;
+void learn(const vpr::cli::Tool& tool, const Options& opt) {
+  const std::uint64_t seed = tool.common().seed;
+  const unsigned threads = tool.threads();
+  const std::vector<vpr::learn::PairFiles> pairs = vpr::learn::pair_files(opt.pair_words);
+  if (opt.images.empty() && pairs.empty()) throw vpr::UsageError("no training images given");
+  if (!(opt.alpha > 0) || !(opt.regularization >= 0)) throw vpr::UsageError("--alpha must be positive, --regularization >= 0");
 
   vf::ExtractorOptions eo;
   eo.descriptor = "ldahash";
@@ -214,14 +167,14 @@ int run(int argc, char** argv) {
 
   // 1: patch pairs.
   const vf::PatchPairs data =
-      vf::learner::training_pairs(opt.images, opt.pairs, opt.views, vf::ldahash_sampling(), extractor, opt.seed, opt.threads, bar);
+      vpr::learn::training_pairs(tool, opt.images, pairs, opt.views, vf::ldahash_sampling(), extractor);
   const std::size_t matches = data.matches();
   const std::size_t non_matches = data.pairs.size() - matches;
   if (matches < 1000 || non_matches < 1000) throw vpr::Error("too few training pairs (" + std::to_string(matches) + " matches)");
   std::cerr << data.pairs.size() << " pairs (" << matches << " matches) from " << data.views.size() << " views\n";
 
   // 2: SIFT vectors of every view's keypoints.
-  const std::vector<cv::Mat> sift = sift_vectors(data, opt.threads, bar);
+  const std::vector<cv::Mat> sift = sift_vectors(tool, data, threads);
   // Diagnostic: patch pairs of --evaluate images (2 views each, the tests' seed 2026), whose FPR95
   // is printed for every candidate; nothing of them enters the model or the output.
   vf::PatchPairs eval_data;
@@ -229,8 +182,8 @@ int run(int argc, char** argv) {
   if (!opt.evaluate.empty()) {
     std::vector<cv::Mat> eval_images;
     for (const std::string& path : opt.evaluate) eval_images.push_back(vf::load_gray(path));
-    eval_data = vf::make_patch_pairs(eval_images, 2, vf::ldahash_sampling(), {}, detect, vf::PairOptions{}, 2026, opt.threads);
-    eval_sift = sift_vectors(eval_data, opt.threads, bar);
+    eval_data = vf::make_patch_pairs(eval_images, 2, vf::ldahash_sampling(), {}, detect, vf::PairOptions{}, 2026, threads);
+    eval_sift = sift_vectors(tool, eval_data, threads);
   }
   auto vec = [&](std::uint32_t view, std::uint32_t key) { return sift[view].ptr<float>(static_cast<int>(key)); };
 
@@ -268,7 +221,7 @@ int run(int argc, char** argv) {
   // The seeded Gaussian mixing matrix G (128 x 128; Box-Muller on uniform01).
   cv::Mat mixing(kB, kD, CV_64F);
   {
-    std::mt19937_64 g(opt.seed ^ 0x4c44414861736855ULL);
+    std::mt19937_64 g(seed ^ 0x4c44414861736855ULL);
     for (int i = 0; i < kB; ++i)
       for (int j = 0; j < kD; ++j) {
         const double u1 = 1.0 - vf::uniform01(g), u2 = vf::uniform01(g);
@@ -279,7 +232,7 @@ int run(int argc, char** argv) {
   // 4: thresholds of a projection; then the training FPR95 with the model's own bits.
   auto fit = [&](Model& m) {
     m.threshold.assign(kB, 0.0f);
-    vpr::parallel_for(kB, opt.threads, [&](std::size_t bit, unsigned) {
+    vpr::parallel_for(kB, threads, [&](std::size_t bit, unsigned) {
       const float* row = m.projection.data() + bit * kD;
       auto project = [&](const float* x) {
         double s = 0.0;
@@ -357,14 +310,14 @@ int run(int argc, char** argv) {
 
   // 5: write.
   std::ostringstream out;
-  const std::string program = std::filesystem::path(argv[0]).filename().string();
+  const std::string& program = tool.name();
   out << "// LDAHash-128 models (Strecha et al., PAMI 2012), LEARNED. GENERATED - do not edit; remake them\n"
       << "// with the command below (see lib/vpr/features/models/README.md).\n"
-      << "// Made by " << program << " (lib/vpr/features/models/learn_ldahash.cpp):\n"
-      << "//   " << program << " -o " << opt.output << " --seed " << opt.seed << " --views " << opt.views
+      << "// Made by " << program << " (tools/learn/learn_ldahash.cpp):\n"
+      << "//   " << program << " -o " << opt.output << " --seed " << seed << " --views " << opt.views
       << " --max-keypoints " << opt.max_keypoints << " --alpha " << fixed(opt.alpha, 3) << " --regularization "
       << fixed(opt.regularization, 6);
-  vf::learner::write_training_data(out, opt.pairs, opt.images);
+  vpr::learn::write_training_data(out, pairs, opt.images);
   out << "// Pairs: " << data.pairs.size() << " (" << matches << " matches, " << non_matches << " non-matches) from "
       << data.views.size() << " views.\n"
       << "// Training FPR at 95% recall: SIFT L2 " << fixed(sift_fpr95, 4);
@@ -390,12 +343,21 @@ int run(int argc, char** argv) {
     out << "}},\n";
   }
 
-  vf::learner::write_table(opt.output, out.str());
-  return 0;
+  vpr::learn::write_table(opt.output, out.str());
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  return vpr::features::learner::main("vpr-learn-ldahash", kUsage, [&] { return run(argc, argv); });
+  vpr::cli::Tool tool("vpr-learn-ldahash", "Learns the LDAHash-128 models (LDA and DIF) and writes them as a C++ table (lib/vpr/features/models/README.md)");
+  Options o;
+  CLI::App& app = tool.app();
+  vpr::learn::add_learner_options(tool, o, 1, 2);
+  vpr::learn::add_bounded(app, "--views", o.views, "random views of every image", 1, 10000000);
+  vpr::learn::add_bounded(app, "--max-keypoints", o.max_keypoints, "keypoints per image (vpr-extract's, strongest first)", 1, 10000000);
+  app.add_option("--alpha", o.alpha, "DIF: B = eigenvectors of Sigma_N - alpha Sigma_P")->capture_default_str();
+  app.add_option("--regularization", o.regularization, "added to Sigma_P's diagonal, times trace / 128")->capture_default_str();
+  app.add_option("--evaluate", o.evaluate, "diagnostic: also print each candidate's FPR95 on these images (repeatable)");
+  vpr::learn::add_pair_option(app, o.pair_words);
+  return tool.run(argc, argv, [&] { learn(tool, o); });
 }

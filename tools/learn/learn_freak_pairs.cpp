@@ -16,21 +16,15 @@
 //    threshold, until 512 are kept. If fewer than 512 survive, the threshold is raised by the step and
 //    the selection is redone from the start.
 // 5. The 512 pairs are written in selection order, with a header saying how they were made.
-// Progress goes to stderr. The output is written to OUTPUT.tmp and renamed. Exit 0 on success,
-// 1 on a runtime failure, 2 on a usage error.
+// Progress goes to stderr. The output appears only when complete (vpr::io::ByteSink).
 #include <opencv2/core.hpp>
 #include <opencv2/features2d.hpp>
-#include <opencv2/imgcodecs.hpp>
 
 #include <algorithm>
 #include <bit>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
-#include <exception>
-#include <filesystem>
-#include <fstream>
-#include <iomanip>
 #include <iostream>
 #include <numeric>
 #include <random>
@@ -40,62 +34,21 @@
 
 #include "vpr/core/error.hpp"
 #include "vpr/features/freak.hpp"
-#include "vpr/features/patterns/learner.hpp"
+#include "vpr/features/image.hpp"
+#include "learner.hpp"
 
 namespace {
 
 namespace vf = vpr::features;
+using vpr::learn::fixed;
 
-struct Options {
-  std::string output;
+struct Options : vpr::learn::CommonLearnerOptions {
   int fast_threshold = 10;
   int max_keypoints = 1000;
   std::size_t max_train = 50000;
-  std::uint64_t seed = 1;
   double threshold_start = 0.2;
   double threshold_step = 0.01;
-  std::vector<std::string> images;
 };
-
-const char* const kUsage =
-    "usage: vpr-learn-freak-pairs -o OUTPUT [--fast-threshold N] [--max-keypoints N] [--max-train N]\n"
-    "                             [--seed N] [--threshold-start T] [--threshold-step T] IMAGE...\n";
-
-Options parse(int argc, char** argv) {
-  Options o;
-  auto value = [&](int& i) { return vpr::features::learner::value(argc, argv, i); };
-  const auto number = vpr::features::learner::number;
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    if (vpr::features::learner::common_option(arg, argc, argv, i, kUsage, o.output)) continue;
-    if (arg == "--fast-threshold") {
-      o.fast_threshold = static_cast<int>(number(value(i), arg));
-    } else if (arg == "--max-keypoints") {
-      o.max_keypoints = static_cast<int>(number(value(i), arg));
-    } else if (arg == "--max-train") {
-      o.max_train = static_cast<std::size_t>(number(value(i), arg));
-    } else if (arg == "--seed") {
-      o.seed = static_cast<std::uint64_t>(number(value(i), arg));
-    } else if (arg == "--threshold-start") {
-      o.threshold_start = number(value(i), arg);
-    } else if (arg == "--threshold-step") {
-      o.threshold_step = number(value(i), arg);
-    } else if (!arg.empty() && arg[0] == '-') {
-      throw vpr::UsageError("unknown option " + arg);
-    } else {
-      o.images.push_back(arg);
-    }
-  }
-  if (o.output.empty()) throw vpr::UsageError("-o OUTPUT is required");
-  if (o.images.empty()) throw vpr::UsageError("no training images given");
-  if (o.fast_threshold < 1 || o.max_keypoints < 1 || o.max_train < 1) {
-    throw vpr::UsageError("--fast-threshold, --max-keypoints and --max-train must be positive");
-  }
-  if (!(o.threshold_start > 0.0) || !(o.threshold_step > 0.0)) {
-    throw vpr::UsageError("--threshold-start and --threshold-step must be positive");
-  }
-  return o;
-}
 
 // FAST keypoints, the strongest `limit` by response, ties broken by position (deterministic).
 std::vector<cv::KeyPoint> detect(const cv::Mat& gray, int threshold, int limit) {
@@ -123,14 +76,12 @@ struct Selection {
   int rounds = 0;
 };
 
-std::string format(double v, int digits) {
-  std::ostringstream s;
-  s << std::fixed << std::setprecision(digits) << v;
-  return s.str();
-}
 
-int run(int argc, char** argv) {
-  const Options opt = parse(argc, argv);
+void learn(const vpr::cli::Tool& tool, const Options& opt) {
+  const std::uint64_t seed = tool.common().seed;
+  if (opt.images.empty()) throw vpr::UsageError("no training images given");
+  if (!(opt.threshold_start > 0.0) || !(opt.threshold_step > 0.0))
+    throw vpr::UsageError("--threshold-start and --threshold-step must be positive");
 
   // 1-2: the matrix D, one row of 903 comparisons per training keypoint.
   std::vector<std::vector<std::uint8_t>> rows;
@@ -138,8 +89,7 @@ int run(int argc, char** argv) {
   std::size_t detected = 0;
   for (std::size_t i = 0; i < opt.images.size(); ++i) {
     const std::string& path = opt.images[i];
-    const cv::Mat gray = cv::imread(path, cv::IMREAD_GRAYSCALE);
-    if (gray.empty()) throw vpr::IoError("cannot read image '" + path + "'");
+    const cv::Mat gray = vf::load_gray(path);
     std::vector<cv::KeyPoint> keypoints = detect(gray, opt.fast_threshold, opt.max_keypoints);
     detected += keypoints.size();
     const std::size_t before = keypoints.size();
@@ -157,7 +107,7 @@ int run(int argc, char** argv) {
   std::vector<std::size_t> order(rows.size());
   std::iota(order.begin(), order.end(), std::size_t{0});
   if (rows.size() > opt.max_train) {
-    std::mt19937_64 rng(opt.seed);
+    std::mt19937_64 rng(seed);
     for (std::size_t i = order.size() - 1; i > 0; --i) {
       const std::size_t j = static_cast<std::size_t>(rng() % (i + 1));
       std::swap(order[i], order[j]);
@@ -231,7 +181,7 @@ int run(int argc, char** argv) {
       }
       if (ok) kept.push_back(i);
     }
-    std::cerr << "threshold " << format(sel.threshold, 2) << ": " << kept.size() << " pairs kept\n";
+    std::cerr << "threshold " << fixed(sel.threshold, 2) << ": " << kept.size() << " pairs kept\n";
     if (kept.size() >= static_cast<std::size_t>(vf::kFreakBits)) break;
     if (sel.threshold > 1.0) throw vpr::Error("no threshold keeps 512 pairs");
   }
@@ -268,57 +218,49 @@ int run(int argc, char** argv) {
 
   // 5: write.
   std::ostringstream out;
-  const std::string program = std::filesystem::path(argv[0]).filename().string();
+  const std::string& program = tool.name();
   out << "// FREAK pairs (Alahi et al., CVPR 2012, sec. 4.2), LEARNED. GENERATED - do not edit; remake it\n"
       << "// with the command below (see lib/vpr/features/patterns/README.md).\n"
-      << "// Made by " << program << " (lib/vpr/features/patterns/learn_freak_pairs.cpp):\n"
+      << "// Made by " << program << " (tools/learn/learn_freak_pairs.cpp):\n"
       << "//   " << program << " -o " << opt.output << " --fast-threshold " << opt.fast_threshold
-      << " --max-keypoints " << opt.max_keypoints << " --max-train " << opt.max_train << " --seed " << opt.seed
-      << " --threshold-start " << format(opt.threshold_start, 2) << " --threshold-step "
-      << format(opt.threshold_step, 2) << " IMAGE...\n"
-      << "// Training images (" << opt.images.size() << "):\n";
-  for (std::size_t i = 0; i < opt.images.size(); i += 4) {
-    out << "//  ";
-    for (std::size_t j = i; j < std::min(i + 4, opt.images.size()); ++j) out << " " << opt.images[j];
-    out << "\n";
-  }
+      << " --max-keypoints " << opt.max_keypoints << " --max-train " << opt.max_train << " --seed " << seed
+      << " --threshold-start " << fixed(opt.threshold_start, 2) << " --threshold-step "
+      << fixed(opt.threshold_step, 2) << " IMAGE...\n";
+  vpr::learn::write_image_list(out, opt.images);
   out << "// Keypoints: FAST threshold " << opt.fast_threshold << ", strongest " << opt.max_keypoints
       << " per image: " << detected << " detected, " << rows.size() << " inside the pattern border, " << n
       << " used for training.\n"
       << "// Descriptor parameters: orientation_normalized, scale_normalized, pattern_scale 22 (FreakParams{}).\n"
       << "// " << m << " of " << vf::kFreakAllPairs << " comparisons non-constant; ordered by |mean - 0.5|;"
       << " greedy |phi| < threshold:\n"
-      << "// final correlation threshold " << format(sel.threshold, 2) << " (" << sel.rounds << " round(s) from "
-      << format(opt.threshold_start, 2) << " in steps of " << format(opt.threshold_step, 2) << "); the 512th pair"
+      << "// final correlation threshold " << fixed(sel.threshold, 2) << " (" << sel.rounds << " round(s) from "
+      << fixed(opt.threshold_start, 2) << " in steps of " << fixed(opt.threshold_step, 2) << "); the 512th pair"
       << " was candidate " << (last + 1) << " of " << m << ".\n"
-      << "// Selected: |mean - 0.5| mean " << format(sum_dev / static_cast<double>(kept.size()), 4) << ", max "
-      << format(max_dev, 4) << "; |phi| between selected pairs mean "
-      << format(sum_corr / static_cast<double>(corr_count), 4) << ", max " << format(max_corr, 4) << ".\n"
+      << "// Selected: |mean - 0.5| mean " << fixed(sum_dev / static_cast<double>(kept.size()), 4) << ", max "
+      << fixed(max_dev, 4) << "; |phi| between selected pairs mean "
+      << fixed(sum_corr / static_cast<double>(corr_count), 4) << ", max " << fixed(max_corr, 4) << ".\n"
       << "// One pair per line, in bit order: {a, b}: bit = 1 iff field a is brighter than field b;"
       << " the comment is the training mean.\n";
   for (std::size_t c : sel.columns) {
     const vf::FreakPair& p = pair_of[c];
-    out << "{" << static_cast<int>(p.a) << ", " << static_cast<int>(p.b) << "},  // " << format(mean(c), 4) << "\n";
+    out << "{" << static_cast<int>(p.a) << ", " << static_cast<int>(p.b) << "},  // " << fixed(mean(c), 4) << "\n";
   }
 
-  const std::string tmp = opt.output + ".tmp";
-  {
-    std::ofstream file(tmp, std::ios::binary | std::ios::trunc);
-    if (!file) throw vpr::IoError("cannot open '" + tmp + "' for writing");
-    file << out.str();
-    file.flush();
-    if (!file) throw vpr::IoError("cannot write '" + tmp + "'");
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, opt.output, ec);
-  if (ec) throw vpr::IoError("cannot rename '" + tmp + "' to '" + opt.output + "': " + ec.message());
-  std::cerr << "wrote " << sel.columns.size() << " pairs to " << opt.output << " (threshold "
-            << format(sel.threshold, 2) << ")\n";
-  return 0;
+  vpr::learn::write_table(opt.output, out.str());
+  std::cerr << sel.columns.size() << " pairs, correlation threshold " << fixed(sel.threshold, 2) << "\n";
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  return vpr::features::learner::main("vpr-learn-freak-pairs", kUsage, [&] { return run(argc, argv); });
+  vpr::cli::Tool tool("vpr-learn-freak-pairs", "Learns the 512 FREAK pairs and writes them as a C++ table (lib/vpr/features/patterns/README.md)");
+  Options o;
+  CLI::App& app = tool.app();
+  vpr::learn::add_learner_options(tool, o, 1, 1);
+  vpr::learn::add_bounded(app, "--fast-threshold", o.fast_threshold, "FAST threshold of the training keypoints", 1, 255);
+  vpr::learn::add_bounded(app, "--max-keypoints", o.max_keypoints, "strongest keypoints per image", 1, 10000000);
+  vpr::learn::add_bounded(app, "--max-train", o.max_train, "training keypoints at most (a seeded subset)", std::size_t{1}, std::size_t{100000000});
+  app.add_option("--threshold-start", o.threshold_start, "first correlation threshold of the greedy selection")->capture_default_str();
+  app.add_option("--threshold-step", o.threshold_step, "raise of the threshold per round")->capture_default_str();
+  return tool.run(argc, argv, [&] { learn(tool, o); });
 }

@@ -1,52 +1,27 @@
 // vpr-learn-binboost: learns the BinBoost-064 model (Trzcinski, Christoudias, Fua, Lepetit, CVPR 2013)
-// and writes it as the C++ table binboost_064.inc that lib/vpr/features/binboost.cpp compiles in
-// (models/README.md says how the committed table was made).
-//
-//   vpr-learn-binboost -o OUTPUT [--seed 1] [--views 3] [--max-keypoints 600] [--max-pairs 12000]
-//                      [--learners 32] [--pool 1000] [--candidates 200] [--shrinkage 0.1] [-t 2]
-//                      [--pair FIRST SECOND HOMOGRAPHY NODE]... IMAGE...
+// and writes it as the C++ table binboost_064.inc that lib/vpr/features/binboost.cpp compiles in.
+// How the committed table was made, and what each setting was measured to do, is in
+// lib/vpr/features/models/README.md and docs/descriptors.md; `--help` lists the options.
 //
 // 1. Patch pairs (vpr/features/patch_pairs.hpp): every IMAGE against --views seeded random
-//    transformations of itself (vf::binboost_sampling(): rotation within +-20 degrees, scale,
-//    perspective, shift, blur, gain, offset, noise), plus every real --pair with its homography;
-//    keypoints and their order are exactly vpr-extract's (`-d binboost -n --max-keypoints`: FAST
-//    threshold 10, strongest first, those with a whole patch); one random non-match per match. At
-//    most --max-pairs matches and as many non-matches are kept (a seeded subset, in order).
-// 2. A pool of --pool weak-learner features (R, e), seeded: width and height uniform in 2..48, the
-//    position uniform where the rectangle fits, e uniform in 0..15 (8..15: the energies of 0..7
-//    normalised by the whole patch, binboost.hpp); phi of every feature on every patch. Per feature,
-//    both ends of every pair sorted by phi, and the patches sorted by phi, so that the best threshold
-//    of a feature under any weights is one sweep.
-// 3. Boosting: pair weights W (uniform at first), labels l = +1 (match) / -1 (non-match). For bit
-//    k = 0..63, with the bit's sum F(x) = sum_j b_j h_j(x) and bit = F(x) > bias:
-//    a. The first weak learner (b = 1): of --candidates features drawn from the pool (seeded), the
-//       feature and threshold T with the largest J = sum W l h(x) h(y) (a pair's two patches fall on
-//       different sides of T exactly when min phi <= T < max phi; ties: the earlier draw, then the
-//       smaller T).
-//    b. Up to d = --learners weak learners in all, by gradient boosting of the paper's relaxed
-//       objective sum W l F(x) F(y): each step draws --candidates features and takes the one and the
-//       threshold maximising |sum_p h(p) u_p|, u_p = the sum over patch p's pairs of W l F(partner)
-//       (the objective's gradient); its weight is +-2^-k (k = 0..3, the sign of that sum) with the
-//       bias that give the bit the largest J under W; it is added only if J grows (most bits keep
-//       one learner: the sign of a sum of thresholded ratios rarely beats its best single term).
-//       The bias: the value of F that maximises J (one sweep: a pair's bits differ exactly when
-//       min F <= bias < max F), as the smallest float not below it.
-//    c. W *= exp(-gamma l c_k) with c_k = +1 if the pair's bits agree, else -1, gamma = --shrinkage x
-//       atanh(J_k), normalised: the next bits are learned where this one and the earlier ones fail.
-//       Shrinkage (gamma = atanh J is AdaBoost's) keeps later bits informative: without it the weights
-//       soon sit on pairs no bit separates and the last bits have J ~ 0 (training FPR95 0.28 at 1,
-//       0.14 at 0.3, 0.138 at 0.1, 0.18 at 0.05; held-apart 0.32, 0.18, 0.148, 0.22).
-// 4. The descriptor's own code (vf::binboost_bits) recomputes every training patch's 64 bits from the
-//    written model; they must equal the bits learned (a check of the learner against the extractor),
-//    and their FPR at 95% recall on the training pairs is recorded.
-// 5. Written as float hexadecimal literals (exact) with the model's FNV-1a hash, and a header with the
-//    command, the data and each bit's J.
-// Output bytes do not depend on -t. Progress bar on stderr when it is a terminal. The output appears
-// only when complete (vpr::io::ByteSink). Exit 0 on success, 1 on a runtime failure, 2 on a usage error.
+//    transformations of itself (binboost_sampling()), plus every real --pair with its homography;
+//    keypoints and their order are exactly vpr-extract's (`-d binboost`); one random non-match per
+//    match; at most --max-pairs matches and as many non-matches (a seeded subset, in order).
+// 2. A seeded pool of --pool weak-learner features (rectangle R, orientation e; binboost.hpp), phi of
+//    every feature on every patch, pre-sorted so that a feature's best threshold under any weights is
+//    one sweep.
+// 3. Boosting, bit by bit, with pair weights W and labels l = +1 (match) / -1 (non-match):
+//    a. the first weak learner maximises J = sum W l h(x) h(y) over --candidates drawn features;
+//    b. up to --learners in all, by gradient boosting of the relaxed objective sum W l F(x) F(y), each
+//       with the weight (+-2^-k) and bias that give the bit the largest J, kept only if J grows;
+//    c. W *= exp(-gamma l c_k), c_k = +1 if the pair's bits agree, else -1, gamma = --shrinkage x
+//       atanh(J_k), normalised.
+// 4. The descriptor's own code (binboost_bits) recomputes every training patch's bits from the model
+//    to be written; they must equal the learned bits.
+// 5. Written as float hexadecimal literals (exact) with the model's FNV-1a hash and a header with the
+//    command, the data and each bit's J. Output bytes do not depend on -t.
 #include <opencv2/core.hpp>
 #include <opencv2/features2d.hpp>
-
-#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
@@ -54,7 +29,6 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
-#include <filesystem>
 #include <functional>
 #include <iostream>
 #include <limits>
@@ -73,19 +47,16 @@
 #include "vpr/features/image.hpp"
 #include "vpr/features/ldahash.hpp"
 #include "vpr/features/patch_pairs.hpp"
-#include "vpr/features/models/model_learner.hpp"
-#include "vpr/features/patterns/learner.hpp"
 #include "vpr/features/warp.hpp"
 #include "vpr/io/byte_io.hpp"
+#include "learner.hpp"
 
 namespace {
 
 namespace vf = vpr::features;
 constexpr int kBits = vf::kBinBoostBits;
 
-struct Options {
-  std::string output;
-  std::uint64_t seed = 1;
+struct Options : vpr::learn::CommonLearnerOptions {
   int views = 3;
   int max_keypoints = 600;
   int max_pairs = 12000;
@@ -93,62 +64,11 @@ struct Options {
   int pool = 1000;
   int candidates = 200;
   double shrinkage = 0.1;
-  unsigned threads = 2;
-  std::vector<vf::learner::PairFiles> pairs;
-  std::vector<std::string> images;
+  std::vector<std::string> pair_words;  // --pair, four words each
 };
 
-const char* const kUsage =
-    "usage: vpr-learn-binboost -o OUTPUT [--seed N] [--views N] [--max-keypoints N] [--max-pairs N]\n"
-    "                          [--learners D] [--pool N] [--candidates N] [--shrinkage S] [-t THREADS]\n"
-    "                          [--pair FIRST SECOND HOMOGRAPHY NODE]... IMAGE...\n";
-
-using vf::learner::fixed;
-using vf::learner::hex_float;
-using vf::learner::number;
-
-Options parse(int argc, char** argv) {
-  Options o;
-  auto value = [&](int& i) { return vf::learner::value(argc, argv, i); };
-  auto positive = [&](int& i, const std::string& arg) {
-    const double v = number(value(i), arg);
-    if (!(v >= 1 && v <= 1e7) || v != std::floor(v)) throw vpr::UsageError(arg + " must be a positive integer");
-    return static_cast<int>(v);
-  };
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    if (vf::learner::common_option(arg, argc, argv, i, kUsage, o.output)) continue;
-    if (arg == "--seed") {
-      o.seed = static_cast<std::uint64_t>(number(value(i), arg));
-    } else if (arg == "--views") {
-      o.views = positive(i, arg);
-    } else if (arg == "--max-keypoints") {
-      o.max_keypoints = positive(i, arg);
-    } else if (arg == "--max-pairs") {
-      o.max_pairs = positive(i, arg);
-    } else if (arg == "--learners") {
-      o.learners = positive(i, arg);
-    } else if (arg == "--pool") {
-      o.pool = positive(i, arg);
-    } else if (arg == "--candidates") {
-      o.candidates = positive(i, arg);
-    } else if (arg == "--shrinkage") {
-      o.shrinkage = number(value(i), arg);
-      if (!(o.shrinkage > 0 && o.shrinkage <= 1)) throw vpr::UsageError("--shrinkage must be in (0, 1]");
-    } else if (arg == "-t" || arg == "--threads") {
-      o.threads = static_cast<unsigned>(positive(i, arg));
-    } else if (vf::learner::pair_option(arg, argc, argv, i, o.pairs)) {
-    } else if (!arg.empty() && arg[0] == '-') {
-      throw vpr::UsageError("unknown option " + arg);
-    } else {
-      o.images.push_back(arg);
-    }
-  }
-  if (o.output.empty()) throw vpr::UsageError("-o OUTPUT is required");
-  if (o.images.empty() && o.pairs.empty()) throw vpr::UsageError("no training images given");
-  if (o.learners > 255) throw vpr::UsageError("--learners must be at most 255");
-  return o;
-}
+using vpr::learn::fixed;
+using vpr::learn::hex_float;
 
 // An integer uniform in [0, n) from one draw (the same on every platform).
 std::size_t below(std::mt19937_64& rng, std::size_t n) {
@@ -255,9 +175,12 @@ struct BitReport {
   int learners;  // weak learners with a weight
 };
 
-int run(int argc, char** argv) {
-  const Options opt = parse(argc, argv);
-  const bool bar = ::isatty(STDERR_FILENO) != 0;
+void learn(const vpr::cli::Tool& tool, const Options& opt) {
+  const std::uint64_t seed = tool.common().seed;
+  const unsigned threads = tool.threads();
+  const std::vector<vpr::learn::PairFiles> pairs = vpr::learn::pair_files(opt.pair_words);
+  if (opt.images.empty() && pairs.empty()) throw vpr::UsageError("no training images given");
+  if (!(opt.shrinkage > 0 && opt.shrinkage <= 1)) throw vpr::UsageError("--shrinkage must be in (0, 1]");
   const auto d = static_cast<std::size_t>(opt.learners);
 
   vf::ExtractorOptions eo;
@@ -267,8 +190,8 @@ int run(int argc, char** argv) {
 
   // 1: patch pairs.
   const vf::PatchPairs data =
-      vf::learner::training_pairs(opt.images, opt.pairs, opt.views, vf::binboost_sampling(), extractor, opt.seed, opt.threads, bar);
-  std::mt19937_64 rng(opt.seed ^ 0x42696e426f6f7374ULL);
+      vpr::learn::training_pairs(tool, opt.images, pairs, opt.views, vf::binboost_sampling(), extractor);
+  std::mt19937_64 rng(seed ^ 0x42696e426f6f7374ULL);
   const Training t = select_pairs(data, static_cast<std::size_t>(opt.max_pairs), rng);
   const std::size_t n = t.label.size();
   const auto matches = static_cast<std::size_t>(std::count(t.label.begin(), t.label.end(), 1.0));
@@ -284,8 +207,8 @@ int run(int argc, char** argv) {
   const std::size_t nf = pool.size();
   std::vector<float> phi(nf * np);
   {
-    vpr::cli::ProgressBar progress(bar, "features", "patches");
-    for_each_patch(data, t.keys, opt.threads, [&](std::size_t p, const vf::BinBoostPatch& patch) {
+    vpr::cli::ProgressBar progress = tool.progress("features", "patches");
+    for_each_patch(data, t.keys, threads, [&](std::size_t p, const vf::BinBoostPatch& patch) {
       for (std::size_t f = 0; f < nf; ++f) {
         const Feature& q = pool[f];
         phi[f * np + p] = patch.phi(q.x0, q.y0, q.x1, q.y1, q.orientation);
@@ -294,7 +217,7 @@ int run(int argc, char** argv) {
     progress.finish();
   }
   std::vector<std::uint32_t> events(nf * 2 * n);
-  vpr::parallel_for(nf, opt.threads, [&](std::size_t f, unsigned) {
+  vpr::parallel_for(nf, threads, [&](std::size_t f, unsigned) {
     const float* v = phi.data() + f * np;
     std::vector<std::pair<float, std::uint32_t>> e(2 * n);
     for (std::size_t i = 0; i < n; ++i) {
@@ -309,7 +232,7 @@ int run(int argc, char** argv) {
   });
   // Per feature, the patches sorted by phi: code = (patch << 1) | (last of its equal values).
   std::vector<std::uint32_t> order(nf * np);
-  vpr::parallel_for(nf, opt.threads, [&](std::size_t f, unsigned) {
+  vpr::parallel_for(nf, threads, [&](std::size_t f, unsigned) {
     const float* v = phi.data() + f * np;
     std::vector<std::pair<float, std::uint32_t>> e(np);
     for (std::size_t p = 0; p < np; ++p) e[p] = {v[p], static_cast<std::uint32_t>(p)};
@@ -330,7 +253,7 @@ int run(int argc, char** argv) {
   auto best_threshold = [&](const std::vector<std::size_t>& drawn, const std::vector<std::uint32_t>& codes, std::size_t per,
                             double start, const std::function<double(std::uint32_t)>& step, bool both_signs) {
     std::vector<Best> best(drawn.size());
-    vpr::parallel_for(drawn.size(), opt.threads, [&](std::size_t c, unsigned) {
+    vpr::parallel_for(drawn.size(), threads, [&](std::size_t c, unsigned) {
       const std::uint32_t* e = codes.data() + drawn[c] * per;
       double s = start;
       Best b;
@@ -355,7 +278,7 @@ int run(int argc, char** argv) {
   std::vector<BitReport> report;
   std::vector<int> hamming(n, 0);
   std::vector<double> wl(n);
-  vpr::cli::ProgressBar progress(bar, "boosting", "bits");
+  vpr::cli::ProgressBar progress = tool.progress("boosting", "bits");
   for (int bit = 0; bit < kBits; ++bit) {
     for (std::size_t i = 0; i < n; ++i) wl[i] = W[i] * t.label[i];
     double total = 0;
@@ -480,7 +403,7 @@ int run(int argc, char** argv) {
   // 4: the extractor's own bits of every training patch under the learned model.
   const vf::BinBoostModel learned{vf::binboost_hash(model, bias), opt.learners, model, bias};
   std::vector<std::uint64_t> codes(np);
-  for_each_patch(data, t.keys, opt.threads, [&](std::size_t p, const vf::BinBoostPatch& patch) {
+  for_each_patch(data, t.keys, threads, [&](std::size_t p, const vf::BinBoostPatch& patch) {
     std::uint8_t bytes[kBits / 8];
     vf::binboost_bits(learned, patch, bytes);
     std::uint64_t c = 0;
@@ -498,14 +421,14 @@ int run(int argc, char** argv) {
 
   // 5: write.
   std::ostringstream out;
-  const std::string program = std::filesystem::path(argv[0]).filename().string();
+  const std::string& program = tool.name();
   out << "// BinBoost-064 model (Trzcinski et al., CVPR 2013), LEARNED. GENERATED - do not edit; remake it\n"
       << "// with the command below (see lib/vpr/features/models/README.md).\n"
-      << "// Made by " << program << " (lib/vpr/features/models/learn_binboost.cpp):\n"
-      << "//   " << program << " -o " << opt.output << " --seed " << opt.seed << " --views " << opt.views
+      << "// Made by " << program << " (tools/learn/learn_binboost.cpp):\n"
+      << "//   " << program << " -o " << opt.output << " --seed " << seed << " --views " << opt.views
       << " --max-keypoints " << opt.max_keypoints << " --max-pairs " << opt.max_pairs << " --learners " << opt.learners
       << " --pool " << opt.pool << " --candidates " << opt.candidates << " --shrinkage " << fixed(opt.shrinkage, 3);
-  vf::learner::write_training_data(out, opt.pairs, opt.images);
+  vpr::learn::write_training_data(out, pairs, opt.images);
   out << "// Pairs: " << data.pairs.size() << " (" << data.matches() << " matches) from " << data.views.size()
       << " views; trained on " << n << " (" << matches << " matches), " << np << " patches.\n"
       << "// Training FPR at 95% recall: " << fixed(train_fpr95, 4) << ".\n"
@@ -529,12 +452,24 @@ int run(int argc, char** argv) {
   for (std::size_t k = 0; k < bias.size(); ++k) out << " " << hex_float(bias[k]) << (k + 1 < bias.size() ? "," : "") << ((k + 1) % 8 == 0 ? "\n " : "");
   out << "};\n";
 
-  vf::learner::write_table(opt.output, out.str());
-  return 0;
+  vpr::learn::write_table(opt.output, out.str());
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  return vpr::features::learner::main("vpr-learn-binboost", kUsage, [&] { return run(argc, argv); });
+  vpr::cli::Tool tool("vpr-learn-binboost", "Learns the BinBoost-064 model and writes it as a C++ table (lib/vpr/features/models/README.md)");
+  Options o;
+  CLI::App& app = tool.app();
+  vpr::learn::add_learner_options(tool, o, 1, 2);
+  vpr::learn::add_bounded(app, "--views", o.views, "random views of every image", 1, 10000000);
+  vpr::learn::add_bounded(app, "--max-keypoints", o.max_keypoints, "keypoints per image (vpr-extract's, strongest first)", 1, 10000000);
+  vpr::learn::add_bounded(app, "--max-pairs", o.max_pairs, "matches kept (and as many non-matches)", 1, 10000000);
+  vpr::learn::add_bounded(app, "--learners", o.learners, "weak learners per bit at most", 1, 255);
+  vpr::learn::add_bounded(app, "--pool", o.pool, "weak-learner features in the pool", 1, 10000000);
+  vpr::learn::add_bounded(app, "--candidates", o.candidates, "features drawn from the pool per boosting step", 1, 10000000);
+  app.add_option("--shrinkage", o.shrinkage, "gamma = shrinkage x atanh(J) in the weight update")
+      ->capture_default_str();
+  vpr::learn::add_pair_option(app, o.pair_words);
+  return tool.run(argc, argv, [&] { learn(tool, o); });
 }
