@@ -6,6 +6,7 @@
 // width (padding) are always zero; every reader enforces that.
 #pragma once
 
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
@@ -19,6 +20,32 @@ namespace vpr {
 
 constexpr std::size_t words_for(std::size_t bits) { return (bits + 63) / 64; }
 constexpr std::size_t bytes_for(std::size_t bits) { return (bits + 7) / 8; }
+
+// Counting the ones of every bit position over many rows, 8 positions per 64-bit addition:
+// kByteSpread[v] holds bit k of v in byte k, so adding kByteSpread[byte] to a 64-bit lane counts 8 bit
+// positions at once in 8 byte counters. spread_add() adds one row of `words` 64-bit words to 8 * words
+// lanes; spread_flush() adds the lanes to counts[0, 64 * words) (counts[b] = ones of bit b) and clears
+// them, and must run before any lane has taken more than kSpreadMaxAdds rows (a byte overflows).
+inline constexpr std::array<std::uint64_t, 256> kByteSpread = [] {
+  std::array<std::uint64_t, 256> t{};
+  for (std::size_t v = 0; v < 256; ++v)
+    for (std::size_t k = 0; k < 8; ++k)
+      if ((v >> k) & 1U) t[v] |= std::uint64_t{1} << (8 * k);
+  return t;
+}();
+inline constexpr std::size_t kSpreadMaxAdds = 255;
+inline void spread_add(const std::uint64_t* row, std::size_t words, std::uint64_t* lanes) {
+  for (std::size_t w = 0; w < words; ++w) {
+    std::uint64_t x = row[w];
+    for (std::size_t t = 0; t < 8; ++t, x >>= 8) lanes[w * 8 + t] += kByteSpread[x & 0xFFU];
+  }
+}
+inline void spread_flush(std::uint64_t* lanes, std::size_t words, std::uint32_t* counts) {
+  for (std::size_t l = 0; l < words * 8; ++l) {
+    for (std::size_t k = 0; k < 8; ++k) counts[l * 8 + k] += static_cast<std::uint32_t>((lanes[l] >> (8 * k)) & 0xFFU);
+    lanes[l] = 0;
+  }
+}
 
 // Allocator that returns 64-byte aligned storage (a cache line, one AVX-512 register).
 template <class T>

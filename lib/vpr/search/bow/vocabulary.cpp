@@ -26,6 +26,7 @@
 #include <random>
 #include <sstream>
 
+#include <vpr/core/bits.hpp>
 #include <vpr/core/error.hpp>
 #include <vpr/core/parallel.hpp>
 #include <vpr/io/byte_io.hpp>
@@ -44,14 +45,6 @@ constexpr std::uint32_t kMaxLayoutBytes = 1U << 20;
 constexpr std::size_t kChunk = 4096;        // rows per parallel chunk
 constexpr std::size_t kBigNode = 1U << 15;  // nodes at least this large parallelise internally
 
-constexpr std::array<std::uint64_t, 256> make_spread() {
-  std::array<std::uint64_t, 256> t{};
-  for (std::size_t v = 0; v < 256; ++v)
-    for (std::size_t k = 0; k < 8; ++k)
-      if ((v >> k) & 1U) t[v] |= std::uint64_t{1} << (8 * k);
-  return t;
-}
-constexpr std::array<std::uint64_t, 256> kSpread = make_spread();
 
 // out[j] = metric distance between q and rows + j * stride, j < n.
 void distances(const Metric& m, const std::uint64_t* q, const std::uint64_t* rows, std::size_t n, std::size_t stride,
@@ -135,24 +128,14 @@ struct Trainer {
       std::vector<std::uint64_t> acc(nc * R * 8, 0);
       std::vector<std::uint32_t> pending(nc, 0);
       const auto flush = [&](std::size_t j) {
-        std::uint64_t* ac = acc.data() + j * R * 8;
-        std::uint32_t* ct = counts.data() + j * (bits + 1);
-        for (std::size_t x = 0; x < R * 8; ++x) {
-          for (std::size_t t = 0; t < 8; ++t) ct[x * 8 + t] += static_cast<std::uint32_t>((ac[x] >> (8 * t)) & 0xFFU);
-          ac[x] = 0;
-        }
+        spread_flush(acc.data() + j * R * 8, R, counts.data() + j * (bits + 1));
         pending[j] = 0;
       };
       for (std::size_t i = b; i < e; ++i) {
         const std::size_t j = a[i];
-        const std::uint64_t* row = base + i * R;
-        std::uint64_t* ac = acc.data() + j * R * 8;
-        for (std::size_t w = 0; w < R; ++w) {
-          std::uint64_t x = row[w];
-          for (std::size_t t = 0; t < 8; ++t, x >>= 8) ac[w * 8 + t] += kSpread[x & 0xFFU];
-        }
+        spread_add(base + i * R, R, acc.data() + j * R * 8);
         ++counts[j * (bits + 1) + bits];
-        if (++pending[j] == 255) flush(j);
+        if (++pending[j] == kSpreadMaxAdds) flush(j);
       }
       for (std::size_t j = 0; j < nc; ++j)
         if (pending[j] > 0) flush(j);

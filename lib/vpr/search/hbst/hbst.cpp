@@ -29,6 +29,7 @@
 #include <string>
 #include <vector>
 
+#include <vpr/core/bits.hpp>
 #include <vpr/core/error.hpp>
 #include <vpr/core/hamming.hpp>
 #include <vpr/search/payload.hpp>
@@ -61,16 +62,6 @@ struct Leaf {
 // Leaves at least this large that stay unsplittable cache their bit counts (Leaf::ones).
 constexpr std::size_t kCacheCountsFrom = 64;
 
-// spread[v]: byte k holds bit k of v. Adding spread[byte] to a 64-bit accumulator counts the ones of
-// 8 bit positions at once in 8 byte lanes (flushed before a lane can overflow).
-constexpr std::array<std::uint64_t, 256> make_spread() {
-  std::array<std::uint64_t, 256> t{};
-  for (std::size_t v = 0; v < 256; ++v)
-    for (std::size_t k = 0; k < 8; ++k)
-      if ((v >> k) & 1U) t[v] |= std::uint64_t{1} << (8 * k);
-  return t;
-}
-constexpr std::array<std::uint64_t, 256> kSpread = make_spread();
 
 inline bool bit_of(const std::uint64_t* row, std::uint32_t bit) { return ((row[bit >> 6] >> (bit & 63U)) & 1U) != 0; }
 
@@ -165,23 +156,13 @@ class HbstIndex final : public Index {
 
   // Adds the ones per bit position over the rows [from, n) of `leaf` to counts[0, 64 R).
   void count_ones(const Leaf& leaf, std::size_t from, std::vector<std::uint32_t>& counts) const {
-    const std::size_t bytes = row_words_ * 8;
-    std::vector<std::uint64_t> acc(bytes);
+    std::vector<std::uint64_t> lanes(row_words_ * 8, 0);
     const std::size_t n = size(leaf);
     const std::uint64_t* e = leaf.entries.data();
-    for (std::size_t i0 = from; i0 < n; i0 += 255) {
-      const std::size_t i1 = std::min(n, i0 + 255);
-      std::fill(acc.begin(), acc.end(), 0);
-      for (std::size_t i = i0; i < i1; ++i) {
-        const std::uint64_t* row = e + i * entry_words_ + 1;
-        for (std::size_t w = 0; w < row_words_; ++w) {
-          std::uint64_t x = row[w];
-          std::uint64_t* a = acc.data() + w * 8;
-          for (std::size_t k = 0; k < 8; ++k, x >>= 8) a[k] += kSpread[x & 0xFFU];
-        }
-      }
-      for (std::size_t j = 0; j < bytes; ++j)
-        for (std::size_t k = 0; k < 8; ++k) counts[j * 8 + k] += static_cast<std::uint32_t>((acc[j] >> (8 * k)) & 0xFFU);
+    for (std::size_t i0 = from; i0 < n; i0 += kSpreadMaxAdds) {
+      const std::size_t i1 = std::min(n, i0 + kSpreadMaxAdds);
+      for (std::size_t i = i0; i < i1; ++i) spread_add(e + i * entry_words_ + 1, row_words_, lanes.data());
+      spread_flush(lanes.data(), row_words_, counts.data());
     }
   }
 
