@@ -1,17 +1,19 @@
 // "avx2" Hamming kernel: 256-bit XOR + nibble-table popcount (VPSHUFB), byte sums by VPSADBW.
 //
-// many_to_many uses the same vertical layout as the AVX-512 kernel: tiles of 8 database rows are
-// transposed once (register T[w] holds word w of 4 rows, one row per 64-bit lane; two groups for the
-// even and the odd rows) and reused for every query of a block, so there is no horizontal reduction;
-// per query the byte counts of up to 31 words accumulate before one VPSADBW. Tiles are grouped into
-// ~8 KiB super-tiles that stay in L1 while every query of the block passes over them, and the next
-// super-tile is prefetched meanwhile.
+// many_to_many works on a vertical layout: tiles of 8 database rows are transposed once (register
+// T[w] holds word w of 4 rows, one row per 64-bit lane; two groups of 4, the even and the odd rows)
+// and reused for every query of a block. A query word is broadcast to all lanes, XORed with T[w] and
+// counted per byte, so each lane accumulates the distance of its own row and no horizontal reduction
+// is needed; the byte counts of up to 31 words accumulate before one VPSADBW turns them into 64-bit
+// sums. Tiles are grouped into ~8 KiB super-tiles that stay in L1 while every query of the block
+// passes over them, and the next super-tile is prefetched meanwhile. (hamming_avx512.cpp has the same
+// structure with 512-bit registers and VPOPCNTQ.)
 //
 // nearest runs the same loops but keeps running minima of keys distance << 16 | index instead of
 // writing the distances, and skips the rest of a tile for a query when its distances over a prefix
-// of the words are all above the limit (as the AVX-512 kernel); where keys do not fit (more than
-// 65536 strings a side, or 1024 words and more) it folds blocks of many_to_many's output that stay in
-// L2 (nearest_by_blocks) with AVX2 minima.
+// of the words are all above the limit (prefix pruning, see nearest_impl below); where keys do not fit
+// (more than 65536 strings a side, or 1024 words and more) it folds blocks of many_to_many's output
+// that stay in L2 (nearest_by_blocks) with AVX2 minima.
 //
 // Every function that may execute AVX2 instructions carries the target attribute below and lives in
 // an anonymous namespace; nothing here is compiled with file-wide flags. The kernel also uses POPCNT
@@ -216,10 +218,10 @@ std::size_t query_block(std::size_t words) { return std::max<std::size_t>(16, 20
 constexpr std::size_t kSuperTileRegs = 256;  // 8 KiB of transposed rows per super-tile (L1-resident)
 constexpr std::size_t kMaxGroup = kSuperTileRegs / 2;  // most tiles per super-tile (one-word strings)
 
-// As in the AVX-512 kernel: the rows go through super-tiles of up to kSuperTileRegs / (2 * words) tiles
-// of 8 rows, transposed once into an L1 buffer and then used by every query of a block. The tile buffer
-// is on the stack for strings up to kSuperTileRegs / 2 words, the zero-padded copy of a partial tile
-// for strings up to kLocalWords words; longer strings use the heap.
+// The rows go through super-tiles of up to kSuperTileRegs / (2 * words) tiles of 8 rows, transposed
+// once into an L1 buffer and then used by every query of a block. The tile buffer is on the stack for
+// strings up to kSuperTileRegs / 2 words, the zero-padded copy of a partial tile for strings up to
+// kLocalWords words; longer strings use the heap.
 template <std::size_t kW>
 class SuperTile {
  public:
@@ -399,12 +401,13 @@ VPR_TARGET_AVX2 void fold(const std::uint32_t* d, std::size_t q0, std::size_t nq
   }
 }
 
-// The fused nearest of the AVX-512 kernel (see nearest_impl there) with 8-row tiles: keys distance << 16
-// | index, whose unsigned minimum is the smallest distance with the lowest index among its ties, kept
+// Fused nearest over 8-row tiles: keys distance << 16 | index, whose unsigned minimum is the smallest
+// distance with the lowest index among its ties, kept
 // per query over the tiles of a super-tile and per tile over the queries of the block; the distances
 // are never written. Needs nq, nr <= kKeyed and 0 < 64 * words < kKeyed. With first != 0 (0 < first <
 // words, limit < 64 * first; second 0 or first < second < words), a tile whose 8 prefix distances over
-// `first` (then `second`) words are all above the limit is skipped for that query: exact, as there.
+// `first` (then `second`) words are all above the limit is skipped for that query. This is exact: a
+// distance over a prefix of the words is a lower bound of the whole distance.
 constexpr std::size_t kKeyed = std::size_t{1} << 16;
 constexpr std::uint32_t kNoKey = 0xFFFFFFFFU;
 

@@ -7,4 +7,4 @@ vpr_add_library(io
     hdf5_codec.cpp
   PUBLIC_DEPS vpr::core
   PRIVATE_DEPS HDF5::HDF5 ZLIB::ZLIB
-  INTERNAL_HEADERS codecs.hpp record_codec.hpp)
+  INTERNAL_HEADERS codecs.hpp little_endian.hpp)

@@ -9,7 +9,7 @@
 
 #include <vpr/core/error.hpp>
 #include <vpr/io/codecs.hpp>
-#include <vpr/io/record_codec.hpp>
+#include <vpr/io/little_endian.hpp>
 
 namespace vpr::io::detail {
 
