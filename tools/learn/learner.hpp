@@ -53,6 +53,7 @@ struct PairFiles {
 inline CLI::Option* add_pair_option(CLI::App& app, std::vector<std::string>& words) {
   return app.add_option("--pair", words, "a real image pair: FIRST SECOND HOMOGRAPHY NODE (OpenCV XML/YAML matrix node); repeatable")
       ->expected(4)
+      ->allow_extra_args(false)  // exactly four words per --pair: the images follow
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll)
       ->type_name("FIRST SECOND HOMOGRAPHY NODE");
 }
