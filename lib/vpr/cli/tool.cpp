@@ -10,9 +10,11 @@
 #include <ctime>
 #include <iostream>
 #include <thread>
+#include <type_traits>
 
 #include <vpr/core/error.hpp>
 #include <vpr/core/hamming.hpp>
+#include <vpr/core/number.hpp>
 #include <vpr/core/version.hpp>
 #include <vpr/io/byte_io.hpp>
 
@@ -62,6 +64,51 @@ std::string format_duration(double seconds) {
   else
     std::snprintf(buf, sizeof buf, "%lld:%02lld", s / 60, s % 60);
   return buf;
+}
+
+// CLI11 2.1 reads an unsigned option with strtoull in base 0: "-1" wraps to 2^64-1, "010" is
+// octal 8, "0x10" is 16. Every numeric option (CLI11's type names UINT, INT, FLOAT) of every
+// tool goes through vpr::parse_number instead: decimal digits, no '-' for an unsigned option, finite
+// reals; the value reaches CLI11's conversion rewritten in canonical decimal (so "010" stays ten), and
+// a value that is too large for the option's own type fails that conversion (see numeric_range_error).
+// A CLI11 validator that rewrites a value as T in canonical decimal, or refuses it with
+// number_problem's reason; CLI11 prefixes the option's name ("--every: -1: must not be negative").
+template <class T>
+CLI::Validator canonical_number() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        const auto v = parse_number<T>(text);
+        if (!v) return text + ": " + number_problem<T>(text);
+        if constexpr (std::is_integral_v<T>) text = std::to_string(*v);  // "010" is ten, not octal 8
+        return {};
+      },
+      "");
+}
+
+void check_numeric_options(CLI::App& app) {
+  for (CLI::Option* opt : app.get_options()) {
+    if (opt->get_expected_min() == 0) continue;  // flags (-v counts) take no value
+    const std::string type = opt->get_type_name();
+    if (type == "UINT") opt->transform(canonical_number<std::uint64_t>());
+    if (type == "INT") opt->transform(canonical_number<std::int64_t>());
+    if (type == "FLOAT") opt->transform(canonical_number<double>());
+  }
+  for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) check_numeric_options(*sub);
+}
+
+// A value that passed check_numeric_options but not CLI11's conversion is too large for the
+// option's type (`-t 99999999999` for an unsigned int): "--threads: 99999999999: is out of range".
+std::optional<std::string> numeric_range_error(CLI::App& app, const CLI::ConversionError& e) {
+  const std::string what = e.what();
+  for (CLI::Option* opt : app.get_options()) {
+    const std::string type = opt->get_type_name();
+    if (type != "UINT" && type != "INT") continue;
+    const std::string prefix = "Could not convert: " + opt->get_name() + " = ";
+    if (what.rfind(prefix, 0) == 0) return opt->get_name() + ": " + what.substr(prefix.size()) + ": is out of range";
+  }
+  for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; }))
+    if (auto m = numeric_range_error(*sub, e)) return m;
+  return std::nullopt;
 }
 
 }  // namespace
@@ -159,6 +206,7 @@ int Tool::run(int argc, char** argv, const std::function<void()>& body) {
   argv_.assign(argv, argv + argc);
   if (!argv_.empty()) argv_[0] = name_;
   install_signal_handlers();
+  check_numeric_options(app_);
   try {
     app_.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -168,9 +216,13 @@ int Tool::run(int argc, char** argv, const std::function<void()>& body) {
   } catch (const CLI::CallForVersion& e) {
     return app_.exit(e) == 0 ? kSuccess : kFailure;
   } catch (const CLI::ParseError& e) {
-    std::cerr << name_ << ": error: " << e.what() << "\n" << "Run '" << name_ << " --help' for more information.\n";
+    const auto* conversion = dynamic_cast<const CLI::ConversionError*>(&e);
+    const auto range = conversion ? numeric_range_error(app_, *conversion) : std::nullopt;
+    std::cerr << name_ << ": error: " << (range ? *range : std::string(e.what())) << "\n"
+              << "Run '" << name_ << " --help' for more information.\n";
     return kUsage;
   }
+  cap_threads();
   auto fail = [&](const char* msg, int code) {
     std::cout.flush();
     std::cerr << name_ << ": error: " << msg << "\n";
@@ -233,9 +285,19 @@ std::unique_ptr<io::DescriptorWriter> Tool::open_output(const Header& header) co
   return io::open_writer(common_.output, encoding, header);
 }
 
+unsigned Tool::cores() { return std::max(1U, std::thread::hardware_concurrency()); }
+
+void Tool::cap_threads() {
+  const unsigned cap = kThreadsPerCore * cores();
+  if (common_.threads <= cap) return;
+  warn("-t " + std::to_string(common_.threads) + " is more than " + std::to_string(kThreadsPerCore) + " threads per core (" +
+       std::to_string(cores()) + " cores); using " + std::to_string(cap));
+  common_.threads = cap;
+}
+
 unsigned Tool::threads() const {
   if (common_.threads > 0) return common_.threads;
-  return std::max(1U, std::thread::hardware_concurrency());
+  return cores();
 }
 
 ProgressBar Tool::progress(std::string label, std::string unit) const {

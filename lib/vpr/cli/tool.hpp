@@ -70,6 +70,8 @@ class Tool {
   void add_output_options(const std::string& what = "output file ('-' = stdout)");
 
   // Parses argv and runs body; returns the exit code. Prints errors as "<name>: error: <what>".
+  // Every numeric option (unsigned, signed, real) is read with vpr::parse_number, whatever tool
+  // added it: `--every -1` is "--every: -1: must not be negative" (exit 2), not 2^64-1.
   int run(int argc, char** argv, const std::function<void()>& body);
 
   // Messages on stderr: info unless --quiet, verbose only with -v, warnings always.
@@ -89,8 +91,12 @@ class Tool {
   // Throws UsageError if `path` is stdout, stdout is a terminal, and -f was not given.
   void refuse_binary_terminal(const std::string& path) const;
 
-  // Number of worker threads (-t; 0 = all cores).
+  // Number of worker threads (-t; 0 = all cores). -t beyond kThreadsPerCore x cores() is capped
+  // there after parsing, with one warning (more threads than that only cost memory and start-up,
+  // and far more than the system allows would fail to start).
   unsigned threads() const;
+  static constexpr unsigned kThreadsPerCore = 4;
+  static unsigned cores();  // the machine's hardware threads (at least 1)
   // A progress bar that honours --progress and --quiet.
   ProgressBar progress(std::string label, std::string unit) const;
 
@@ -99,6 +105,7 @@ class Tool {
 
  private:
   void add_common_options();
+  void cap_threads();
   std::string name_;
   CLI::App app_;
   CommonOptions common_;

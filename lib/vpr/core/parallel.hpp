@@ -1,5 +1,10 @@
 // Parallel loops: an order-preserving map for streaming tools (items processed by worker threads and
 // consumed strictly in input order, a bounded number in flight) and a plain parallel for.
+//
+// Every thread of the library starts through start_worker(): a thread the system refuses (too many
+// threads for the process or user, no memory for its stack) is a vpr::Error naming how many were
+// asked for, after the workers already started have been stopped and joined, so the failure
+// unwinds like any other (a tool's temporary output file is removed) instead of std::terminate.
 #pragma once
 
 #include <algorithm>
@@ -12,10 +17,26 @@
 #include <functional>
 #include <mutex>
 #include <optional>
+#include <string>
+#include <system_error>
 #include <thread>
 #include <vector>
 
+#include <vpr/core/error.hpp>
+
 namespace vpr {
+
+// Appends a thread running f(args...) to pool; throws vpr::Error if the system cannot start it
+// (`k` of `count`: for the message). The caller stops and joins the threads already in pool.
+template <class F, class... Args>
+void start_worker(std::vector<std::thread>& pool, std::size_t k, std::size_t count, F&& f, Args&&... args) {
+  try {
+    pool.emplace_back(std::forward<F>(f), std::forward<Args>(args)...);
+  } catch (const std::system_error& e) {
+    throw Error("cannot start worker thread " + std::to_string(k + 1) + " of " + std::to_string(count) + " (" +
+                e.what() + "); use fewer threads");
+  }
+}
 
 // Calls produce(i) for i in [0, n) on `threads` workers and consume(i, result) on the calling thread
 // in increasing i. At most `window` items are being made or wait to be consumed, besides the one
@@ -71,7 +92,6 @@ void parallel_ordered(std::size_t n, unsigned threads, std::size_t window, const
   std::vector<std::thread> pool;
   const unsigned count = static_cast<unsigned>(std::min<std::size_t>(threads, n));
   pool.reserve(count);
-  for (unsigned t = 0; t < count; ++t) pool.emplace_back(worker);
   auto shutdown = [&] {
     {
       std::lock_guard lock(mutex);
@@ -81,6 +101,7 @@ void parallel_ordered(std::size_t n, unsigned threads, std::size_t window, const
     for (auto& t : pool) t.join();
   };
   try {
+    for (unsigned t = 0; t < count; ++t) start_worker(pool, t, count, worker);
     for (std::size_t i = 0; i < n; ++i) {
       Slot slot;
       {
@@ -191,7 +212,13 @@ inline void parallel_for(std::size_t n, unsigned threads, const std::function<vo
   const auto count = static_cast<unsigned>(std::min<std::size_t>(threads, n));
   std::vector<std::thread> pool;
   pool.reserve(count - 1);
-  for (unsigned w = 1; w < count; ++w) pool.emplace_back(worker, w);
+  try {
+    for (unsigned w = 1; w < count; ++w) start_worker(pool, w, count, worker, w);
+  } catch (...) {
+    next.store(n);  // the started workers take no further item
+    for (auto& t : pool) t.join();
+    throw;
+  }
   worker(0);
   for (auto& t : pool) t.join();
   if (error) std::rethrow_exception(error);
