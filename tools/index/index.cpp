@@ -151,14 +151,14 @@ int RunIndex(int argc, char** argv) {
                               "); rankings name images, so names must be unique");
           index->add(record);
         });
-    if (bow) {
-      auto training = tool.progress("vpr-index vocabulary", "descriptors");
-      search::bow::configure_training(*index, tool.threads(), training.callback());
-      index->train();
-      if (params.at("vocabulary").get<std::string>().empty()) training.finish();
-    } else {
-      index->train();
-    }
+    auto training = tool.progress("vpr-index training", "descriptors");
+    bool reported = false;  // a method that reports no progress (bf, a bow vocabulary file) draws no bar
+    const ProgressFn bar = training.callback();
+    index->train({tool.threads(), [&](std::uint64_t done, std::optional<std::uint64_t> total) {
+                    reported = true;
+                    bar(done, total);
+                  }});
+    if (reported) training.finish();
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     tool.add_history(header, {{"inputs", input_names},
                               {"method", index->spec()},

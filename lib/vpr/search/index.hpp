@@ -13,6 +13,7 @@
 
 #include <vpr/core/bits.hpp>
 #include <vpr/core/descriptor_set.hpp>
+#include <vpr/core/progress.hpp>
 #include <vpr/search/metric.hpp>
 
 namespace vpr::search {
@@ -36,6 +37,14 @@ struct QueryOptions {
   // Only database images at positions < limit are scored (the incremental protocol's minimum gap).
   std::size_t limit = std::numeric_limits<std::size_t>::max();
   unsigned threads = 1;  // worker threads a method may use inside one query
+};
+
+// What Index::train may use besides the index: the caller's worker threads and a progress callback
+// (done, total, in the method's own unit: bow counts descriptors clustered into its vocabulary). The
+// same for every method, so that callers (vpr-index) train any index alike.
+struct TrainContext {
+  unsigned threads = 1;
+  ProgressFn progress;  // may be empty
 };
 
 // The score of one database image for one query (higher is better).
@@ -72,8 +81,10 @@ class Index {
   // by the reader). The method may defer work to train().
   std::uint32_t add(const ImageRecord& record);
   // Makes every added image searchable as the method intends (HBST splits leaves, BoW builds its
-  // vocabulary...). Cheap when there is nothing to do.
-  virtual void train() {}
+  // vocabulary...). Cheap when there is nothing to do. A method may use context's threads and
+  // report progress; train() is train({}): one thread, no progress.
+  virtual void train(const TrainContext& context) { (void)context; }
+  void train() { train(TrainContext{}); }
 
   // The score of every database image (positions < options.limit) that scored above 0, in any
   // order. Safe to call from several threads at once on an index that is not being modified.

@@ -391,9 +391,8 @@ TEST_CASE("bow: ranking quality on ukbench_first56", "[bow][real]") {
   }
   const auto evaluate = [&](const std::string& spec, const std::string& score, std::uint32_t threshold) {
     auto index = search::create_index(spec, h);
-    search::bow::configure_training(*index, 2, nullptr);
     for (const auto& r : images) index->add(r);
-    index->train();
+    index->train({2, nullptr});
     double map = 0, ns = 0;
     search::QueryOptions o;
     o.score = score;

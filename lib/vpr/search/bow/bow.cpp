@@ -75,14 +75,12 @@ class BowIndex final : public Index {
   }
   std::vector<std::string> scores() const override { return {"vocabulary", "associations"}; }
 
-  void configure(unsigned threads, ProgressFn progress) {
-    threads_ = std::max(1U, threads);
-    progress_ = std::move(progress);
-  }
-
-  void train() override {
+  // Trains (or loads) the vocabulary on context.threads workers, reporting descriptors clustered
+  // to context.progress, and re-transforms every image with it.
+  void train(const TrainContext& context) override {
+    const unsigned threads = std::max(1U, context.threads);
     if (!s_.vocabulary.empty()) {
-      load_file();
+      load_file(threads);
       return;
     }
     if (descriptors() == 0) return;
@@ -93,13 +91,13 @@ class BowIndex final : public Index {
     o.weighting = s_.weighting;
     o.scoring = s_.scoring;
     o.seed = s_.seed;
-    o.threads = threads_;
-    o.progress = progress_;
+    o.threads = threads;
+    o.progress = context.progress;
     voc_ = std::make_shared<Vocabulary>(
         Vocabulary::train(metric(), layout().layout_string(), rows_.data(), rows_.size() / R_, offsets_, o));
     trained_on_ = descriptors();
     state_ = kStateDatabase;
-    reindex();
+    reindex(threads);
   }
 
   std::vector<Hit> query(const ImageRecord& q, const QueryOptions& options) const override;
@@ -111,7 +109,7 @@ class BowIndex final : public Index {
  protected:
   void add_rows(std::uint32_t image, const BitMatrix& rows) override {
     if (rows.rows() > 0 && rows.stride_words() != R_) throw UsageError("bow: rows do not have the layout's row width");
-    if (!s_.vocabulary.empty()) load_file();
+    if (!s_.vocabulary.empty()) load_file(1);
     Entry e;
     if (voc_) e = transform(rows.data(), rows.rows());
     const std::size_t before = rows_.size();
@@ -138,11 +136,11 @@ class BowIndex final : public Index {
     return std::min<std::uint32_t>(static_cast<std::uint32_t>(s_.direct), L);
   }
 
-  void load_file() {
+  void load_file(unsigned threads) {
     if (voc_) return;
     voc_ = std::make_shared<Vocabulary>(Vocabulary::load(s_.vocabulary, metric(), layout().layout_string()));
     state_ = kStateFile;
-    reindex();
+    reindex(threads);
   }
 
   Entry transform(const std::uint64_t* rows, std::size_t n) const {
@@ -162,13 +160,13 @@ class BowIndex final : public Index {
   }
 
   // Transforms every stored image with the current vocabulary (no training).
-  void reindex() {
+  void reindex(unsigned threads) {
     inv_.assign(voc_->words(), {});
     direct_.clear();
     words_per_image_.clear();
     const std::size_t n = offsets_.size() - 1;
     std::vector<Entry> entries(n);
-    parallel_for(n, threads_, [&](std::size_t i, unsigned) {
+    parallel_for(n, threads, [&](std::size_t i, unsigned) {
       entries[i] = transform(rows_.data() + offsets_[i] * R_, offsets_[i + 1] - offsets_[i]);
     });
     direct_.reserve(rows_.size() / R_);
@@ -177,8 +175,6 @@ class BowIndex final : public Index {
 
   Settings s_;
   std::size_t R_;
-  unsigned threads_ = 1;
-  ProgressFn progress_;
   std::shared_ptr<const Vocabulary> voc_;
   std::uint8_t state_ = kStateNone;
   std::uint64_t trained_on_ = 0;
@@ -390,14 +386,10 @@ void BowIndex::load_payload(PayloadReader& in) {
   inv_.clear();
   direct_.clear();
   words_per_image_.clear();
-  if (voc_) reindex();
+  if (voc_) reindex(1);
 }
 
 }  // namespace
-
-void configure_training(Index& index, unsigned threads, ProgressFn progress) {
-  if (auto* b = dynamic_cast<BowIndex*>(&index)) b->configure(threads, std::move(progress));
-}
 
 Method method() {
   Method m;

@@ -95,7 +95,7 @@ class HbstIndex final : public Index {
   }
   std::vector<std::string> scores() const override { return {"matches"}; }
 
-  void train() override {
+  void train(const TrainContext&) override {  // splits on the calling thread: cheap per frame
     std::vector<std::uint32_t> work;
     work.swap(pending_);
     for (std::uint32_t l : work) leaves_[l].pending = false;
