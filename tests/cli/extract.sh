@@ -33,7 +33,13 @@ case_bad_option() {
   expect_err_contains "unknown descriptor 'surf'"
   run vpr-extract --descriptor brief:bits=300 -o "$WORK/x.vprs" "$UKB/ukbench00000.jpg"
   expect_status 2
-  expect_err_contains "128, 256 or 512"
+  expect_err_contains "brief: bits=300: is not one of 128, 256, 512"
+  run vpr-extract --descriptor orb:bits=256 -o "$WORK/x.vprs" "$UKB/ukbench00000.jpg"
+  expect_status 2
+  expect_err_contains "--descriptor 'orb:bits=256': orb: unknown parameter 'bits' (it takes no parameters)"
+  run vpr-extract --descriptor ldahash:variant=pca -o "$WORK/x.vprs" "$UKB/ukbench00000.jpg"
+  expect_status 2
+  expect_err_contains "ldahash: variant=pca: is not one of lda, dif"
   run vpr-extract --descriptor akaze --detector fast -o "$WORK/x.vprs" "$UKB/ukbench00000.jpg"
   expect_status 2
   [ ! -e "$WORK/x.vprs" ] || fail "output written despite a usage error"

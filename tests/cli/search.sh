@@ -37,7 +37,7 @@ case_bad_usage() {
   expect_err_contains "unknown search method 'nope' (known: bf, hbst"
   run vpr-index -m hbst:leaf=0 "$WORK/ref.vprs" -o "$WORK/x.vpri"
   expect_status 2
-  expect_err_contains "leaf=0 must be in [1,"
+  expect_err_contains "hbst: leaf=0: must be in [1, 1000000000]"
   run vpr-index -m hbst:depth=3 "$WORK/ref.vprs" -o "$WORK/x.vpri"
   expect_status 2
   expect_err_contains "unknown parameter 'depth'"

@@ -108,7 +108,7 @@ case_cluster_sweep_fails() {
   expect_err_contains "stage index task 1 failed: $WORK/out/ref.orb.kc0.hbst.vpri; log: $WORK/out/slurm/logs/index-1.log"
   expect_err_contains "stage rank: 2 of 2 tasks did not run"
   expect_err_contains "the sweep failed"
-  grep -q "leaf=nonsense is not a number" "$WORK/out/slurm/logs/index-1.log" || fail "the task's log lacks vpr-index's error"
+  grep -q "leaf=nonsense: is not a number" "$WORK/out/slurm/logs/index-1.log" || fail "the task's log lacks vpr-index's error"
   [ -s "$WORK/out/ref.orb.kc0.bf.vpri" ] || fail "the task that could run did not"
   [ ! -e "$WORK/out/ref.orb.kc0.hbst.vpri" ] || fail "the failed task left its target"
   [ ! -e "$WORK/out/table.tsv" ] || fail "the report ran after a failure"

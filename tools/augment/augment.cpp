@@ -31,11 +31,10 @@ int RunAugment(int argc, char** argv) {
   auto& app = tool.app();
   tool.add_input_option(o.input);
   app.add_option("-c,--cue", o.cues,
-                 "cue to add (repeatable): kc:UxV | label:N,map=PATTERN | depth:I,map=PATTERN,min=A,max=B[,scale=S] | "
-                 "column:A[+B...],table=FILE,intervals=I,min=A,max=B[,key=PATTERN]; any cue may add ,weight=W "
-                 ",mode=append|weighted ,name=NAME (formats/cues.md)")
+                 "cue to add (repeatable), NAME:ARG[,key=value,...] (listed below; formats/cues.md)")
       ->required()
       ->allow_extra_args(false);  // --cue SPEC takes one value, so '--cue kc:9x9 -' leaves '-' as the input
+  app.footer(cues::cues_help());
   app.add_option("-w,--weight", o.weight,
                  "weight (the paper's lambda) of every cue without weight=: copies appended, or the multiplier of "
                  "the cue distance in weighted mode; 0 ignores the cue")

@@ -8,7 +8,7 @@
 
 #include <vpr/cli/tool.hpp>
 #include <vpr/core/error.hpp>
-#include <vpr/core/spec.hpp>
+#include <vpr/core/params.hpp>
 #include <vpr/eval/metrics.hpp>
 #include <vpr/eval/plot.hpp>
 #include <vpr/io/byte_io.hpp>

@@ -40,10 +40,9 @@ int RunExtract(int argc, char** argv) {
   app.add_option("-l,--list", cli_opt.lists,
                  "file with one image per line, relative to the list's folder unless absolute; '#' comments "
                  "and blank lines are ignored; '-' = stdin (may be repeated)");
-  app.add_option("-d,--descriptor", ex.descriptor,
-                 "orb (256 bits), brisk (512), akaze (MLDB, 486), brief (256; brief:bits=128|256|512), freak (512), "
-                 "ldahash (128, learned from SIFT; ldahash:variant=lda|dif), binboost (64, learned, gradient-based)")
+  app.add_option("-d,--descriptor", ex.descriptor, "descriptor and its parameters, NAME[:key=value,...] (listed below)")
       ->capture_default_str();
+  app.footer(features::descriptors_help());
   app.add_option("--detector", ex.detector,
                  "fast, orb, brisk, akaze or sift (default: orb for orb, brisk for brisk, akaze for akaze, fast for "
                  "brief, freak and binboost, sift for ldahash)");

@@ -118,6 +118,7 @@ int RunIndex(int argc, char** argv) {
   app.add_option("inputs", inputs, "descriptor sets of the database images ('-' = stdin; encodings are detected)")
       ->capture_default_str();
   app.add_option("-m,--method", spec, "search method and parameters: " + search::methods_help())->required();
+  app.footer(search::methods_details());
   app.add_option("-o,--output", tool.common().output, "index file ('-' = stdout)")->capture_default_str();
   bool train_vocabulary = false;
   app.add_flag("--train-vocabulary", train_vocabulary,

@@ -97,6 +97,7 @@ int RunQuery(int argc, char** argv) {
   app.add_option("-i,--index", o.index, "index file written by vpr-index ('-' = stdin)");
   app.add_flag("--incremental", o.incremental, "the incremental protocol on the input sequence (needs --method)");
   app.add_option("-m,--method", o.method, "with --incremental: search method and parameters: " + search::methods_help());
+  app.footer(search::methods_details());
   app.add_option("--every", o.every, "with --incremental: process every N-th image of the sequence")->capture_default_str();
   app.add_option("--min-gap", o.min_gap,
                  "with --incremental: report no pair of images fewer than G sequence positions apart")

@@ -4,7 +4,7 @@ vpr_add_library(core
   SOURCES
     bits.cpp
     descriptor_set.cpp
-    spec.cpp
+    params.cpp
     summary.cpp
     hamming.cpp
     hamming_generic.cpp

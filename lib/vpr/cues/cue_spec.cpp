@@ -1,14 +1,10 @@
 // Implements formats/cues.md sec. 2 (the cue grammar and each cue's parameters).
 #include <vpr/cues/cue_spec.hpp>
 
-#include <charconv>
-#include <cmath>
-#include <map>
 #include <set>
-#include <system_error>
 
 #include <vpr/core/error.hpp>
-#include <vpr/core/spec.hpp>
+#include <vpr/core/params.hpp>
 #include <vpr/cues/sources.hpp>
 
 namespace vpr::cues {
@@ -20,41 +16,12 @@ struct Parser {
 
   [[noreturn]] void fail(const std::string& msg) const { throw UsageError("--cue '" + text + "': " + msg); }
 
-  std::uint32_t parse_u32(const std::string& value, const std::string& what, std::uint32_t lo, std::uint32_t hi) const {
-    std::uint64_t v = 0;
-    const char* end = value.data() + value.size();
-    const auto [ptr, ec] = std::from_chars(value.data(), end, v);
-    if (value.empty() || ec == std::errc::invalid_argument || ptr != end)
-      fail(what + ": '" + value + "' is not a whole number");
-    if (ec == std::errc::result_out_of_range || v < lo || v > hi)
-      fail(what + ": " + value + " is out of range (" + std::to_string(lo) + ".." + std::to_string(hi) + ")");
-    return static_cast<std::uint32_t>(v);
-  }
-
-  double parse_double(const std::string& value, const std::string& what) const {
-    double v = 0;
-    const char* end = value.data() + value.size();
-    const auto [ptr, ec] = std::from_chars(value.data(), end, v);
-    if (value.empty() || ec != std::errc() || ptr != end || !std::isfinite(v))
-      fail(what + ": '" + value + "' is not a finite number");
-    return v;
-  }
-
-  // "IxJx..." or one value for every dimension.
-  std::vector<std::uint32_t> parse_u32_list(const std::string& value, const std::string& what, std::size_t n,
-                                            std::uint32_t lo, std::uint32_t hi) const {
-    std::vector<std::uint32_t> out;
-    for (const auto& part : split(value, 'x')) out.push_back(parse_u32(part, what, lo, hi));
-    if (out.size() == 1 && n > 1) out.assign(n, out[0]);
-    if (out.size() != n)
-      fail(what + ": " + std::to_string(out.size()) + " values for " + std::to_string(n) +
-           " columns (give one value, or one per column separated by 'x')");
-    return out;
-  }
-
-  std::vector<double> parse_double_list(const std::string& value, const std::string& what, std::size_t n) const {
-    std::vector<double> out;
-    for (const auto& part : split(value, 'x')) out.push_back(parse_double(part, what));
+  // A list parameter's values (already checked by the parameter layer), one per column: one value
+  // stands for every column.
+  template <class T>
+  std::vector<T> per_column(const nlohmann::json& values, const std::string& what, std::size_t n) const {
+    std::vector<T> out;
+    for (const auto& v : values) out.push_back(v.get<T>());
     if (out.size() == 1 && n > 1) out.assign(n, out[0]);
     if (out.size() != n)
       fail(what + ": " + std::to_string(out.size()) + " values for " + std::to_string(n) +
@@ -71,12 +38,6 @@ bool valid_name(const std::string& name) {
     if (!ok) return false;
   }
   return true;
-}
-
-std::string join(const std::vector<std::string>& items, const char* sep) {
-  std::string out;
-  for (const auto& s : items) out += (out.empty() ? "" : sep) + s;
-  return out;
 }
 
 }  // namespace
@@ -99,120 +60,148 @@ Mode parse_mode(const std::string& text, const std::string& what) {
   throw UsageError(what + ": mode '" + text + "' is neither 'append' nor 'weighted'");
 }
 
+const std::vector<CueKindInfo>& cue_kinds() {
+  using T = Param::Type;
+  using N = Param::Need;
+  const auto common = [](std::vector<Param> own) {
+    own.push_back({"weight", T::integer, 0, 0, 1U << 20, false,
+                   "copies appended, or the multiplier of the cue distance in weighted mode (default: --weight)", {}, "",
+                   N::optional});
+    own.push_back({"mode", T::choice, 0, 0, 0, false, "how the cue is stored (default: --mode)", {"append", "weighted"}, "",
+                   N::optional});
+    own.push_back({"name", T::text, 0, 0, 0, false, "layout name: 1 to 64 letters, digits, '_', '-' or '.' (default: the kind)",
+                   {}, "", N::optional});
+    return own;
+  };
+  const double intervals = kMaxIntervals, classes = kMaxClasses;
+  const Param map{"map", T::path, 0, 0, 0, false, "label or depth map of each image, a path pattern such as labels/{stem}.png",
+                  {}, "", N::optional};
+  const Param values{"values", T::text, 0, 0, 0, false, "the input's cue value channel (when there is no map=; default: the name)",
+                     {}, "", N::optional};
+  static const std::vector<CueKindInfo> all{
+      {"kc", CueKind::kc, "keypoint coordinates: U horizontal and V vertical intervals, (U-1)+(V-1) bits",
+       common({{"UxV", T::integer, 0, 1, intervals, false,
+                "the interval counts UxV (horizontal x vertical), e.g. kc:9x9 (the paper's KC-8x8: 8 bits per axis)", {}, "",
+                N::required, true, 'x'}})},
+      {"label", CueKind::label, "a class from a label map (or channel): N bits, one per class",
+       common({{"N", T::integer, 0, 2, classes, false, "the number of classes N, e.g. label:12", {}, "", N::required, true},
+               map, values})},
+      {"depth", CueKind::depth, "a value from a depth map (or channel) in [min, max): I intervals, I-1 bits",
+       common({{"I", T::integer, 0, 2, intervals, false, "the number of intervals I, e.g. depth:8,map=...,min=0.5,max=20", {},
+                "", N::required, true},
+               map, values,
+               {"min", T::real, 0, -kUnbounded, kUnbounded, false, "the lower end of the depth range", {}, "", N::required},
+               {"max", T::real, 0, -kUnbounded, kUnbounded, false, "the upper end of the depth range", {}, "", N::required},
+               {"scale", T::real, 1, 0, kUnbounded, true, "map value x scale = depth", {}, ""}})},
+      {"column", CueKind::column, "per-image values from a table, each column in [min, max) of its intervals",
+       common({{"A+B", T::text, 0, 0, 0, false, "the column names, e.g. column:east+north,table=gps.tsv,...", {}, "",
+                N::required, true, '+'},
+               {"table", T::path, 0, 0, 0, false, "a TSV or CSV file keyed by image name", {}, "", N::required},
+               {"intervals", T::integer, 0, 1, intervals, false, "interval count (one, or IxJ... per column)", {}, "",
+                N::required, false, 'x'},
+               {"min", T::real, 0, -kUnbounded, kUnbounded, false, "lower end (one value, or AxB... per column)", {}, "",
+                N::required, false, 'x'},
+               {"max", T::real, 0, -kUnbounded, kUnbounded, false, "upper end (one value, or AxB... per column)", {}, "",
+                N::required, false, 'x'},
+               {"key", T::text, 0, 0, 0, false, "the row key derived from the image name, a path pattern", {}, "{path}"}})},
+  };
+  return all;
+}
+
+std::string cues_help() {
+  std::string s = "Cues (-c NAME:ARG[,key=value,...], formats/cues.md):\n";
+  for (const CueKindInfo& c : cue_kinds()) {
+    s += "  " + params_synopsis(c.name, c.params) + ": " + c.summary + "\n";
+    s += params_help(c.params, "      ");
+  }
+  return s;
+}
+
 CueSpec parse_cue_spec(const std::string& text) {
   const Parser p{text};
   CueSpec spec;
   spec.text = text;
   if (text.empty()) p.fail("empty cue spec (expected NAME[:ARG][,key=value...], e.g. kc:9x9,weight=16)");
 
-  // NAME[:ARG][,key=value...]: the project's one spec grammar (core/spec.hpp).
-  const Spec parsed = parse_spec(text, "--cue '" + text + "'");
-  const std::string& kind = parsed.name;
-  const bool has_arg = parsed.arg.has_value();
+  // NAME[:ARG][,key=value...] against the kind's table (core/params.hpp): every value is checked
+  // there; what remains here is what relates values to each other.
+  const std::string where = "--cue '" + text + "'";
+  const Spec parsed = parse_spec(text, where);
+  const CueKindInfo* info = nullptr;
+  for (const CueKindInfo& c : cue_kinds())
+    if (c.name == parsed.name) info = &c;
+  if (!info) p.fail("unknown cue '" + parsed.name + "' (expected kc, label, depth or column)");
+  const nlohmann::json v = parse_params(parsed, info->params, where);
+  spec.kind = info->kind;
   const std::string arg = parsed.arg.value_or("");
-  std::map<std::string, std::string> keys = parsed.params;
 
-  std::set<std::string> allowed = {"weight", "mode", "name"};
-  if (kind == "kc") {
-    spec.kind = CueKind::kc;
-    if (!has_arg || arg.empty())
-      p.fail("kc needs the interval counts UxV, e.g. kc:9x9 (the paper's KC-8x8: 8 bits per axis)");
-    const auto parts = split(arg, 'x');
-    if (parts.size() != 2) p.fail("kc:" + arg + ": expected UxV (horizontal x vertical intervals), e.g. kc:9x9");
-    spec.u_intervals = p.parse_u32(parts[0], "kc horizontal intervals U", 1, kMaxIntervals);
-    spec.v_intervals = p.parse_u32(parts[1], "kc vertical intervals V", 1, kMaxIntervals);
+  if (spec.kind == CueKind::kc) {
+    const auto uv = v.at("UxV").get<std::vector<std::uint32_t>>();
+    if (uv.size() != 2) p.fail("kc:" + arg + ": expected UxV (horizontal x vertical intervals), e.g. kc:9x9");
+    spec.u_intervals = uv[0];
+    spec.v_intervals = uv[1];
     if (spec.u_intervals + spec.v_intervals < 3) p.fail("kc:1x1 has no bits (U-1 + V-1 = 0); use at least 2 intervals on one axis");
-  } else if (kind == "label") {
-    spec.kind = CueKind::label;
-    allowed.insert({"map", "values"});
-    if (!has_arg || arg.empty()) p.fail("label needs the number of classes N, e.g. label:12");
-    spec.classes = p.parse_u32(arg, "label classes N", 2, kMaxClasses);
-  } else if (kind == "depth") {
-    spec.kind = CueKind::depth;
-    allowed.insert({"map", "values", "min", "max", "scale"});
-    if (!has_arg || arg.empty()) p.fail("depth needs the number of intervals I, e.g. depth:8,map=...,min=0.5,max=20");
-    spec.intervals = {p.parse_u32(arg, "depth intervals I", 2, kMaxIntervals)};
-  } else if (kind == "column") {
-    spec.kind = CueKind::column;
-    allowed.insert({"table", "intervals", "min", "max", "key"});
-    if (!has_arg || arg.empty()) p.fail("column needs the column names, e.g. column:east+north,table=gps.tsv,...");
+  } else if (spec.kind == CueKind::label) {
+    spec.classes = v.at("N").get<std::uint32_t>();
+  } else if (spec.kind == CueKind::depth) {
+    spec.intervals = {v.at("I").get<std::uint32_t>()};
+  } else {
     std::set<std::string> seen;
-    for (const auto& c : split(arg, '+')) {
+    for (const auto& c : v.at("A+B").get<std::vector<std::string>>()) {
       if (c.empty()) p.fail("empty column name in '" + arg + "'");
       if (!seen.insert(c).second) p.fail("column '" + c + "' is named twice");
       spec.columns.push_back(c);
     }
-  } else {
-    p.fail("unknown cue '" + kind + "' (expected kc, label, depth or column)");
   }
-  for (const auto& [key, value] : keys)
-    if (!allowed.count(key)) {
-      std::vector<std::string> names(allowed.begin(), allowed.end());
-      p.fail(kind + " has no parameter '" + key + "' (it takes " + join(names, ", ") + ")");
-    }
-
-  auto take = [&](const char* key) -> std::optional<std::string> {
-    auto it = keys.find(key);
-    if (it == keys.end()) return std::nullopt;
-    return it->second;
-  };
-  auto require = [&](const char* key, const std::string& example) {
-    auto v = take(key);
-    if (!v) p.fail(kind + " needs " + key + "=" + example);
-    return *v;
-  };
 
   spec.name = to_string(spec.kind);
-  if (auto v = take("name")) {
-    if (!valid_name(*v)) p.fail("name '" + *v + "': use 1 to 64 letters, digits, '_', '-' or '.'");
-    spec.name = *v;
+  if (v.contains("name")) {
+    const std::string name = v["name"].get<std::string>();
+    if (!valid_name(name)) p.fail("name '" + name + "': use 1 to 64 letters, digits, '_', '-' or '.'");
+    spec.name = name;
   }
-  if (auto v = take("weight")) spec.weight = p.parse_u32(*v, "weight", 0, 1U << 20);
-  if (auto v = take("mode")) spec.mode = parse_mode(*v, "--cue '" + text + "'");
+  if (v.contains("weight")) spec.weight = v["weight"].get<std::uint32_t>();
+  if (v.contains("mode")) spec.mode = parse_mode(v["mode"].get<std::string>(), where);
 
   if (spec.kind == CueKind::label || spec.kind == CueKind::depth) {
-    if (auto v = take("map")) {
-      if (v->empty()) p.fail("map= needs a path pattern, e.g. map=labels/{stem}.png");
+    if (v.contains("map")) {
+      const std::string map = v["map"].get<std::string>();
+      if (map.empty()) p.fail("map= needs a path pattern, e.g. map=labels/{stem}.png");
       try {
-        (void)PathPattern(*v);
+        (void)PathPattern(map);
       } catch (const UsageError& e) {
         p.fail(e.what());
       }
-      spec.map = *v;
+      spec.map = map;
     }
-    if (auto v = take("values")) {
+    if (v.contains("values")) {
+      const std::string values = v["values"].get<std::string>();
       if (!spec.map.empty()) p.fail("give map= or values=, not both");
-      if (!valid_name(*v)) p.fail("values '" + *v + "': a channel name is 1 to 64 letters, digits, '_', '-' or '.'");
-      spec.values = *v;
+      if (!valid_name(values)) p.fail("values '" + values + "': a channel name is 1 to 64 letters, digits, '_', '-' or '.'");
+      spec.values = values;
     }
     if (spec.map.empty() && spec.values.empty()) spec.values = spec.name;
   }
   if (spec.kind == CueKind::depth) {
-    spec.min = {p.parse_double(require("min", "A (the lower end of the depth range)"), "min")};
-    spec.max = {p.parse_double(require("max", "B (the upper end of the depth range)"), "max")};
+    spec.min = {v.at("min").get<double>()};
+    spec.max = {v.at("max").get<double>()};
     if (!(spec.min[0] < spec.max[0])) p.fail("min must be less than max");
-    if (auto v = take("scale")) {
-      spec.scale = p.parse_double(*v, "scale");
-      if (!(spec.scale > 0)) p.fail("scale must be positive");
-    }
+    spec.scale = v.at("scale").get<double>();
   }
   if (spec.kind == CueKind::column) {
     const std::size_t n = spec.columns.size();
-    spec.table = require("table", "FILE (a TSV or CSV file keyed by image name)");
+    spec.table = v.at("table").get<std::string>();
     if (spec.table.empty()) p.fail("table= needs a file name");
-    spec.intervals = p.parse_u32_list(require("intervals", "I (one count, or IxJ... per column)"), "intervals", n, 1,
-                                      kMaxIntervals);
-    spec.min = p.parse_double_list(require("min", "A (one value, or AxB... per column)"), "min", n);
-    spec.max = p.parse_double_list(require("max", "B (one value, or AxB... per column)"), "max", n);
+    spec.intervals = p.per_column<std::uint32_t>(v.at("intervals"), "intervals", n);
+    spec.min = p.per_column<double>(v.at("min"), "min", n);
+    spec.max = p.per_column<double>(v.at("max"), "max", n);
     for (std::size_t k = 0; k < n; ++k)
       if (!(spec.min[k] < spec.max[k])) p.fail("column '" + spec.columns[k] + "': min must be less than max");
-    if (auto v = take("key")) {
-      try {
-        (void)PathPattern(*v);
-      } catch (const UsageError& e) {
-        p.fail(e.what());
-      }
-      spec.key = *v;
+    spec.key = v.at("key").get<std::string>();
+    try {
+      (void)PathPattern(spec.key);
+    } catch (const UsageError& e) {
+      p.fail(e.what());
     }
     if (spec.bits() == 0) p.fail("every column has 1 interval: the cue has no bits");
   }

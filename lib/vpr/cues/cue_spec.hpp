@@ -10,6 +10,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include <vpr/core/params.hpp>
+
 namespace vpr::cues {
 
 // The kinds of cue (paper sec. III): keypoint coordinates, a selector from a label map, a continuous
@@ -59,6 +61,19 @@ struct CueSpec {
   // given, plus ",weight=W" if it had none, plus ",mode=weighted" if the mode came from the default.
   std::string canonical(std::uint32_t effective_weight, Mode effective_mode) const;
 };
+
+// A kind of cue with its parameters (core/params.hpp), the positional argument first: the key of
+// that one is its placeholder ("UxV", "N", "I", "A+B").
+struct CueKindInfo {
+  std::string name;
+  CueKind kind;
+  std::string summary;  // one line for --help
+  std::vector<Param> params;
+};
+// Every kind, in the order --help lists them.
+const std::vector<CueKindInfo>& cue_kinds();
+// Every kind, its summary and its parameters, one line each, for vpr-augment --help.
+std::string cues_help();
 
 // Parses one --cue argument. Throws UsageError ("--cue 'kc:9': ...") for bad syntax, unknown cue
 // kinds or keys, missing or repeated keys, and values out of their ranges.

@@ -14,7 +14,7 @@
 #include <sstream>
 
 #include <vpr/core/error.hpp>
-#include <vpr/core/spec.hpp>
+#include <vpr/core/params.hpp>
 #include <vpr/io/byte_io.hpp>
 
 namespace vpr::eval {

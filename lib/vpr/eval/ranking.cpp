@@ -11,7 +11,7 @@
 #include <unordered_map>
 
 #include <vpr/core/error.hpp>
-#include <vpr/core/spec.hpp>
+#include <vpr/core/params.hpp>
 #include <vpr/io/byte_io.hpp>
 
 namespace vpr::eval {

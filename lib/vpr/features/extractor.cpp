@@ -9,7 +9,8 @@
 #include <opencv2/features2d.hpp>
 
 #include <vpr/core/error.hpp>
-#include <vpr/core/spec.hpp>
+#include <vpr/core/number.hpp>
+#include <vpr/core/params.hpp>
 #include <vpr/features/binboost.hpp>
 #include <vpr/features/brief.hpp>
 #include <vpr/features/freak.hpp>
@@ -19,15 +20,6 @@ namespace vpr::features {
 
 namespace {
 
-struct DescriptorInfo {
-  const char* name;
-  const char* default_detector;
-  std::uint32_t bits;
-};
-constexpr DescriptorInfo kDescriptors[] = {
-    {"orb", "orb", 256}, {"brisk", "brisk", 512}, {"akaze", "akaze", 486}, {"brief", "fast", 256}, {"freak", "fast", 512},
-    {"ldahash", "sift", 128}, {"binboost", "fast", 64},
-};
 constexpr const char* kDetectors[] = {"fast", "orb", "brisk", "akaze", "sift"};
 
 // The order in which keypoints are kept: strongest first, ties broken by position and shape so that
@@ -41,17 +33,32 @@ bool stronger(const cv::KeyPoint& a, const cv::KeyPoint& b) {
   return a.octave < b.octave;
 }
 
-int parse_int(const std::string& value, const std::string& what) {
-  try {
-    std::size_t used = 0;
-    const int v = std::stoi(value, &used);
-    if (used == value.size()) return v;
-  } catch (const std::exception&) {
-  }
-  throw UsageError(what + ": '" + value + "' is not an integer");
+}  // namespace
+
+const std::vector<DescriptorKind>& descriptor_kinds() {
+  using T = Param::Type;
+  static const std::vector<DescriptorKind> all{
+      {"orb", "orb", 256, "ORB (rotated BRIEF on oriented FAST), 256 bits", {}},
+      {"brisk", "brisk", 512, "BRISK, 512 bits", {}},
+      {"akaze", "akaze", 486, "A-KAZE (MLDB), 486 bits; only on A-KAZE keypoints", {}},
+      {"brief", "fast", 256, "BRIEF, 128 to 512 bits",
+       {{"bits", T::choice, 0, 0, 0, false, "descriptor length in bits", {"128", "256", "512"}, "256"}}},
+      {"freak", "fast", 512, "FREAK, 512 bits", {}},
+      {"ldahash", "sift", 128, "LDAHash, 128 bits learned from SIFT",
+       {{"variant", T::choice, 0, 0, 0, false, "the learned projection: lda (LDAHash) or dif (DIFHash)", {"lda", "dif"}, "lda"}}},
+      {"binboost", "fast", 64, "BinBoost, 64 bits learned, gradient-based", {}},
+  };
+  return all;
 }
 
-}  // namespace
+std::string descriptors_help() {
+  std::string s = "Descriptors (-d NAME[:key=value,...]):\n";
+  for (const DescriptorKind& d : descriptor_kinds()) {
+    s += "  " + params_synopsis(d.name, d.params) + ": " + d.summary + " (default detector: " + d.default_detector + ")\n";
+    s += params_help(d.params, "      ");
+  }
+  return s;
+}
 
 // Detector/descriptor pairs for concurrent extract() calls: taken for one call and given back.
 struct EnginePool {
@@ -81,28 +88,21 @@ struct EnginePool {
 };
 
 Extractor::Extractor(ExtractorOptions options) : opt_(std::move(options)) {
-  const Spec spec = parse_spec(opt_.descriptor, "--descriptor '" + opt_.descriptor + "'");
-  const std::string& name = spec.name;
-  if (spec.arg) throw UsageError("--descriptor '" + opt_.descriptor + "': parameters are key=value (e.g. brief:bits=512)");
-  const auto& params = spec.params;
-  const DescriptorInfo* info = nullptr;
-  for (const auto& d : kDescriptors)
-    if (name == d.name) info = &d;
-  if (!info) throw UsageError("--descriptor: unknown descriptor '" + name + "' (expected orb, brisk, akaze, brief, freak, ldahash or binboost)");
-  type_ = name;
-  bits_ = info->bits;
-  for (const auto& [key, value] : params) {
-    if (type_ == "brief" && key == "bits") {
-      const int b = parse_int(value, "--descriptor brief:bits");
-      if (b != 128 && b != 256 && b != 512) throw UsageError("--descriptor brief:bits must be 128, 256 or 512, not " + value);
-      bits_ = static_cast<std::uint32_t>(b);
-    } else if (type_ == "ldahash" && key == "variant") {
-      if (value != "lda" && value != "dif") throw UsageError("--descriptor ldahash:variant must be lda or dif, not " + value);
-      variant_ = value;
-    } else {
-      throw UsageError("--descriptor: '" + type_ + "' has no parameter '" + key + "'");
-    }
+  const std::string where = "--descriptor '" + opt_.descriptor + "'";
+  const Spec spec = parse_spec(opt_.descriptor, where);
+  const DescriptorKind* info = nullptr;
+  for (const auto& d : descriptor_kinds())
+    if (spec.name == d.name) info = &d;
+  if (!info) {
+    std::string known;
+    for (const auto& d : descriptor_kinds()) known += (known.empty() ? "" : ", ") + d.name;
+    throw UsageError("--descriptor: unknown descriptor '" + spec.name + "' (expected one of " + known + ")");
   }
+  const nlohmann::json params = parse_params(spec, info->params, where);
+  type_ = info->name;
+  bits_ = info->bits;
+  if (params.contains("bits")) bits_ = *parse_number<std::uint32_t>(params["bits"].get<std::string>());
+  if (params.contains("variant")) variant_ = params["variant"].get<std::string>();
   detector_ = opt_.detector.empty() ? info->default_detector : opt_.detector;
   if (std::none_of(std::begin(kDetectors), std::end(kDetectors), [&](const char* d) { return detector_ == d; }))
     throw UsageError("--detector: unknown detector '" + detector_ + "' (expected fast, orb, brisk, akaze or sift)");

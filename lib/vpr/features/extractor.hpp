@@ -10,8 +10,22 @@
 #include <opencv2/core.hpp>
 
 #include <vpr/core/descriptor_set.hpp>
+#include <vpr/core/params.hpp>
 
 namespace vpr::features {
+
+// A descriptor that --descriptor names, with its parameters (core/params.hpp): `brief:bits=512`.
+struct DescriptorKind {
+  std::string name;
+  std::string default_detector;
+  std::uint32_t bits = 0;  // the width without parameters
+  std::string summary;     // one line for --help
+  std::vector<Param> params;
+};
+// Every descriptor, in the order --help lists them.
+const std::vector<DescriptorKind>& descriptor_kinds();
+// Every descriptor, its summary and its parameters, one line each, for vpr-extract --help.
+std::string descriptors_help();
 
 struct ExtractorOptions {
   // NAME[:key=value,...]: orb, brisk, akaze, brief (bits=128|256|512), freak, ldahash (variant=lda|dif).

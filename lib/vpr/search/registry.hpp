@@ -10,24 +10,13 @@
 #include <nlohmann/json.hpp>
 
 #include <vpr/core/descriptor_set.hpp>
+#include <vpr/core/params.hpp>
 #include <vpr/search/index.hpp>
 
 namespace vpr::search {
 
-struct Param {
-  // integer, real: a number in [min, max]; choice: one of `choices`; text: any non-empty string
-  // (a file name, say), or empty when the default `text_fallback` is empty.
-  enum class Type { integer, real, choice, text };
-  std::string key;
-  Type type = Type::integer;
-  double fallback = 0;  // default of integer and real
-  double min = 0;       // inclusive
-  double max = 0;       // inclusive
-  bool min_exclusive = false;
-  std::string help;
-  std::vector<std::string> choices;  // choice: the accepted values
-  std::string text_fallback;         // default of choice and text
-};
+// A method parameter: the one parameter layer of spec strings (core/params.hpp).
+using Param = vpr::Param;
 
 struct Method {
   std::string name;
@@ -57,5 +46,7 @@ std::unique_ptr<Index> create_index(const std::string& spec, const Header& layou
 
 // "bf | hbst:leaf=50,delta=0.1 | ..." for --help: every method with its parameters' defaults.
 std::string methods_help();
+// Every method, its summary and one line per parameter (params_help), for the --help footer.
+std::string methods_details();
 
 }  // namespace vpr::search
