@@ -85,10 +85,17 @@ CLI::Validator canonical_number() {
       "");
 }
 
+// CLI11's type name of an option's value ("UINT"), without the descriptions of its validators
+// (get_type_name gives "UINT:INT in [1 - 256]" for an option with a CLI::Range check).
+std::string value_type(const CLI::Option& opt) {
+  const std::string type = opt.get_type_name();
+  return type.substr(0, type.find(':'));
+}
+
 void check_numeric_options(CLI::App& app) {
   for (CLI::Option* opt : app.get_options()) {
     if (opt->get_expected_min() == 0) continue;  // flags (-v counts) take no value
-    const std::string type = opt->get_type_name();
+    const std::string type = value_type(*opt);
     if (type == "UINT") opt->transform(canonical_number<std::uint64_t>());
     if (type == "INT") opt->transform(canonical_number<std::int64_t>());
     if (type == "FLOAT") opt->transform(canonical_number<double>());
@@ -101,7 +108,7 @@ void check_numeric_options(CLI::App& app) {
 std::optional<std::string> numeric_range_error(CLI::App& app, const CLI::ConversionError& e) {
   const std::string what = e.what();
   for (CLI::Option* opt : app.get_options()) {
-    const std::string type = opt->get_type_name();
+    const std::string type = value_type(*opt);
     if (type != "UINT" && type != "INT") continue;
     const std::string prefix = "Could not convert: " + opt->get_name() + " = ";
     if (what.rfind(prefix, 0) == 0) return opt->get_name() + ": " + what.substr(prefix.size()) + ": is out of range";

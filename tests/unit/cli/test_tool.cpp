@@ -1,5 +1,8 @@
 #include <catch2/catch.hpp>
 
+#include <iostream>
+#include <sstream>
+
 #include <vpr/cli/tool.hpp>
 #include <vpr/core/error.hpp>
 #include <vpr/core/hamming.hpp>
@@ -87,4 +90,73 @@ TEST_CASE("threads: 0 means all cores", "[cli]") {
   CHECK(n >= 1);
   run_with({"vpr-test", "-t", "5"}, [&](cli::Tool& t) { n = t.threads(); });
   CHECK(n == 5);
+}
+
+namespace {
+// Runs a tool with one option of type T (and a CLI::Range check when `range`), capturing stderr;
+// returns the exit code and leaves the parsed value in `value`.
+template <class T>
+int run_option(const std::string& text, T& value, std::string& err, bool range = false) {
+  cli::Tool tool("vpr-test", "test tool");
+  auto* opt = tool.app().add_option("--n", value, "a number");
+  if (range) opt->check(CLI::Range(1, 200));
+  std::string a0 = "vpr-test", a1 = "--n", a2 = text;
+  std::vector<char*> argv{a0.data(), a1.data(), a2.data()};
+  std::ostringstream captured;
+  auto* old = std::cerr.rdbuf(captured.rdbuf());
+  const int code = tool.run(3, argv.data(), [] {});
+  std::cerr.rdbuf(old);
+  err = captured.str();
+  return code;
+}
+}  // namespace
+
+TEST_CASE("numeric options: parse_number's rules for every option type, exit 2 naming the option", "[cli]") {
+  std::string err;
+  std::uint64_t u64 = 0;
+  CHECK(run_option("-1", u64, err) == 2);
+  CHECK_THAT(err, Catch::Contains("vpr-test: error: --n: -1: must not be negative"));
+  CHECK(u64 == 0);
+  CHECK(run_option("99999999999999999999", u64, err) == 2);
+  CHECK_THAT(err, Catch::Contains("--n: 99999999999999999999: is out of range"));
+  CHECK(run_option("0x10", u64, err) == 2);
+  CHECK_THAT(err, Catch::Contains("--n: 0x10: is not a number"));
+  CHECK(run_option("010", u64, err) == 0);
+  CHECK(u64 == 10);  // decimal, not CLI11's octal 8
+  CHECK(run_option("18446744073709551615", u64, err) == 0);
+  CHECK(u64 == 18446744073709551615ULL);
+
+  std::uint16_t u16 = 0;  // too large for the option's own type: CLI11's conversion refuses it
+  CHECK(run_option("70000", u16, err) == 2);
+  CHECK_THAT(err, Catch::Contains("--n: 70000: is out of range"));
+  unsigned u32 = 0;
+  CHECK(run_option("99999999999", u32, err) == 2);
+  CHECK_THAT(err, Catch::Contains("--n: 99999999999: is out of range"));
+  CHECK(run_option("-5", u32, err, true) == 2);  // with a validator, whose description joins the type name
+  CHECK_THAT(err, Catch::Contains("--n: -5: must not be negative"));
+  CHECK(run_option("042", u32, err, true) == 0);
+  CHECK(u32 == 42);
+
+  int i = 0;
+  CHECK(run_option("-7", i, err) == 0);
+  CHECK(i == -7);
+  CHECK(run_option("1e3", i, err) == 2);
+  CHECK_THAT(err, Catch::Contains("--n: 1e3: is not an integer"));
+  double d = 0;
+  CHECK(run_option("1e-3", d, err) == 0);
+  CHECK(d == 0.001);
+  CHECK(run_option("inf", d, err) == 2);
+  CHECK_THAT(err, Catch::Contains("--n: inf: is not a finite number"));
+}
+
+TEST_CASE("threads: -t beyond 4 per core is capped, with one warning", "[cli]") {
+  cli::CommonOptions seen;
+  unsigned threads = 0;
+  const std::string many = std::to_string(cli::Tool::kThreadsPerCore * cli::Tool::cores() + 1);
+  REQUIRE(run_with({"vpr-test", "-t", many}, [&](cli::Tool& t) { threads = t.threads(); }, &seen) == 0);
+  CHECK(threads == cli::Tool::kThreadsPerCore * cli::Tool::cores());
+  CHECK(seen.threads == threads);
+  const std::string most = std::to_string(cli::Tool::kThreadsPerCore * cli::Tool::cores());
+  REQUIRE(run_with({"vpr-test", "-t", most}, [&](cli::Tool& t) { threads = t.threads(); }) == 0);
+  CHECK(std::to_string(threads) == most);
 }

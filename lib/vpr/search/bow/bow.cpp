@@ -403,7 +403,7 @@ Method method() {
        {"l1", "l2", "chi2", "kl", "bhattacharyya", "dot"}, "l1"},
       {"direct", Param::Type::integer, -1, -1, 10, false,
        "depth of the direct index's nodes (root 0; -1 = levels - 2; deeper than levels = levels)", {}, {}},
-      {"vocabulary", Param::Type::text, 0, 0, 0, false,
+      {"vocabulary", Param::Type::path, 0, 0, 0, false,
        "vocabulary file (binary or ORB-SLAM text); empty = train on the database in train()", {}, ""},
       {"seed", Param::Type::integer, 0, 0, 9007199254740991.0, false, "seed of the vocabulary training", {}, {}},
   };
