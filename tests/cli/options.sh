@@ -109,6 +109,12 @@ case_threads_capped() {
 case_thread_start_failure() {
   fixtures
   local tool
+  # A sanitizer build reserves terabytes of address space for its shadow memory and cannot start
+  # under `ulimit -v` at all: skipped there, saying so (the plain build runs it).
+  if ! (ulimit -s 4000000 && ulimit -v 3000000 && vpr-augment --version) >/dev/null 2>&1; then
+    echo "skipped: the tools do not start within a 3 GB address space (a sanitizer build)" >&2
+    return 0
+  fi
   for tool in augment query; do
     if [ "$tool" = augment ]; then
       set -- vpr-augment -t 4 --cue kc:9x9 "$WORK/ref.vprs" -o "$WORK/out/o.vprs"
