@@ -20,7 +20,8 @@ vpr_cli_cases(extract
 vpr_cli_cases(augment
   help bad_option missing_file pipe truncated cue_already_there summary_real label_map column_table
   deterministic_any_threads history)
-vpr_cli_cases(evaluate help bad_option missing_file pipeline_corridor svg_parses malformed_ranking unknown_names kitti_groundtruth png_parses stdin_inputs vprbench_indices)
+vpr_cli_cases(evaluate help bad_option missing_file pipeline_corridor svg_parses malformed_ranking unknown_names kitti_groundtruth png_parses stdin_inputs vprbench_indices
+  no_leftovers groundtruth_no_leftovers)
 vpr_cli_cases(docs help_matches_docs)
 vpr_cli_cases(search
   help bad_usage corridor_end_to_end pipes_and_files_agree streams_per_query layout_mismatch corrupt_index inspect_index

@@ -168,6 +168,48 @@ PYEOF
   expect_out_contains "mAP"
 }
 
+# A run that fails leaves none of its outputs (issue 16): the plot's folder does not exist, so no
+# metrics, no PR TSV, and nothing on stdout; a sweep over a parameter the rankings lack, likewise.
+# Files of an earlier run are left as they were.
+case_no_leftovers() {
+  corridor_gt
+  corridor_ranking "$WORK/r.tsv" 4
+  run vpr-evaluate -q -g "$WORK/gt.tsv" "$WORK/r.tsv" -o "$WORK/m.json" --pr-out "$WORK/pr.tsv" --plot "$WORK/no/such/x.svg"
+  expect_status 1
+  expect_err_contains "$WORK/no/such/x.svg"
+  [ ! -e "$WORK/m.json" ] || fail "the failed run left m.json behind"
+  [ ! -e "$WORK/pr.tsv" ] || fail "the failed run left pr.tsv behind"
+  [ -z "$(ls -A "$WORK" | grep '\.tmp$')" ] || fail "temporary files left: $(ls -A "$WORK")"
+  run vpr-evaluate -q -g "$WORK/gt.tsv" "$WORK/r.tsv" --plot "$WORK/no/such/x.svg"
+  expect_status 1
+  expect_no_stdout
+  printf 'old\n' >"$WORK/m.json"
+  run vpr-evaluate -q -g "$WORK/gt.tsv" "$WORK/r.tsv" -o "$WORK/m.json" --plot "$WORK/pr.svg" \
+    --plot-sweep weight --plot-sweep-out "$WORK/sweep.svg"
+  expect_status 2
+  expect_err_contains "no number 'weight'"
+  [ "$(cat "$WORK/m.json")" = old ] || fail "the failed run replaced m.json"
+  [ ! -e "$WORK/pr.svg" ] || fail "the failed run left pr.svg behind"
+  run vpr-evaluate -q -g "$WORK/gt.tsv" "$WORK/r.tsv" -o "$WORK/m.json" --plot "$WORK/pr.svg" \
+    --plot-sweep lambda --plot-sweep-out "$WORK/sweep.svg"
+  expect_status 0
+  [ -s "$WORK/m.json" ] && [ -s "$WORK/pr.svg" ] && [ -s "$WORK/sweep.svg" ] || fail "a successful run lacks an output"
+}
+
+# vpr-groundtruth writes -o, --queries-out and --list-out together or not at all.
+case_groundtruth_no_leftovers() {
+  run vpr-groundtruth pairs "$DATA/corridor/gt.txt" -o "$WORK/gt.tsv" --queries-out "$WORK/q.txt" --list-out "$WORK/no/all.txt"
+  expect_status 1
+  expect_err_contains "$WORK/no/all.txt"
+  [ ! -e "$WORK/gt.tsv" ] && [ ! -e "$WORK/q.txt" ] || fail "the failed run left outputs: $(ls "$WORK")"
+  run vpr-groundtruth pairs "$DATA/corridor/gt.txt" --queries-out "$WORK/no/q.txt"
+  expect_status 1
+  expect_no_stdout
+  run vpr-groundtruth pairs "$DATA/corridor/gt.txt" -o "$WORK/gt.tsv" --queries-out "$WORK/q.txt" --list-out "$WORK/all.txt"
+  expect_status 0
+  [ -s "$WORK/gt.tsv" ] && [ -s "$WORK/q.txt" ] && [ -s "$WORK/all.txt" ] || fail "a successful run lacks an output"
+}
+
 case_svg_parses() {
   corridor_gt
   corridor_ranking "$WORK/a.tsv" 0 "orb-l0"

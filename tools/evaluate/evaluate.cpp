@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <filesystem>
 #include <iostream>
-#include <map>
 
 #include <vpr/cli/tool.hpp>
 #include <vpr/core/error.hpp>
@@ -17,22 +16,11 @@ namespace vpr::tools {
 
 namespace {
 
-void write_file(const std::string& path, const std::string& bytes) {
-  io::ByteSink sink(path);
-  sink.write(bytes);
-  sink.commit();
-}
-
 // The format a plot file asks for by its extension; a usage error for anything but .svg or .png.
 eval::PlotFormat plot_format_of(const std::string& option, const std::string& path) {
   const auto f = eval::plot_format(path);
   if (!f) throw UsageError(option + ": '" + path + "' must end in .svg or .png (the format is chosen by the extension)");
   return *f;
-}
-
-std::string label_of(const eval::Ranking& rk) {
-  if (rk.meta.contains("label") && rk.meta["label"].is_string()) return rk.meta["label"].get<std::string>();
-  return std::filesystem::path(rk.path).stem().string();
 }
 
 }  // namespace
@@ -77,7 +65,7 @@ int RunEvaluate(int argc, char** argv) {
       const auto rk = eval::read_ranking(path_arg);
       const std::string path = io::display_name(path_arg, false);
       evals.push_back(eval::evaluate(gt, rk, opt));
-      labels.push_back(label_of(rk));
+      labels.push_back(eval::ranking_label(rk));
       const auto& e = evals.back();
       if (e.unknown_queries > 0)
         tool.warn(path + ": " + std::to_string(e.unknown_queries) + " queries are not in the ground truth (skipped), e.g. '" +
@@ -92,52 +80,33 @@ int RunEvaluate(int argc, char** argv) {
     std::vector<std::pair<std::string, const eval::Evaluation*>> named;
     for (std::size_t i = 0; i < evals.size(); ++i) named.emplace_back(labels[i], &evals[i]);
     if (title.empty()) title = io::is_std_stream(gt_path) ? "stdin" : std::filesystem::path(gt_path).stem().string();
-    nlohmann::json out = {{"format", "vpr-metrics"},
-                          {"version", "1.0"},
-                          {"ground_truth", {{"path", gt_path}, {"queries", gt.queries().size()}, {"positives", gt.total_positives()}}},
-                          {"settings", {{"at", opt.at}, {"ap_rule", opt.ap_rule}}},
-                          {"provenance", [&] { const auto e = tool.provenance(); return nlohmann::json{{"program", e.program}, {"version", e.version}, {"argv", e.argv}, {"time", e.time}}; }()},
-                          {"rankings", nlohmann::json::array()}};
-    for (std::size_t i = 0; i < evals.size(); ++i) {
-      auto m = evals[i].metrics;
-      m["label"] = labels[i];
-      out["rankings"].push_back(m);
-    }
     const std::string table = eval::metrics_table(named);
-    write_file(tool.common().output, format == "json" ? out.dump(2) + "\n" : table);
-    if (format == "json" && !tool.common().quiet) std::cerr << table;
-    if (!pr_out.empty()) write_file(pr_out, eval::pr_tsv(named));
-    if (!plot.empty()) {
-      std::vector<eval::Series> series;
-      for (const auto& [label, e] : named) {
-        eval::Series s{label, {}};
-        for (const auto& p : e->by_score) s.points.emplace_back(p.recall, p.precision);
-        series.push_back(std::move(s));
-      }
-      write_file(plot, eval::render(eval::line_chart(series, "Precision-recall: " + title, "recall", "precision", true), plot_format));
+    // Every output or none: a plot that cannot be written leaves no metrics behind either.
+    io::OutputSet outputs;
+    if (format == "json") {
+      const auto doc = eval::metrics_document(gt, gt_path, opt, to_json(tool.provenance(), Details::kIfAny), named);
+      outputs.write(tool.common().output, doc.dump(2) + "\n");
+    } else {
+      outputs.write(tool.common().output, table);
     }
+    if (!pr_out.empty()) outputs.write(pr_out, eval::pr_tsv(named));
+    if (!plot.empty())
+      outputs.write(plot, eval::render(eval::line_chart(eval::pr_series(named), "Precision-recall: " + title, "recall",
+                                                        "precision", true), plot_format));
     if (!sweep.empty()) {
-      const auto colon = sweep.find(':');
-      const std::string param = sweep.substr(0, colon), metric = colon == std::string::npos ? "map" : sweep.substr(colon + 1);
-      std::map<std::string, eval::Series> by_desc;
+      const eval::Sweep sw = eval::parse_sweep(sweep);
+      std::vector<const eval::Evaluation*> all;
+      std::vector<std::string> names;
       for (std::size_t i = 0; i < evals.size(); ++i) {
-        const auto& m = evals[i].metrics;
-        const auto& prov = m["provenance"];
-        if (!prov.contains(param) || !prov[param].is_number())
-          throw UsageError(io::display_name(rankings[i], false) + ": the ranking's provenance has no number '" + param + "' for --plot-sweep");
-        if (!m.contains(metric) || !m[metric].is_number()) throw UsageError("--plot-sweep: '" + metric + "' is not a numeric metric");
-        const std::string d = prov.contains("descriptor") ? prov["descriptor"].dump() : std::string("\"ranking\"");
-        auto& s = by_desc[d];
-        s.label = prov.contains("descriptor") && prov["descriptor"].is_string() ? prov["descriptor"].get<std::string>() : "rankings";
-        s.points.emplace_back(prov[param].get<double>(), m[metric].get<double>());
+        all.push_back(&evals[i]);
+        names.push_back(io::display_name(rankings[i], false));
       }
-      std::vector<eval::Series> series;
-      for (auto& [d, s] : by_desc) {
-        std::sort(s.points.begin(), s.points.end());
-        series.push_back(std::move(s));
-      }
-      write_file(sweep_out, eval::render(eval::line_chart(series, metric + " vs " + param + ": " + title, param, metric, false), sweep_format));
+      outputs.write(sweep_out, eval::render(eval::line_chart(eval::sweep_series(all, names, sw), sw.metric + " vs " +
+                                                             sw.param + ": " + title, sw.param, sw.metric, false),
+                                            sweep_format));
     }
+    outputs.commit();
+    if (format == "json" && !tool.common().quiet) std::cerr << table;
   });
 }
 

@@ -91,25 +91,14 @@ int RunGroundtruth(int argc, char** argv) {
       kitti.frame_pattern = style.prefix + kitti.frame_pattern + style.suffix;
       gt = eval::read_kitti_poses(input, kitti);
     }
-    auto write = [](const std::string& path, const std::string& text) {
-      io::ByteSink sink(path);
-      sink.write(text);
-      sink.commit();
-    };
     std::size_t empty = 0;
     for (const auto& q : gt.queries())
       if (gt.positives(q) == 0) ++empty;
-    if (!list_out.empty()) {
-      std::string s;
-      for (const auto& i : gt.images()) s += i + "\n";
-      write(list_out, s);
-    }
-    if (!queries_out.empty()) {
-      std::string s;
-      for (const auto& q : gt.queries()) s += q + "\n";
-      write(queries_out, s);
-    }
-    write(tool.common().output, eval::ground_truth_tsv(gt));
+    io::OutputSet outputs;  // all three or none
+    if (!list_out.empty()) outputs.write(list_out, eval::name_lines(gt.images()));
+    if (!queries_out.empty()) outputs.write(queries_out, eval::name_lines(gt.queries()));
+    outputs.write(tool.common().output, eval::ground_truth_tsv(gt));
+    outputs.commit();
     tool.info(std::to_string(gt.queries().size()) + " queries, " + std::to_string(gt.total_positives()) + " positives, " +
               std::to_string(gt.pairs()) + " labelled pairs; " + std::to_string(empty) + " queries without a positive");
   });

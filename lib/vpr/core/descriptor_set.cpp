@@ -158,9 +158,13 @@ nlohmann::json to_json(const Header& h) {
   j["cue_values"] = h.cue_values;
   j["extractor"] = h.extractor;
   j["history"] = nlohmann::json::array();
-  for (const auto& e : h.history)
-    j["history"].push_back(
-        {{"program", e.program}, {"version", e.version}, {"argv", e.argv}, {"time", e.time}, {"details", e.details}});
+  for (const auto& e : h.history) j["history"].push_back(to_json(e));
+  return j;
+}
+
+nlohmann::json to_json(const ProvenanceEntry& e, Details details) {
+  nlohmann::json j = {{"program", e.program}, {"version", e.version}, {"argv", e.argv}, {"time", e.time}};
+  if (details == Details::kAlways || !e.details.empty()) j["details"] = e.details;
   return j;
 }
 

@@ -82,6 +82,12 @@ struct Header {
 void validate(const Header& header, const std::string& what);
 
 nlohmann::json to_json(const Header& header);
+// One provenance entry as JSON: program, version, argv, time and details; the one writer of the entry
+// (descriptor-set headers, the ranking's history, the metrics' provenance, classes.json's history).
+// kIfAny leaves `details` out when it is empty: the metrics (formats/metrics.md) and classes.json
+// (formats/classes.md) entries have none.
+enum class Details { kAlways, kIfAny };
+nlohmann::json to_json(const ProvenanceEntry& entry, Details details = Details::kAlways);
 // Throws FormatError naming `what` (the file) and the offending field.
 Header header_from_json(const nlohmann::json& j, const std::string& what);
 

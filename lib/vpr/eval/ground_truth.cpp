@@ -186,6 +186,12 @@ std::string ground_truth_tsv(const GroundTruth& gt) {
   return out;
 }
 
+std::string name_lines(const std::vector<std::string>& names) {
+  std::string out;
+  for (const auto& n : names) out += n + "\n";
+  return out;
+}
+
 GroundTruth read_pairs(const std::string& path_arg, const NameStyle& style) {
   const std::string path = shown(path_arg);
   GroundTruth gt;

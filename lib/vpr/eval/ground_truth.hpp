@@ -47,6 +47,8 @@ class GroundTruth {
 // formats/ground-truth.md sec. 2: the TSV. Throws FormatError("file: line N: ...").
 GroundTruth read_ground_truth_tsv(const std::string& path);
 std::string ground_truth_tsv(const GroundTruth& gt);
+// One name per line, as vpr-extract's --list reads them (vpr-groundtruth --list-out, --queries-out).
+std::string name_lines(const std::vector<std::string>& names);
 
 // How native names become image names: prefix + name + suffix.
 struct NameStyle {

@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <map>
 #include <numeric>
 #include <set>
 
@@ -256,6 +258,67 @@ std::string metrics_table(const std::vector<std::pair<std::string, const Evaluat
     out += buf;
   }
   return out;
+}
+
+std::string ranking_label(const Ranking& ranking) {
+  if (ranking.meta.contains("label") && ranking.meta["label"].is_string()) return ranking.meta["label"].get<std::string>();
+  return std::filesystem::path(ranking.path).stem().string();
+}
+
+nlohmann::json metrics_document(const GroundTruth& gt, const std::string& gt_path, const EvalOptions& options,
+                                const nlohmann::json& provenance,
+                                const std::vector<std::pair<std::string, const Evaluation*>>& evals) {
+  nlohmann::json doc = {{"format", "vpr-metrics"},
+                        {"version", "1.0"},
+                        {"ground_truth", {{"path", gt_path}, {"queries", gt.queries().size()}, {"positives", gt.total_positives()}}},
+                        {"settings", {{"at", options.at}, {"ap_rule", options.ap_rule}}},
+                        {"provenance", provenance},
+                        {"rankings", nlohmann::json::array()}};
+  for (const auto& [label, e] : evals) {
+    nlohmann::json m = e->metrics;
+    m["label"] = label;
+    doc["rankings"].push_back(std::move(m));
+  }
+  return doc;
+}
+
+std::vector<Series> pr_series(const std::vector<std::pair<std::string, const Evaluation*>>& evals) {
+  std::vector<Series> series;
+  for (const auto& [label, e] : evals) {
+    Series s{label, {}};
+    for (const auto& p : e->by_score) s.points.emplace_back(p.recall, p.precision);
+    series.push_back(std::move(s));
+  }
+  return series;
+}
+
+Sweep parse_sweep(const std::string& text) {
+  const auto colon = text.find(':');
+  if (colon == std::string::npos) return {text, "map"};
+  return {text.substr(0, colon), text.substr(colon + 1)};
+}
+
+std::vector<Series> sweep_series(const std::vector<const Evaluation*>& evals, const std::vector<std::string>& names,
+                                 const Sweep& sweep) {
+  std::map<std::string, Series> by_descriptor;
+  for (std::size_t i = 0; i < evals.size(); ++i) {
+    const auto& m = evals[i]->metrics;
+    const auto& prov = m["provenance"];
+    if (!prov.contains(sweep.param) || !prov[sweep.param].is_number())
+      throw UsageError(names[i] + ": the ranking's provenance has no number '" + sweep.param + "' for --plot-sweep");
+    if (!m.contains(sweep.metric) || !m[sweep.metric].is_number())
+      throw UsageError("--plot-sweep: '" + sweep.metric + "' is not a numeric metric");
+    const std::string d = prov.contains("descriptor") ? prov["descriptor"].dump() : std::string("\"ranking\"");
+    auto& s = by_descriptor[d];
+    s.label = prov.contains("descriptor") && prov["descriptor"].is_string() ? prov["descriptor"].get<std::string>() : "rankings";
+    s.points.emplace_back(prov[sweep.param].get<double>(), m[sweep.metric].get<double>());
+  }
+  std::vector<Series> series;
+  for (auto& [d, s] : by_descriptor) {
+    std::sort(s.points.begin(), s.points.end());
+    series.push_back(std::move(s));
+  }
+  return series;
 }
 
 }  // namespace vpr::eval

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include <vpr/eval/ground_truth.hpp>
+#include <vpr/eval/plot.hpp>
 #include <vpr/eval/ranking.hpp>
 
 namespace vpr::eval {
@@ -59,5 +60,30 @@ Evaluation evaluate(const GroundTruth& gt, const Ranking& ranking, const EvalOpt
 std::string pr_tsv(const std::vector<std::pair<std::string, const Evaluation*>>& evals);
 // A human-readable table of the main numbers, one row per ranking.
 std::string metrics_table(const std::vector<std::pair<std::string, const Evaluation*>>& evals);
+
+// The name of a ranking in legends and tables: its metadata `label`, else the file's stem.
+std::string ranking_label(const Ranking& ranking);
+
+// The metrics document (formats/metrics.md sec. 1): the ground truth (`gt_path` as given), the
+// settings, `provenance` (the run's entry) and one RANKING object per evaluation (sec. 3), labelled,
+// in the order given.
+nlohmann::json metrics_document(const GroundTruth& gt, const std::string& gt_path, const EvalOptions& options,
+                                const nlohmann::json& provenance,
+                                const std::vector<std::pair<std::string, const Evaluation*>>& evals);
+
+// The score PR curve of each evaluation as a figure series (recall, precision), labelled.
+std::vector<Series> pr_series(const std::vector<std::pair<std::string, const Evaluation*>>& evals);
+
+// A parameter sweep (--plot-sweep PARAM[:METRIC]): METRIC (default map) against the ranking
+// provenance's number PARAM.
+struct Sweep {
+  std::string param, metric = "map";
+};
+Sweep parse_sweep(const std::string& text);
+// One series per descriptor (provenance `descriptor`; "rankings" without one), in order of the
+// descriptor's JSON text, its points sorted by PARAM. `names[i]` names evals[i] in messages: a
+// UsageError for a ranking whose provenance has no number PARAM or a METRIC that is not a number.
+std::vector<Series> sweep_series(const std::vector<const Evaluation*>& evals, const std::vector<std::string>& names,
+                                 const Sweep& sweep);
 
 }  // namespace vpr::eval

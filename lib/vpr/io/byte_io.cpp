@@ -324,6 +324,51 @@ void ByteSink::commit() {
   }
 }
 
+// ---------------------------------------------------------------------------------------------
+// OutputSet
+
+OutputSet::~OutputSet() {
+  if (committed_) return;
+  files_.clear();  // removes the temporary files
+  std::error_code ec;
+  for (auto it = created_.rbegin(); it != created_.rend(); ++it) std::filesystem::remove(*it, ec);  // only if empty
+}
+
+void OutputSet::write(const std::string& path, const void* data, std::size_t n) {
+  if (writes_in_place(path)) {
+    const auto* p = static_cast<const std::uint8_t*>(data);
+    held_.push_back({path, std::vector<std::uint8_t>(p, p + n)});
+    return;
+  }
+  auto file = std::make_unique<AtomicFile>(path);
+  write_fd(file->fd(), data, n, path);
+  file->close_fd();  // a run may write thousands: keep no descriptor open per file
+  files_.push_back(std::move(file));
+}
+
+void OutputSet::create_folder(const std::string& dir) {
+  namespace fs = std::filesystem;
+  std::vector<fs::path> missing;  // innermost first
+  std::error_code ec;
+  for (fs::path p = fs::path(dir).lexically_normal(); !p.empty() && !fs::exists(p, ec); p = p.parent_path()) {
+    missing.push_back(p);
+    if (p == p.parent_path()) break;
+  }
+  fs::create_directories(dir, ec);
+  if (ec || !fs::is_directory(dir)) throw IoError(dir + ": cannot create the folder: " + ec.message());
+  for (auto it = missing.rbegin(); it != missing.rend(); ++it) created_.push_back(it->string());
+}
+
+void OutputSet::commit() {
+  for (const auto& h : held_) {
+    ByteSink sink(h.path);
+    sink.write(h.bytes.data(), h.bytes.size());
+    sink.commit();
+  }
+  for (auto& f : files_) f->commit();
+  committed_ = true;
+}
+
 std::uint32_t crc32_update(std::uint32_t crc, const void* data, std::size_t n) {
   const auto* p = static_cast<const Bytef*>(data);
   while (n > 0) {  // zlib takes uInt lengths

@@ -112,6 +112,37 @@ class ByteSink {
   std::vector<std::uint8_t> buf_;
 };
 
+// The file outputs of one run, which appear together or not at all (DESIGN.md sec. 5: a failed run
+// leaves none of its outputs). write() puts each file's bytes in a temporary file beside it
+// (AtomicFile) at once; "-" and in-place targets (devices, FIFOs) are held here. commit() writes the
+// held ones, then renames every temporary file onto its name, in the order written. Destroyed without
+// commit() (an error, an exception), the temporary files are removed, nothing is written to stdout,
+// and every folder create_folder() made is removed again (when empty).
+class OutputSet {
+ public:
+  OutputSet() = default;
+  ~OutputSet();
+  OutputSet(const OutputSet&) = delete;
+  OutputSet& operator=(const OutputSet&) = delete;
+  // Throws IoError naming the file (a folder, a temporary file that cannot be created, ENOSPC).
+  void write(const std::string& path, const void* data, std::size_t n);
+  void write(const std::string& path, const std::string& bytes) { write(path, bytes.data(), bytes.size()); }
+  // Creates `dir` and its missing parents; IoError naming the folder if that fails.
+  void create_folder(const std::string& dir);
+  // Writes the held outputs, then renames the files into place. Throws IoError naming the file.
+  void commit();
+
+ private:
+  struct Held {
+    std::string path;
+    std::vector<std::uint8_t> bytes;
+  };
+  std::vector<std::unique_ptr<AtomicFile>> files_;
+  std::vector<Held> held_;
+  std::vector<std::string> created_;  // folders made here, outermost first
+  bool committed_ = false;
+};
+
 // Writes all of `data` to `fd`, retrying on EINTR; throws IoError naming `name` (ENOSPC, EPIPE, ...).
 void write_fd(int fd, const void* data, std::size_t n, const std::string& name);
 
