@@ -26,7 +26,7 @@ vpr_cli_cases(docs help_matches_docs)
 vpr_cli_cases(search
   help bad_usage corridor_end_to_end pipes_and_files_agree streams_per_query layout_mismatch corrupt_index inspect_index
   incremental seed_option train_vocabulary threads_agree)
-vpr_cli_cases(segment help bad_usage unreadable builtin_maps onnx_model corridor_augment)
+vpr_cli_cases(segment help bad_usage unreadable no_leftovers builtin_maps onnx_model corridor_augment)
 vpr_cli_cases(experiments paper_rules_small kitti_incremental_synthetic)
 vpr_cli_cases(slurm sweep_usage cluster_sweeps_equal_local cluster_sweep_fails)
 # The cluster cases start their own one-node cluster (exit 77 = skipped where that cannot run: not

@@ -139,6 +139,29 @@ assert c["images"] == 1 and c["skipped"][0]["name"] == sys.argv[2], c
 PY
 }
 
+# A run that fails leaves none of its outputs (issue 16): no empty folder when the only image is
+# unreadable, no maps of the images before an unreadable one, and a folder that was there before
+# keeps what it held.
+case_no_leftovers() {
+  printf 'this is not an image' >"$WORK/text.png"
+  run vpr-segment -o "$WORK/new/labels" "$WORK/text.png"
+  expect_status 1
+  [ ! -e "$WORK/new" ] || fail "the failed run left a folder: $(find "$WORK/new")"
+  run vpr-segment -o "$WORK/l" "$CORRIDOR/query/0000001.jpg" "$CORRIDOR/query/0000002.jpg" "$WORK/text.png"
+  expect_status 1
+  expect_err_contains "$WORK/text.png: not a readable image"
+  [ ! -e "$WORK/l" ] || fail "the failed run left maps: $(find "$WORK/l")"
+  mkdir -p "$WORK/keep"
+  printf 'mine\n' >"$WORK/keep/notes.txt"
+  run vpr-segment -o "$WORK/keep" "$CORRIDOR/query/0000001.jpg" "$WORK/text.png"
+  expect_status 1
+  [ "$(find "$WORK/keep" | sort)" = "$(printf '%s\n' "$WORK/keep" "$WORK/keep/notes.txt")" ] ||
+    fail "the failed run changed the folder: $(find "$WORK/keep")"
+  run vpr-segment -o "$WORK/keep" "$CORRIDOR/query/0000001.jpg"
+  expect_status 0
+  [ -f "$WORK/keep/$CORRIDOR/query/0000001.png" ] && [ -f "$WORK/keep/classes.json" ] || fail "no map or classes.json"
+}
+
 case_builtin_maps() {
   local list
   list=$(corridor_list 6)

@@ -8,10 +8,10 @@
 
 #include <vpr/cli/tool.hpp>
 #include <vpr/core/error.hpp>
-#include <vpr/core/parallel.hpp>
 #include <vpr/eval/ranking.hpp>
 #include <vpr/io/byte_io.hpp>
 #include <vpr/search/index_file.hpp>
+#include <vpr/search/protocol.hpp>
 #include <vpr/search/registry.hpp>
 
 namespace vpr::tools {
@@ -66,21 +66,16 @@ nlohmann::json metadata(const search::Index& index, const Header& queries, const
   }
   if (!o.label.empty()) meta["label"] = o.label;
   nlohmann::json history = to_json(queries)["history"];
-  if (!tool.common().no_history) {
-    Header self;
-    self.history.push_back(tool.provenance());
-    history.push_back(to_json(self)["history"][0]);
-  }
+  if (!tool.common().no_history) history.push_back(to_json(tool.provenance()));
   meta["history"] = history;
   return meta;
 }
 
 // The ranking lines of one query from its ranked hits (search::rank_hits).
-eval::QueryResult to_result(const search::Index& index, const ImageRecord& query, const std::vector<search::Hit>& hits,
-                            double seconds) {
-  eval::QueryResult result{query.name, {}, seconds};
-  for (std::size_t r = 0; r < hits.size(); ++r)
-    result.items.push_back({r, index.images()[hits[r].image].name, hits[r].score, hits[r].matches});
+eval::QueryResult to_result(const search::Index& index, const search::Answer& a) {
+  eval::QueryResult result{a.query.name, {}, a.seconds};
+  for (std::size_t r = 0; r < a.hits.size(); ++r)
+    result.items.push_back({r, index.images()[a.hits[r].image].name, a.hits[r].score, a.hits[r].matches});
   return result;
 }
 
@@ -141,12 +136,14 @@ int RunQuery(int argc, char** argv) {
       index->check_layout(qh, reader->name());
     }
 
-    search::QueryOptions opt;
-    opt.threshold = threshold->count() > 0 ? o.threshold : search::threshold_from_ratio(o.ratio, qh.augmented_bits());
-    opt.score = index->resolve_score(o.score);
+    search::RankOptions opt;
+    opt.query.threshold = threshold->count() > 0 ? o.threshold : search::threshold_from_ratio(o.ratio, qh.augmented_bits());
+    opt.query.score = index->resolve_score(o.score);
+    opt.query.threads = tool.threads();
     opt.threads = tool.threads();
+    opt.top = o.top;
 
-    nlohmann::json meta = metadata(*index, qh, opt, o, tool);
+    nlohmann::json meta = metadata(*index, qh, opt.query, o, tool);
     if (!o.incremental) {
       meta["index"] = o.index == "-" ? "stdin" : o.index;
       if (build_info.contains("build_seconds")) meta["build_seconds"] = build_info["build_seconds"];
@@ -158,60 +155,25 @@ int RunQuery(int argc, char** argv) {
     auto bar = tool.progress("vpr-query", "queries");
     const auto start = std::chrono::steady_clock::now();
     std::uint64_t queries = 0, pairs = 0;
-    std::vector<std::size_t> positions;  // incremental: the sequence position of each indexed image
-    std::size_t eligible = 0;            // incremental: indexed images at least min_gap positions back
-    struct Job {
-      ImageRecord record;
-      std::size_t position = 0;  // in the input sequence
-      std::vector<search::Hit> hits;
-      double seconds = 0;
+    // Written query by query as the answers come, in input order.
+    const search::AnswerFn write = [&](const search::Answer& a) {
+      const eval::QueryResult result = to_result(*index, a);
+      out.write(eval::ranking_lines(result));
+      out.flush();
+      pairs += result.items.size();
+      bar.update(++queries, o.incremental ? std::nullopt : reader->image_count());
     };
-    std::size_t position = 0;
-    // With --index, `-t` queries run at a time, each on one thread (a loaded index answers from
-    // several threads at once); read, ranked and written in input order, query by query. With
-    // --incremental, one at a time (each needs the images before it added), with the threads inside.
-    const unsigned across = o.incremental ? 1 : tool.threads();
-    if (across > 1) opt.threads = 1;
-    parallel_ordered_stream<Job>(
-        across,
-        [&](Job& job) {
-          while (reader->next(job.record)) {
-            job.position = position++;
-            if (!o.incremental || job.position % o.every == 0) return true;
-          }
-          return false;
-        },
-        [&](Job& job) {
-          const auto t0 = std::chrono::steady_clock::now();
-          search::QueryOptions mine = opt;
-          if (o.incremental) {
-            // Earlier images at least min_gap positions back: a prefix of the index that only grows.
-            while (eligible < positions.size() && positions[eligible] + o.min_gap <= job.position) ++eligible;
-            mine.limit = eligible;
-          }
-          job.hits = index->query(job.record, mine);
-          if (o.incremental) {
-            index->add(job.record);
-            index->train();
-            positions.push_back(job.position);
-          }
-          search::rank_hits(job.hits, o.top);
-          job.seconds = since(t0);
-        },
-        [&](Job&& job) {
-          const eval::QueryResult result = to_result(*index, job.record, job.hits, job.seconds);
-          out.write(eval::ranking_lines(result));
-          out.flush();
-          pairs += result.items.size();
-          bar.update(++queries, o.incremental ? std::nullopt : reader->image_count());
-        });
+    if (o.incremental)
+      search::rank_incremental(*reader, *index, opt, {o.every, o.min_gap}, write);
+    else
+      search::rank_queries(*reader, *index, opt, write);
     out.commit();
     bar.finish();
     const double seconds = since(start);
     char line[200];
     std::snprintf(line, sizeof line, "%llu queries, %llu pairs in %.2f s (%.2f ms per query); threshold %u, score %s, ",
                   static_cast<unsigned long long>(queries), static_cast<unsigned long long>(pairs), seconds,
-                  queries > 0 ? 1e3 * seconds / static_cast<double>(queries) : 0.0, opt.threshold, opt.score.c_str());
+                  queries > 0 ? 1e3 * seconds / static_cast<double>(queries) : 0.0, opt.query.threshold, opt.query.score.c_str());
     tool.info(line + index->spec());
   });
 }

@@ -1,19 +1,19 @@
 // vpr-segment: label maps for the semantic-label cue (docs/vpr-segment.md).
 #include "segment.hpp"
 
-#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <map>
 #include <optional>
 
 #include <vpr/cli/tool.hpp>
 #include <vpr/core/error.hpp>
+#include <vpr/core/number.hpp>
 #include <vpr/core/parallel.hpp>
 #include <vpr/features/image.hpp>
 #include <vpr/io/byte_io.hpp>
+#include <vpr/segment/label_maps.hpp>
 #include <vpr/segment/segmenter.hpp>
 
 namespace vpr::tools {
@@ -43,12 +43,9 @@ struct Made {
 };
 
 double parse_number(const std::string& text, const std::string& what) {
-  double v = 0;
-  const char* end = text.data() + text.size();
-  const auto [ptr, err] = std::from_chars(text.data(), end, v);
-  if (text.empty() || err != std::errc() || ptr != end || !std::isfinite(v))
-    throw UsageError(what + ": '" + text + "' is not a number");
-  return v;
+  const auto v = vpr::parse_number<double>(text);
+  if (!v) throw UsageError(what + ": '" + text + "' is not a number");
+  return *v;
 }
 
 std::vector<std::string> split(const std::string& s, char sep) {
@@ -62,17 +59,35 @@ std::vector<std::string> split(const std::string& s, char sep) {
   }
 }
 
-// DIR/{dir}/{stem}.png for an image name, as vpr-augment's map=PATTERN expands it (formats/cues.md sec. 5).
-std::string map_path(const std::string& dir, const std::string& name) {
-  const fs::path p(name);
-  const std::string parent = p.parent_path().string();
-  return dir + "/" + (parent.empty() ? std::string(".") : parent) + "/" + p.stem().string() + ".png";
-}
-
-void write_file(const std::string& path, const void* data, std::size_t n) {
-  io::AtomicFile file(path);
-  io::write_fd(file.fd(), data, n, path);
-  file.commit();
+// The labeller the options ask for: the ONNX network of --model, else the built-in one.
+std::unique_ptr<segment::Labeller> make_labeller(const SegmentCli& o, const CLI::App& app) {
+  if (o.model.empty()) {
+    for (const auto* opt : {"--input-size", "--class-names", "--swap-rb"})
+      if (app.count(opt) > 0) throw UsageError(std::string(opt) + " needs --model");
+    if (app.count("--mean") > 0 || app.count("--scale") > 0) throw UsageError("--mean and --scale need --model");
+    segment::BuiltinOptions b;
+    b.classes = o.classes;
+    return segment::make_builtin(b);
+  }
+  segment::DnnOptions d;
+  d.model = o.model;
+  d.classes = o.classes;
+  d.scale = o.scale;
+  d.swap_rb = o.swap_rb;
+  const auto m = split(o.mean, ',');
+  if (m.size() != 3) throw UsageError("--mean '" + o.mean + "': expected R,G,B");
+  for (std::size_t k = 0; k < 3; ++k) d.mean[k] = parse_number(m[k], "--mean");
+  if (!o.input_size.empty()) {
+    const auto wh = split(o.input_size, 'x');
+    if (wh.size() != 2) throw UsageError("--input-size '" + o.input_size + "': expected WxH, e.g. 480x360");
+    const double w = parse_number(wh[0], "--input-size"), h = parse_number(wh[1], "--input-size");
+    if (w < 1 || h < 1 || w > 65536 || h > 65536 || w != std::floor(w) || h != std::floor(h))
+      throw UsageError("--input-size '" + o.input_size + "': width and height must be whole numbers 1..65536");
+    d.input_width = static_cast<int>(w);
+    d.input_height = static_cast<int>(h);
+  }
+  if (!o.class_names.empty()) d.class_names = segment::read_class_names(o.class_names);
+  return segment::make_dnn(d);
 }
 
 }  // namespace
@@ -115,60 +130,19 @@ int RunSegment(int argc, char** argv) {
     if (o.output.empty()) throw UsageError("-o: empty folder name");
     while (o.output.size() > 1 && o.output.back() == '/') o.output.pop_back();
 
-    // Output paths: unique, and inside DIR.
-    std::vector<std::string> outputs;
-    std::map<std::string, std::string> seen;
-    for (const auto& e : entries) {
-      for (const auto& part : fs::path(e.name))
-        if (part == "..")
-          throw UsageError("image '" + e.name + "': a name with '..' would put its map outside " + o.output +
-                           " (give names relative to a folder above the images, e.g. with --list)");
-      outputs.push_back(map_path(o.output, e.name));
-      auto [it, fresh] = seen.emplace(outputs.back(), e.name);
-      if (!fresh)
-        throw UsageError("images '" + it->second + "' and '" + e.name + "' would both get the map " + outputs.back());
-    }
+    std::vector<std::string> names;
+    for (const auto& e : entries) names.push_back(e.name);
+    const std::vector<std::string> outputs = segment::map_paths(o.output, names);
+    const std::unique_ptr<segment::Labeller> labeller = make_labeller(o, app);
 
-    std::unique_ptr<segment::Labeller> labeller;
-    if (!o.model.empty()) {
-      segment::DnnOptions d;
-      d.model = o.model;
-      d.classes = o.classes;
-      d.scale = o.scale;
-      d.swap_rb = o.swap_rb;
-      const auto m = split(o.mean, ',');
-      if (m.size() != 3) throw UsageError("--mean '" + o.mean + "': expected R,G,B");
-      for (std::size_t k = 0; k < 3; ++k) d.mean[k] = parse_number(m[k], "--mean");
-      if (!o.input_size.empty()) {
-        const auto wh = split(o.input_size, 'x');
-        if (wh.size() != 2) throw UsageError("--input-size '" + o.input_size + "': expected WxH, e.g. 480x360");
-        const double w = parse_number(wh[0], "--input-size"), h = parse_number(wh[1], "--input-size");
-        if (w < 1 || h < 1 || w > 65536 || h > 65536 || w != std::floor(w) || h != std::floor(h))
-          throw UsageError("--input-size '" + o.input_size + "': width and height must be whole numbers 1..65536");
-        d.input_width = static_cast<int>(w);
-        d.input_height = static_cast<int>(h);
-      }
-      if (!o.class_names.empty()) d.class_names = segment::read_class_names(o.class_names);
-      labeller = segment::make_dnn(d);
-    } else {
-      for (const auto* opt : {"--input-size", "--class-names", "--swap-rb"})
-        if (app.count(opt) > 0) throw UsageError(std::string(opt) + " needs --model");
-      if (app.count("--mean") > 0 || app.count("--scale") > 0) throw UsageError("--mean and --scale need --model");
-      segment::BuiltinOptions b;
-      b.classes = o.classes;
-      labeller = segment::make_builtin(b);
-    }
-
-    std::error_code ec;
-    fs::create_directories(o.output, ec);
-    if (ec || !fs::is_directory(o.output)) throw IoError(o.output + ": cannot create the folder: " + ec.message());
-
+    // The maps and classes.json appear together, or none of them and no folder this run made.
+    io::OutputSet files;
+    files.create_folder(o.output);
     const unsigned threads = tool.threads();
     features::set_opencv_threads(1);  // parallel across images instead
     auto bar = tool.progress("vpr-segment", "images");
     const auto start = std::chrono::steady_clock::now();
-    std::size_t written = 0;
-    nlohmann::json skipped = nlohmann::json::array();
+    segment::LabelMaps maps;
     parallel_ordered<Made>(
         entries.size(), threads, 0,
         [&](std::size_t i) {
@@ -187,43 +161,35 @@ int RunSegment(int argc, char** argv) {
         [&](std::size_t i, Made&& made) {
           if (made.skipped) {
             tool.warn("skipping " + *made.skipped);
-            skipped.push_back({{"name", entries[i].name}, {"error", *made.skipped}});
+            maps.skipped.push_back({entries[i].name, *made.skipped});
           } else {
-            const fs::path parent = fs::path(outputs[i]).parent_path();
-            fs::create_directories(parent, ec);
-            if (ec) throw IoError(parent.string() + ": cannot create the folder: " + ec.message());
-            write_file(outputs[i], made.png.data(), made.png.size());
-            ++written;
+            files.create_folder(fs::path(outputs[i]).parent_path().string());
+            files.write(outputs[i], made.png.data(), made.png.size());
+            ++maps.images;
           }
           bar.update(i + 1, entries.size());
         });
     bar.finish();
-    if (written == 0) throw Error("none of the " + std::to_string(entries.size()) + " images is readable");
+    if (maps.images == 0) throw Error("none of the " + std::to_string(entries.size()) + " images is readable");
 
-    const std::string pattern = o.output + "/{dir}/{stem}.png";
-    const std::string cue = "label:" + std::to_string(labeller->classes()) + ",map=" + pattern;
-    nlohmann::json classes = labeller->description();
-    classes["classes"] = labeller->classes();
-    classes["names"] = labeller->class_names();
-    classes["pattern"] = pattern;
-    classes["cue"] = cue;
-    classes["images"] = written;
-    classes["skipped"] = std::move(skipped);
-    if (!tool.common().no_history) {
-      const auto p = tool.provenance();
-      classes["history"] = nlohmann::json::array(
-          {{{"program", p.program}, {"version", p.version}, {"argv", p.argv}, {"time", p.time}}});
-    }
-    const std::string text = classes.dump(2) + "\n";
-    write_file(o.output + "/classes.json", text.data(), text.size());
+    const nlohmann::json how = labeller->description();
+    maps.classes = labeller->classes();
+    maps.names = labeller->class_names();
+    maps.labeller = how.at("labeller").get<std::string>();
+    maps.parameters = how.at("parameters");
+    maps.pattern = segment::map_pattern(o.output);
+    maps.cue = segment::label_cue(maps.classes, o.output);
+    if (!tool.common().no_history) maps.history.push_back(tool.provenance());
+    files.write(o.output + "/classes.json", segment::classes_text(maps));
+    files.commit();
 
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     char line[256];
-    std::snprintf(line, sizeof line, "%zu label maps (%s, %u classes) in %.2f s (%.1f images/s)", written,
-                  o.model.empty() ? "built-in labeller" : "ONNX model", labeller->classes(), seconds,
-                  seconds > 0 ? static_cast<double>(written) / seconds : 0.0);
+    std::snprintf(line, sizeof line, "%llu label maps (%s, %u classes) in %.2f s (%.1f images/s)",
+                  static_cast<unsigned long long>(maps.images), o.model.empty() ? "built-in labeller" : "ONNX model",
+                  maps.classes, seconds, seconds > 0 ? static_cast<double>(maps.images) / seconds : 0.0);
     tool.info(line);
-    tool.info("use them with: vpr-augment --cue '" + cue + "'");
+    tool.info("use them with: vpr-augment --cue '" + maps.cue + "'");
   });
 }
 

@@ -4,6 +4,7 @@ vpr_add_library(core
   SOURCES
     bits.cpp
     descriptor_set.cpp
+    json_fields.cpp
     spec.cpp
     summary.cpp
     hamming.cpp

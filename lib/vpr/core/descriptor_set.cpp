@@ -7,8 +7,12 @@
 #include <sstream>
 
 #include <vpr/core/error.hpp>
+#include <vpr/core/json_fields.hpp>
+#include <vpr/core/number.hpp>
 
 namespace vpr {
+
+using namespace json_fields;
 
 namespace {
 
@@ -16,49 +20,16 @@ namespace {
 // honoured with a huge allocation (formats/descriptor-set.md sec. 2).
 constexpr std::uint32_t kMaxBits = 1U << 20;
 
-[[noreturn]] void fail(const std::string& what, const std::string& field, const std::string& msg) {
-  throw FormatError(what + ": " + field + ": " + msg);
-}
-
-const nlohmann::json& require(const nlohmann::json& j, const char* key, const std::string& what,
-                              const std::string& path) {
-  auto it = j.find(key);
-  if (it == j.end()) fail(what, path + key, "missing");
-  return *it;
-}
-
-std::string get_string(const nlohmann::json& j, const char* key, const std::string& what,
-                       const std::string& path) {
-  const auto& v = require(j, key, what, path);
-  if (!v.is_string()) fail(what, path + key, "expected a string, found " + std::string(v.type_name()));
-  return v.get<std::string>();
-}
-
-std::uint32_t get_u32(const nlohmann::json& j, const char* key, const std::string& what, const std::string& path) {
-  const auto& v = require(j, key, what, path);
-  if (!v.is_number_unsigned() && !(v.is_number_integer() && v.get<std::int64_t>() >= 0))
-    fail(what, path + key, "expected a non-negative integer, found " + v.dump());
-  const auto value = v.get<std::uint64_t>();
-  if (value > 0xFFFFFFFFULL) fail(what, path + key, "value " + std::to_string(value) + " is out of range");
-  return static_cast<std::uint32_t>(value);
-}
-
-nlohmann::json get_object(const nlohmann::json& j, const char* key, const std::string& what,
-                          const std::string& path) {
-  auto it = j.find(key);
-  if (it == j.end()) return nlohmann::json::object();
-  if (!it->is_object()) fail(what, path + key, "expected an object, found " + std::string(it->type_name()));
-  return *it;
-}
-
-const nlohmann::json& get_array(const nlohmann::json& j, const char* key, const std::string& what,
-                                const std::string& path) {
-  const auto& v = require(j, key, what, path);
-  if (!v.is_array()) fail(what, path + key, "expected an array, found " + std::string(v.type_name()));
-  return v;
-}
-
 }  // namespace
+
+std::optional<FormatVersion> parse_format_version(std::string_view text) {
+  const auto dot = text.find('.');
+  if (dot == std::string_view::npos) return std::nullopt;
+  const auto major = parse_number<std::uint16_t>(text.substr(0, dot));
+  const auto minor = parse_number<std::uint16_t>(text.substr(dot + 1));
+  if (!major || !minor) return std::nullopt;
+  return FormatVersion{*major, *minor};
+}
 
 void check_readable_version(FormatVersion found, const std::string& what) {
   if (found.major > kDescriptorSetVersion.major)
@@ -162,6 +133,22 @@ nlohmann::json to_json(const Header& h) {
   return j;
 }
 
+ProvenanceEntry provenance_from_json(const nlohmann::json& e, const std::string& what, const std::string& field) {
+  if (!e.is_object()) fail(what, field, "expected an object");
+  const std::string path = field + ".";
+  ProvenanceEntry entry;
+  entry.program = get_string(e, "program", what, path);
+  entry.version = get_string(e, "version", what, path);
+  entry.time = get_string(e, "time", what, path);
+  const auto& argv = get_array(e, "argv", what, path);
+  for (std::size_t k = 0; k < argv.size(); ++k) {
+    if (!argv[k].is_string()) fail(what, path + "argv[" + std::to_string(k) + "]", "expected a string");
+    entry.argv.push_back(argv[k].get<std::string>());
+  }
+  entry.details = get_object(e, "details", what, path);
+  return entry;
+}
+
 nlohmann::json to_json(const ProvenanceEntry& e, Details details) {
   nlohmann::json j = {{"program", e.program}, {"version", e.version}, {"argv", e.argv}, {"time", e.time}};
   if (details == Details::kAlways || !e.details.empty()) j["details"] = e.details;
@@ -201,20 +188,7 @@ Header header_from_json(const nlohmann::json& j, const std::string& what) {
   h.extractor = get_object(j, "extractor", what, "");
   const auto& history = get_array(j, "history", what, "");
   for (std::size_t i = 0; i < history.size(); ++i) {
-    const std::string path = "history[" + std::to_string(i) + "].";
-    const auto& e = history[i];
-    if (!e.is_object()) fail(what, path.substr(0, path.size() - 1), "expected an object");
-    ProvenanceEntry entry;
-    entry.program = get_string(e, "program", what, path);
-    entry.version = get_string(e, "version", what, path);
-    entry.time = get_string(e, "time", what, path);
-    const auto& argv = get_array(e, "argv", what, path);
-    for (std::size_t k = 0; k < argv.size(); ++k) {
-      if (!argv[k].is_string()) fail(what, path + "argv[" + std::to_string(k) + "]", "expected a string");
-      entry.argv.push_back(argv[k].get<std::string>());
-    }
-    entry.details = get_object(e, "details", what, path);
-    h.history.push_back(std::move(entry));
+    h.history.push_back(provenance_from_json(history[i], what, "history[" + std::to_string(i) + "]"));
   }
   validate(h, what);
   return h;

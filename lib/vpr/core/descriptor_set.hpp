@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -21,6 +22,8 @@ struct FormatVersion {
   friend bool operator==(const FormatVersion&, const FormatVersion&) = default;
 };
 inline constexpr FormatVersion kDescriptorSetVersion{1, 0};
+// "MAJOR.MINOR" (decimal, parse_number's rules for each part) as a version, or nothing.
+std::optional<FormatVersion> parse_format_version(std::string_view text);
 
 // Throws VersionError if a file of version `found` cannot be read by this build (newer major).
 // `what` names the file. Older versions and newer minors of the same major are accepted.
@@ -88,6 +91,8 @@ nlohmann::json to_json(const Header& header);
 // (formats/classes.md) entries have none.
 enum class Details { kAlways, kIfAny };
 nlohmann::json to_json(const ProvenanceEntry& entry, Details details = Details::kAlways);
+// Reads one entry (`details` may be absent: an empty object). Throws FormatError("<what>: <field>.<key>: ...").
+ProvenanceEntry provenance_from_json(const nlohmann::json& entry, const std::string& what, const std::string& field);
 // Throws FormatError naming `what` (the file) and the offending field.
 Header header_from_json(const nlohmann::json& j, const std::string& what);
 

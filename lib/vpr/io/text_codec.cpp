@@ -193,13 +193,9 @@ class TextReader final : public DescriptorReader {
 
  private:
   static FormatVersion parse_version(const std::string& s, const std::string& what) {
-    FormatVersion v;
-    const auto dot = s.find('.');
-    const char* end = s.data() + s.size();
-    if (dot == std::string::npos || std::from_chars(s.data(), s.data() + dot, v.major).ptr != s.data() + dot ||
-        std::from_chars(s.data() + dot + 1, end, v.minor).ptr != end)
-      throw FormatError(what + ": version '" + s + "' is not MAJOR.MINOR");
-    return v;
+    const auto v = parse_format_version(s);
+    if (!v) throw FormatError(what + ": version '" + s + "' is not MAJOR.MINOR");
+    return *v;
   }
 
   // Next non-blank line parsed as JSON; false at end of input.

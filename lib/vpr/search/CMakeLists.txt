@@ -5,6 +5,7 @@ vpr_add_library(search
     index.cpp
     index_file.cpp
     registry.cpp
+    protocol.cpp
     bf/bf.cpp
     hbst/hbst.cpp
     lsh/lsh.cpp

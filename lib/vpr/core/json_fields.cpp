@@ -1,0 +1,50 @@
+// Implements json_fields.hpp.
+#include <vpr/core/json_fields.hpp>
+
+#include <vpr/core/error.hpp>
+
+namespace vpr::json_fields {
+
+[[noreturn]] void fail(const std::string& what, const std::string& field, const std::string& msg) {
+  throw FormatError(what + ": " + field + ": " + msg);
+}
+
+const nlohmann::json& require(const nlohmann::json& j, const char* key, const std::string& what,
+                              const std::string& path) {
+  auto it = j.find(key);
+  if (it == j.end()) fail(what, path + key, "missing");
+  return *it;
+}
+
+std::string get_string(const nlohmann::json& j, const char* key, const std::string& what,
+                       const std::string& path) {
+  const auto& v = require(j, key, what, path);
+  if (!v.is_string()) fail(what, path + key, "expected a string, found " + std::string(v.type_name()));
+  return v.get<std::string>();
+}
+
+std::uint32_t get_u32(const nlohmann::json& j, const char* key, const std::string& what, const std::string& path) {
+  const auto& v = require(j, key, what, path);
+  if (!v.is_number_unsigned() && !(v.is_number_integer() && v.get<std::int64_t>() >= 0))
+    fail(what, path + key, "expected a non-negative integer, found " + v.dump());
+  const auto value = v.get<std::uint64_t>();
+  if (value > 0xFFFFFFFFULL) fail(what, path + key, "value " + std::to_string(value) + " is out of range");
+  return static_cast<std::uint32_t>(value);
+}
+
+nlohmann::json get_object(const nlohmann::json& j, const char* key, const std::string& what,
+                          const std::string& path) {
+  auto it = j.find(key);
+  if (it == j.end()) return nlohmann::json::object();
+  if (!it->is_object()) fail(what, path + key, "expected an object, found " + std::string(it->type_name()));
+  return *it;
+}
+
+const nlohmann::json& get_array(const nlohmann::json& j, const char* key, const std::string& what,
+                                const std::string& path) {
+  const auto& v = require(j, key, what, path);
+  if (!v.is_array()) fail(what, path + key, "expected an array, found " + std::string(v.type_name()));
+  return v;
+}
+
+}  // namespace vpr::json_fields

@@ -1,0 +1,74 @@
+// Implements protocol.hpp.
+#include <vpr/search/protocol.hpp>
+
+#include <chrono>
+
+#include <vpr/core/error.hpp>
+#include <vpr/core/parallel.hpp>
+
+namespace vpr::search {
+
+namespace {
+
+double since(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+}
+
+// Reads every `every`-th record, works on `across` at a time, answers in input order.
+std::uint64_t run(io::DescriptorReader& reader, unsigned across, std::size_t every,
+                  const std::function<void(Answer&)>& work, const AnswerFn& answer) {
+  std::size_t position = 0;
+  std::uint64_t queries = 0;
+  parallel_ordered_stream<Answer>(
+      across,
+      [&](Answer& a) {
+        while (reader.next(a.query)) {
+          a.position = position++;
+          if (a.position % every == 0) return true;
+        }
+        return false;
+      },
+      [&](Answer& a) {
+        const auto t0 = std::chrono::steady_clock::now();
+        work(a);
+        a.seconds = since(t0);
+      },
+      [&](Answer&& a) {
+        ++queries;
+        answer(a);
+      });
+  return queries;
+}
+
+}  // namespace
+
+std::uint64_t rank_queries(io::DescriptorReader& queries, const Index& index, const RankOptions& options,
+                           const AnswerFn& answer) {
+  QueryOptions opt = options.query;
+  const unsigned across = std::max(1U, options.threads);
+  if (across > 1) opt.threads = 1;
+  return run(queries, across, 1, [&](Answer& a) {
+    a.hits = index.query(a.query, opt);
+    rank_hits(a.hits, options.top);
+  }, answer);
+}
+
+std::uint64_t rank_incremental(io::DescriptorReader& sequence, Index& index, const RankOptions& options,
+                               const IncrementalOptions& incremental, const AnswerFn& answer) {
+  if (incremental.every == 0) throw UsageError("--every must be at least 1");
+  std::vector<std::size_t> positions;  // the sequence position of each indexed image
+  std::size_t eligible = 0;            // indexed images at least min_gap positions back
+  return run(sequence, 1, incremental.every, [&](Answer& a) {
+    // Earlier images at least min_gap positions back: a prefix of the index that only grows.
+    while (eligible < positions.size() && positions[eligible] + incremental.min_gap <= a.position) ++eligible;
+    QueryOptions opt = options.query;
+    opt.limit = eligible;
+    a.hits = index.query(a.query, opt);
+    index.add(a.query);
+    index.train();
+    positions.push_back(a.position);
+    rank_hits(a.hits, options.top);
+  }, answer);
+}
+
+}  // namespace vpr::search
