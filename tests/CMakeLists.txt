@@ -44,9 +44,9 @@ add_test(NAME models.binboost_reproduces
 set_tests_properties(models.binboost_reproduces PROPERTIES ENVIRONMENT "VPR_SRC=${PROJECT_SOURCE_DIR}" TIMEOUT 900
   PROCESSORS 2)
 vpr_add_test(test_cues SOURCES unit/cues/test_cues.cpp DEPS vpr::cues vpr::features vpr_testdata)
-vpr_add_test(test_segment SOURCES unit/segment/test_segment.cpp DEPS vpr::segment vpr_testdata)
+vpr_add_test(test_segment SOURCES unit/segment/test_segment.cpp unit/segment/test_label_maps.cpp DEPS vpr::segment vpr_testdata)
 vpr_add_test(test_eval SOURCES unit/eval/test_eval.cpp DEPS vpr::eval vpr_testdata opencv_core opencv_imgcodecs)
-vpr_add_test(test_search SOURCES unit/search/test_index.cpp unit/search/test_bf.cpp
+vpr_add_test(test_search SOURCES unit/search/test_index.cpp unit/search/test_bf.cpp unit/search/test_protocol.cpp
   DEPS vpr::search vpr_testdata opencv_core opencv_features2d)
 vpr_add_test(test_hbst SOURCES unit/search/test_hbst.cpp DEPS vpr::search vpr::features vpr_testdata)
 vpr_add_test(test_bow SOURCES unit/search/test_bow.cpp DEPS vpr::search vpr::features vpr_testdata)

@@ -84,27 +84,6 @@ void print_summary(const io::DescriptorReader& reader, const SetSummary& s, bool
               << h.history[i].version << "\n";
 }
 
-// What vpr-inspect shows of an index file (formats/index.md): the header, the method's structure.
-nlohmann::json index_summary(const search::LoadedIndex& loaded, const std::string& name) {
-  const search::Index& index = *loaded.index;
-  const std::uint64_t n = index.descriptors();
-  nlohmann::json j = {{"file", name},
-                      {"kind", "index"},
-                      {"version", loaded.version.str()},
-                      {"method", index.method()},
-                      {"spec", index.spec()},
-                      {"params", index.params()},
-                      {"layout", index.layout().layout_string()},
-                      {"augmented_bits", index.layout().augmented_bits()},
-                      {"images", index.images().size()},
-                      {"descriptors", n},
-                      {"memory_bytes", index.memory_bytes()},
-                      {"bytes_per_descriptor", n > 0 ? static_cast<double>(index.memory_bytes()) / static_cast<double>(n) : 0.0},
-                      {"stats", index.stats()}};
-  if (loaded.info.contains("build_seconds")) j["build_seconds"] = loaded.info["build_seconds"];
-  return j;
-}
-
 void print_index_summary(const nlohmann::json& j, const Header& h) {
   std::cout << "file:                " << j["file"].get<std::string>() << " (index, version " << j["version"].get<std::string>() << ")\n";
   std::cout << "method:              " << j["spec"].get<std::string>() << "\n";
@@ -155,7 +134,7 @@ int RunInspect(int argc, char** argv) {
         throw UsageError(name + " is an index file; --dump, --from-text, -o and -O apply to descriptor sets");
       // Loading checks everything (structure, counts, checksum), so --check is a load.
       const search::LoadedIndex loaded = search::load_index(*source);
-      const nlohmann::json j = index_summary(loaded, name);
+      const nlohmann::json j = search::index_summary(loaded, name);
       if (opt.check)
         std::cout << name << ": ok: index " << j["spec"].get<std::string>() << ", " << j["images"] << " images, "
                   << j["descriptors"] << " descriptors of " << loaded.header.descriptor_bits << " bits (index "

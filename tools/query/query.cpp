@@ -36,41 +36,6 @@ double since(std::chrono::steady_clock::time_point t) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
 }
 
-// The `#!` metadata (formats/ranking.md sec. 4): what a sweep or a legend needs.
-nlohmann::json metadata(const search::Index& index, const Header& queries, const search::QueryOptions& opt,
-                        const QueryCli& o, const cli::Tool& tool) {
-  nlohmann::json cues = nlohmann::json::array(), weights = nlohmann::json::array();
-  for (const CueLayout& c : queries.cues) {
-    cues.push_back(c.spec);
-    weights.push_back(c.weight);
-  }
-  nlohmann::json meta = {{"descriptor", queries.descriptor},
-                         {"bits", queries.descriptor_bits},
-                         {"augmented_bits", queries.augmented_bits()},
-                         {"cues", cues},
-                         {"weights", weights},
-                         {"method", index.spec()},
-                         {"score", opt.score},
-                         {"threshold", opt.threshold},
-                         {"protocol", o.incremental ? "incremental" : "index"}};
-  if (!queries.cues.empty()) {
-    bool same = true;
-    for (const CueLayout& c : queries.cues) same = same && c.weight == queries.cues.front().weight;
-    if (same) meta["lambda"] = queries.cues.front().weight;
-  } else {
-    meta["lambda"] = 0;
-  }
-  if (o.incremental) {
-    meta["every"] = o.every;
-    meta["min_gap"] = o.min_gap;
-  }
-  if (!o.label.empty()) meta["label"] = o.label;
-  nlohmann::json history = to_json(queries)["history"];
-  if (!tool.common().no_history) history.push_back(to_json(tool.provenance()));
-  meta["history"] = history;
-  return meta;
-}
-
 // The ranking lines of one query from its ranked hits (search::rank_hits).
 eval::QueryResult to_result(const search::Index& index, const search::Answer& a) {
   eval::QueryResult result{a.query.name, {}, a.seconds};
@@ -143,11 +108,14 @@ int RunQuery(int argc, char** argv) {
     opt.threads = tool.threads();
     opt.top = o.top;
 
-    nlohmann::json meta = metadata(*index, qh, opt.query, o, tool);
-    if (!o.incremental) {
-      meta["index"] = o.index == "-" ? "stdin" : o.index;
-      if (build_info.contains("build_seconds")) meta["build_seconds"] = build_info["build_seconds"];
-    }
+    search::RankingRun run;
+    run.incremental = o.incremental;
+    run.incremental_options = {o.every, o.min_gap};
+    run.index = io::display_name(o.index, false);
+    run.index_info = build_info;
+    run.label = o.label;
+    if (!tool.common().no_history) run.entries.push_back(tool.provenance());
+    const nlohmann::json meta = search::ranking_metadata(*index, qh, opt.query, run);
     io::ByteSink out(tool.common().output);
     out.write(eval::ranking_preamble(meta));
     out.flush();
@@ -164,7 +132,7 @@ int RunQuery(int argc, char** argv) {
       bar.update(++queries, o.incremental ? std::nullopt : reader->image_count());
     };
     if (o.incremental)
-      search::rank_incremental(*reader, *index, opt, {o.every, o.min_gap}, write);
+      search::rank_incremental(*reader, *index, opt, run.incremental_options, write);
     else
       search::rank_queries(*reader, *index, opt, write);
     out.commit();

@@ -161,4 +161,24 @@ LoadedIndex load_index(io::ByteSource& source) {
   return loaded;
 }
 
+nlohmann::json index_summary(const search::LoadedIndex& loaded, const std::string& name) {
+  const search::Index& index = *loaded.index;
+  const std::uint64_t n = index.descriptors();
+  nlohmann::json j = {{"file", name},
+                      {"kind", "index"},
+                      {"version", loaded.version.str()},
+                      {"method", index.method()},
+                      {"spec", index.spec()},
+                      {"params", index.params()},
+                      {"layout", index.layout().layout_string()},
+                      {"augmented_bits", index.layout().augmented_bits()},
+                      {"images", index.images().size()},
+                      {"descriptors", n},
+                      {"memory_bytes", index.memory_bytes()},
+                      {"bytes_per_descriptor", n > 0 ? static_cast<double>(index.memory_bytes()) / static_cast<double>(n) : 0.0},
+                      {"stats", index.stats()}};
+  if (loaded.info.contains("build_seconds")) j["build_seconds"] = loaded.info["build_seconds"];
+  return j;
+}
+
 }  // namespace vpr::search

@@ -34,5 +34,9 @@ struct LoadedIndex {
 LoadedIndex load_index(const std::string& path);
 // The same on a source that is already open (and maybe peeked at, never read from).
 LoadedIndex load_index(io::ByteSource& source);
+// What vpr-inspect shows of an index file: file (`name`), kind "index", version, method, spec,
+// params, layout, augmented_bits, images, descriptors, memory_bytes, bytes_per_descriptor, the
+// method's stats and, if the file has it, build_seconds.
+nlohmann::json index_summary(const LoadedIndex& loaded, const std::string& name);
 
 }  // namespace vpr::search

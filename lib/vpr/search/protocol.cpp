@@ -71,4 +71,41 @@ std::uint64_t rank_incremental(io::DescriptorReader& sequence, Index& index, con
   }, answer);
 }
 
+nlohmann::json ranking_metadata(const Index& index, const Header& queries, const QueryOptions& options,
+                                const RankingRun& run) {
+  nlohmann::json cues = nlohmann::json::array(), weights = nlohmann::json::array();
+  for (const CueLayout& c : queries.cues) {
+    cues.push_back(c.spec);
+    weights.push_back(c.weight);
+  }
+  nlohmann::json meta = {{"descriptor", queries.descriptor},
+                         {"bits", queries.descriptor_bits},
+                         {"augmented_bits", queries.augmented_bits()},
+                         {"cues", cues},
+                         {"weights", weights},
+                         {"method", index.spec()},
+                         {"score", options.score},
+                         {"threshold", options.threshold},
+                         {"protocol", run.incremental ? "incremental" : "index"}};
+  if (!queries.cues.empty()) {
+    bool same = true;
+    for (const CueLayout& c : queries.cues) same = same && c.weight == queries.cues.front().weight;
+    if (same) meta["lambda"] = queries.cues.front().weight;
+  } else {
+    meta["lambda"] = 0;
+  }
+  if (run.incremental) {
+    meta["every"] = run.incremental_options.every;
+    meta["min_gap"] = run.incremental_options.min_gap;
+  } else {
+    meta["index"] = run.index;
+    if (run.index_info.contains("build_seconds")) meta["build_seconds"] = run.index_info["build_seconds"];
+  }
+  if (!run.label.empty()) meta["label"] = run.label;
+  nlohmann::json history = to_json(queries)["history"];
+  for (const auto& e : run.entries) history.push_back(to_json(e));
+  meta["history"] = history;
+  return meta;
+}
+
 }  // namespace vpr::search

@@ -100,6 +100,40 @@ TEST_CASE("format versions", "[model]") {
   CHECK_THROWS_AS(check_readable_version({0, 9}, "f"), VersionError);
 }
 
+TEST_CASE("format version strings", "[model]") {
+  CHECK(parse_format_version("1.0") == FormatVersion{1, 0});
+  CHECK(parse_format_version("12.345") == FormatVersion{12, 345});
+  for (const char* bad : {"", "1", "1.", ".0", "1.0.0", "-1.0", "1.-0", "+1.0", "1 .0", "70000.0", "a.b"}) {
+    INFO("'" << bad << "'");
+    CHECK_FALSE(parse_format_version(bad).has_value());
+  }
+}
+
+TEST_CASE("a provenance entry has one JSON form, with details or without", "[model]") {
+  ProvenanceEntry e{"vpr-test", "0.1.0", {"vpr-test", "-x", "\xc3\xa9"}, "2026-12-18T10:00:00Z", {{"images", 3}}};
+  const nlohmann::json j = to_json(e);
+  CHECK(j.size() == 5);
+  CHECK(j["argv"].size() == 3);
+  CHECK(j["details"]["images"] == 3);
+  CHECK(provenance_from_json(j, "f", "history[0]") == e);
+  CHECK(to_json(e, Details::kIfAny) == j);  // details kept when there are any
+  e.details = nlohmann::json::object();
+  const nlohmann::json bare = to_json(e, Details::kIfAny);
+  CHECK_FALSE(bare.contains("details"));
+  CHECK(to_json(e).contains("details"));
+  CHECK(provenance_from_json(bare, "f", "history[0]") == e);  // absent details read as empty
+  // A header writes its entries through the same function.
+  Header h;
+  h.descriptor = "orb";
+  h.descriptor_bits = h.base_bits = 256;
+  h.history.push_back(e);
+  CHECK(to_json(h)["history"][0] == to_json(e));
+  nlohmann::json broken = bare;
+  broken["argv"] = {"a", 1};
+  CHECK_THROWS_WITH(provenance_from_json(broken, "f", "history[2]"), Catch::Contains("f: history[2].argv[1]: expected a string"));
+  CHECK_THROWS_WITH(provenance_from_json(nlohmann::json::array(), "f", "history[0]"), Catch::Contains("f: history[0]: expected an object"));
+}
+
 TEST_CASE("records are checked against the header", "[model]") {
   test::SetShape shape;
   shape.cue_value_channels = 1;

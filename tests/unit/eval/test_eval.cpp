@@ -441,3 +441,59 @@ TEST_CASE("ground truth: names with CR or NUL are refused naming the line", "[ev
   vpr::test::write_file(path, "q\r\nq\tr\tgood\r\n");  // a CRLF line end is not part of the name
   CHECK(read_ground_truth_tsv(path).labels("q").size() == 1);
 }
+
+TEST_CASE("metrics document, PR series and sweep grouping", "[eval][document]") {
+  GroundTruth gt;
+  gt.add("q1", "a", Relevance::kGood);
+  gt.add("q2", "b", Relevance::kGood);
+  auto ranking = [&](const std::string& meta, const std::string& q2_ref, const std::string& path) {
+    return parse_ranking("#! " + meta + "\n" + kHead + "q1\t0\ta\t9\t9\t0.5\nq2\t0\t" + q2_ref + "\t8\t8\t0.5\n", path);
+  };
+  // Two descriptors over lambda; "orb" at lambda 4 finds both positives, at 0 one of two.
+  const auto r0 = ranking(R"({"descriptor": "orb", "lambda": 0})", "x", "runs/orb-0.tsv");
+  const auto r4 = ranking(R"({"descriptor": "orb", "lambda": 4, "label": "ORB 4"})", "b", "runs/orb-4.tsv");
+  const auto b2 = ranking(R"({"descriptor": "brisk", "lambda": 2})", "b", "runs/brisk-2.tsv");
+  CHECK(ranking_label(r0) == "orb-0");  // the file's stem without a label
+  CHECK(ranking_label(r4) == "ORB 4");
+  EvalOptions opt;
+  opt.at = {1};
+  const Evaluation e4 = evaluate(gt, r4, opt), e0 = evaluate(gt, r0, opt), eb = evaluate(gt, b2, opt);
+
+  const std::vector<std::pair<std::string, const Evaluation*>> named{{"ORB 4", &e4}, {"orb-0", &e0}};
+  const nlohmann::json prov = {{"program", "vpr-evaluate"}};
+  const auto doc = metrics_document(gt, "gt.tsv", opt, prov, named);
+  CHECK(doc["format"] == "vpr-metrics");
+  CHECK(doc["version"] == "1.0");
+  CHECK(doc["ground_truth"] == nlohmann::json({{"path", "gt.tsv"}, {"queries", 2}, {"positives", 2}}));
+  CHECK(doc["settings"]["at"] == nlohmann::json::array({1}));
+  CHECK(doc["settings"]["ap_rule"] == "oxford");
+  CHECK(doc["provenance"] == prov);
+  REQUIRE(doc["rankings"].size() == 2);
+  CHECK(doc["rankings"][0]["label"] == "ORB 4");  // in the order given
+  CHECK(doc["rankings"][0]["map"].get<double>() == Approx(1.0));
+  CHECK(doc["rankings"][1]["map"].get<double>() == Approx(0.5));
+
+  const auto pr = pr_series(named);
+  REQUIRE(pr.size() == 2);
+  CHECK(pr[0].label == "ORB 4");
+  REQUIRE(pr[0].points.size() == e4.by_score.size());
+  CHECK(pr[0].points.back() == std::make_pair(e4.by_score.back().recall, e4.by_score.back().precision));
+
+  CHECK(parse_sweep("lambda").param == "lambda");
+  CHECK(parse_sweep("lambda").metric == "map");
+  CHECK(parse_sweep("lambda:max_f1").metric == "max_f1");
+  const auto series = sweep_series({&e4, &e0, &eb}, {"a", "b", "c"}, parse_sweep("lambda"));
+  REQUIRE(series.size() == 2);  // one per descriptor, by the descriptor's JSON text
+  CHECK(series[0].label == "brisk");
+  CHECK(series[0].points == std::vector<std::pair<double, double>>{{2.0, 1.0}});
+  CHECK(series[1].label == "orb");
+  CHECK(series[1].points == std::vector<std::pair<double, double>>{{0.0, 0.5}, {4.0, 1.0}});  // sorted by lambda
+  CHECK_THROWS_AS(sweep_series({&e4}, {"r4.tsv"}, parse_sweep("weight")), vpr::UsageError);
+  CHECK_THROWS_WITH(sweep_series({&e4}, {"r4.tsv"}, parse_sweep("weight")), Contains("r4.tsv") && Contains("'weight'"));
+  CHECK_THROWS_WITH(sweep_series({&e4}, {"r4.tsv"}, parse_sweep("lambda:queries")), Contains("'queries' is not a numeric metric"));
+}
+
+TEST_CASE("name lines: one name per line, each ended", "[eval]") {
+  CHECK(name_lines({}).empty());
+  CHECK(name_lines({"a/1.jpg", "b 2.jpg"}) == "a/1.jpg\nb 2.jpg\n");
+}

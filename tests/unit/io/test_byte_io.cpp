@@ -119,3 +119,52 @@ TEST_CASE("a symbolic link is followed: its target is replaced, the link stays",
   CHECK(test::read_file(dir.file("real/set.vprs")) == "new");
   CHECK(std::distance(fs::directory_iterator(dir.path() / "real"), fs::directory_iterator()) == 1);
 }
+
+TEST_CASE("an output set commits all of its files or none", "[byte_io][output_set]") {
+  test::TempDir dir;
+  const std::string a = dir.file("a.txt"), b = dir.file("sub/deeper/b.txt");
+  test::write_file(a, "old");
+  {
+    io::OutputSet set;
+    set.write(a, "new a");
+    set.create_folder(dir.file("sub/deeper"));
+    set.write(b, std::string("new b"));
+    CHECK(test::read_file(a) == "old");  // nothing appears before commit
+    CHECK_FALSE(fs::exists(b));
+    CHECK_THROWS_AS(set.write(dir.file("missing/c.txt"), "c"), IoError);  // the run fails here
+  }
+  CHECK(test::read_file(a) == "old");   // an earlier run's file is unchanged
+  CHECK_FALSE(fs::exists(dir.file("sub")));  // the folders it made are gone
+  std::size_t entries = 0;
+  for (const auto& e : fs::directory_iterator(dir.path())) entries += e.path().filename() == "a.txt" ? 0U : 1U;
+  CHECK(entries == 0);  // and no temporary
+
+  {
+    io::OutputSet set;
+    set.create_folder(dir.file("sub/deeper"));
+    set.write(a, "new a");
+    set.write(b, "new b");
+    set.commit();
+  }
+  CHECK(test::read_file(a) == "new a");
+  CHECK(test::read_file(b) == "new b");
+}
+
+TEST_CASE("an output set keeps folders that existed and what they hold", "[byte_io][output_set]") {
+  test::TempDir dir;
+  fs::create_directories(dir.path() / "kept");
+  test::write_file(dir.file("kept/mine.txt"), "mine");
+  {
+    io::OutputSet set;
+    set.create_folder(dir.file("kept/new"));
+    set.write(dir.file("kept/new/x"), "x");
+  }
+  CHECK(fs::exists(dir.file("kept/mine.txt")));
+  CHECK_FALSE(fs::exists(dir.file("kept/new")));
+  std::size_t entries = 0;
+  for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir.path() / "kept")) ++entries;
+  CHECK(entries == 1);
+  // A folder that cannot be made (a file is in the way) is an IoError naming it.
+  io::OutputSet set;
+  CHECK_THROWS_WITH(set.create_folder(dir.file("kept/mine.txt/sub")), Catch::Contains("kept/mine.txt/sub"));
+}
