@@ -11,6 +11,8 @@
 #include <vpr/core/error.hpp>
 #include <vpr/io/descriptor_io.hpp>
 
+#include "testdata.hpp"
+
 using namespace vpr;
 namespace fs = std::filesystem;
 
@@ -56,17 +58,8 @@ TEST_CASE("the valid examples hold what the generator put in", "[conformance]") 
 }
 
 TEST_CASE("every invalid example is rejected with the expected error", "[conformance]") {
-  std::ifstream in(kExamples / "invalid" / "EXPECTED.tsv");
-  REQUIRE(in);
   std::set<std::string> listed;
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.empty() || line[0] == '#') continue;
-    std::istringstream fields(line);
-    std::string file, kind, message;
-    std::getline(fields, file, '\t');
-    std::getline(fields, kind, '\t');
-    std::getline(fields, message);
+  for (const auto& [file, kind, message] : test::expected_failures((kExamples / "invalid" / "EXPECTED.tsv").string())) {
     listed.insert(file);
     const std::string path = (kExamples / "invalid" / file).string();
     INFO(file << " should fail (" << kind << "): " << message);

@@ -22,6 +22,8 @@
 #include <vpr/search/index.hpp>
 #include <vpr/search/index_file.hpp>
 
+#include "testdata.hpp"
+
 using namespace vpr;
 namespace fs = std::filesystem;
 
@@ -149,17 +151,8 @@ TEST_CASE("every valid index example loads and holds what the generator put in",
 }
 
 TEST_CASE("every invalid index example is rejected with the expected error", "[conformance][index]") {
-  std::ifstream in(kExamples / "invalid" / "EXPECTED.tsv");
-  REQUIRE(in);
   std::set<std::string> listed;
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.empty() || line[0] == '#') continue;
-    std::istringstream fields(line);
-    std::string file, kind, message;
-    std::getline(fields, file, '\t');
-    std::getline(fields, kind, '\t');
-    std::getline(fields, message);
+  for (const auto& [file, kind, message] : test::expected_failures((kExamples / "invalid" / "EXPECTED.tsv").string())) {
     REQUIRE((kind == "truncated" || kind == "version" || kind == "format"));
     CHECK(listed.insert(file).second);
     const std::string path = (kExamples / "invalid" / file).string();

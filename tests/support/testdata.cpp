@@ -101,4 +101,20 @@ void write_file(const std::string& path, const std::string& bytes) {
   if (!out) throw std::runtime_error("cannot write " + path);
 }
 
+std::vector<ExpectedFailure> expected_failures(const std::string& tsv_path) {
+  std::istringstream in(read_file(tsv_path));
+  std::vector<ExpectedFailure> rows;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream fields(line);
+    ExpectedFailure row;
+    std::getline(fields, row.file, '\t');
+    std::getline(fields, row.kind, '\t');
+    std::getline(fields, row.message);
+    rows.push_back(std::move(row));
+  }
+  return rows;
+}
+
 }  // namespace vpr::test

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <random>
 #include <string>
+#include <vector>
 
 #include <vpr/core/descriptor_set.hpp>
 
@@ -46,6 +47,13 @@ class TempDir {
 };
 
 std::string read_file(const std::string& path);
+
+// One row of an examples folder's invalid/EXPECTED.tsv: `file<TAB>kind<TAB>message`, where kind is
+// truncated, version or format and message a substring of the error. '#' lines and blank lines are skipped.
+struct ExpectedFailure {
+  std::string file, kind, message;
+};
+std::vector<ExpectedFailure> expected_failures(const std::string& tsv_path);
 void write_file(const std::string& path, const std::string& bytes);
 
 }  // namespace vpr::test

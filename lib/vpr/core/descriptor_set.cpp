@@ -140,11 +140,7 @@ ProvenanceEntry provenance_from_json(const nlohmann::json& e, const std::string&
   entry.program = get_string(e, "program", what, path);
   entry.version = get_string(e, "version", what, path);
   entry.time = get_string(e, "time", what, path);
-  const auto& argv = get_array(e, "argv", what, path);
-  for (std::size_t k = 0; k < argv.size(); ++k) {
-    if (!argv[k].is_string()) fail(what, path + "argv[" + std::to_string(k) + "]", "expected a string");
-    entry.argv.push_back(argv[k].get<std::string>());
-  }
+  entry.argv = get_strings(e, "argv", what, path);
   entry.details = get_object(e, "details", what, path);
   return entry;
 }
@@ -180,11 +176,7 @@ Header header_from_json(const nlohmann::json& j, const std::string& what) {
     h.cues.push_back(std::move(cue));
   }
   h.cue_bits = get_u32(j, "cue_bits", what, "");
-  const auto& values = get_array(j, "cue_values", what, "");
-  for (std::size_t i = 0; i < values.size(); ++i) {
-    if (!values[i].is_string()) fail(what, "cue_values[" + std::to_string(i) + "]", "expected a string");
-    h.cue_values.push_back(values[i].get<std::string>());
-  }
+  h.cue_values = get_strings(j, "cue_values", what, "");
   h.extractor = get_object(j, "extractor", what, "");
   const auto& history = get_array(j, "history", what, "");
   for (std::size_t i = 0; i < history.size(); ++i) {

@@ -47,4 +47,15 @@ const nlohmann::json& get_array(const nlohmann::json& j, const char* key, const 
   return v;
 }
 
+std::vector<std::string> get_strings(const nlohmann::json& j, const char* key, const std::string& what,
+                                     const std::string& path) {
+  const auto& v = get_array(j, key, what, path);
+  std::vector<std::string> out;
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    if (!v[i].is_string()) fail(what, path + key + "[" + std::to_string(i) + "]", "expected a string");
+    out.push_back(v[i].get<std::string>());
+  }
+  return out;
+}
+
 }  // namespace vpr::json_fields

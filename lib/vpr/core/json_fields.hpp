@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -18,5 +19,7 @@ std::uint32_t get_u32(const nlohmann::json& j, const char* key, const std::strin
 // An absent key gives an empty object.
 nlohmann::json get_object(const nlohmann::json& j, const char* key, const std::string& what, const std::string& path);
 const nlohmann::json& get_array(const nlohmann::json& j, const char* key, const std::string& what, const std::string& path);
+// An array of strings ("<path><key>[i]: expected a string").
+std::vector<std::string> get_strings(const nlohmann::json& j, const char* key, const std::string& what, const std::string& path);
 
 }  // namespace vpr::json_fields

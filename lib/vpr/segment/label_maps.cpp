@@ -90,11 +90,7 @@ LabelMaps label_maps_from_json(const nlohmann::json& j, const std::string& what)
                        kClassesVersion.str() + ")" + (v->major > kClassesVersion.major ? "; upgrade vpr-cues" : ""));
   LabelMaps m;
   m.classes = get_u32(j, "classes", what, "");
-  const auto& names = get_array(j, "names", what, "");
-  for (std::size_t i = 0; i < names.size(); ++i) {
-    if (!names[i].is_string()) fail(what, "names[" + std::to_string(i) + "]", "expected a string");
-    m.names.push_back(names[i].get<std::string>());
-  }
+  m.names = get_strings(j, "names", what, "");
   m.labeller = get_string(j, "labeller", what, "");
   m.parameters = get_object(j, "parameters", what, "");
   m.pattern = get_string(j, "pattern", what, "");

@@ -3,8 +3,6 @@
 #include <catch2/catch.hpp>
 
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 
 #include <vpr/core/error.hpp>
 #include <vpr/segment/label_maps.hpp>
@@ -102,16 +100,8 @@ TEST_CASE("classes.json: every valid example reads, every invalid one fails as E
     ++valid;
   }
   CHECK(valid == 4);
-  std::ifstream expected(kExamples + "invalid/EXPECTED.tsv");
-  std::string line;
   std::size_t invalid = 0;
-  while (std::getline(expected, line)) {
-    if (line.empty() || line[0] == '#') continue;
-    std::istringstream fields(line);
-    std::string file, kind, message;
-    std::getline(fields, file, '\t');
-    std::getline(fields, kind, '\t');
-    std::getline(fields, message);
+  for (const auto& [file, kind, message] : test::expected_failures(kExamples + "invalid/EXPECTED.tsv")) {
     INFO(file);
     const std::string path = kExamples + "invalid/" + file;
     try {
