@@ -266,11 +266,15 @@ void AtomicFile::close_fd() {
   fd_ = -1;
 }
 
-void AtomicFile::commit() {
-  if (committed_) return;
+void AtomicFile::sync_and_close() {
   if (fd_ >= 0 && ::fsync(fd_) != 0 && errno != EINVAL && errno != EROFS)
     throw IoError(path_ + ": write failed: " + errno_text(errno));
   close_fd();
+}
+
+void AtomicFile::commit() {
+  if (committed_) return;
+  sync_and_close();
   // The file was created 0666 & ~umask by open(); rename keeps that mode.
   if (std::rename(temp_.c_str(), path_.c_str()) != 0)
     throw IoError(path_ + ": cannot rename the temporary file into place: " + errno_text(errno));
@@ -342,7 +346,7 @@ void OutputSet::write(const std::string& path, const void* data, std::size_t n) 
   }
   auto file = std::make_unique<AtomicFile>(path);
   write_fd(file->fd(), data, n, path);
-  file->close_fd();  // a run may write thousands: keep no descriptor open per file
+  file->sync_and_close();  // a run may write thousands: keep no descriptor open per file
   files_.push_back(std::move(file));
 }
 

@@ -78,6 +78,8 @@ class AtomicFile {
   int fd() const { return fd_; }
   // Closes the descriptor (for writers such as HDF5 that reopen temp_path() themselves).
   void close_fd();
+  // fsyncs and closes the descriptor: the data is on disk, commit() only renames (OutputSet).
+  void sync_and_close();
   // fsyncs (if still open), closes and renames onto path(). Throws IoError naming the file.
   void commit();
 
