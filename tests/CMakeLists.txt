@@ -23,6 +23,7 @@ target_link_libraries(vpr_matching_eval PUBLIC vpr::features PRIVATE vpr_warning
 
 vpr_add_test(test_features
   SOURCES unit/features/test_brief_freak.cpp unit/features/test_matching.cpp unit/features/test_learned.cpp
+    unit/features/test_extract_images.cpp
   DEPS vpr::features vpr_testdata vpr_matching_eval Threads::Threads)
 # The committed BRIEF and FREAK tables are exactly what their seeded generators make.
 foreach(table brief freak)

@@ -4,11 +4,10 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
-#include <limits>
 
 #include <vpr/cli/tool.hpp>
 #include <vpr/core/error.hpp>
-#include <vpr/core/parallel.hpp>
+#include <vpr/features/extract_images.hpp>
 #include <vpr/features/extractor.hpp>
 #include <vpr/features/image.hpp>
 
@@ -20,11 +19,6 @@ struct ExtractCli {
   std::vector<std::string> images;
   std::vector<std::string> lists;
   bool skip_unreadable = false;
-};
-
-struct Skipped {
-  std::string name;
-  std::string error;
 };
 
 }  // namespace
@@ -79,33 +73,16 @@ int RunExtract(int argc, char** argv) {
     if (cli_opt.skip_unreadable) {
       // The header (and its history) comes first in a stream, so unreadable images are found before
       // anything is written: one decoding pass, in parallel, keeping nothing.
-      std::vector<Skipped> skipped;
-      std::vector<std::size_t> readable;
       auto bar = tool.progress("vpr-extract: checking", "images");
-      parallel_ordered<std::optional<Skipped>>(
-          entries.size(), threads, 0,
-          [&](std::size_t i) -> std::optional<Skipped> {
-            try {
-              features::load_gray(entries[i].path);
-              return std::nullopt;
-            } catch (const Error& e) {
-              return Skipped{entries[i].name, e.what()};
-            }
-          },
-          [&](std::size_t i, std::optional<Skipped>&& s) {
-            if (s) {
-              tool.warn("skipping " + s->error);
-              skipped.push_back(std::move(*s));
-            } else {
-              readable.push_back(i);
-            }
-            bar.update(i + 1, entries.size());
-          });
+      features::Readable readable = features::find_readable(entries, threads, bar.callback());
       bar.finish();
       nlohmann::json list = nlohmann::json::array();
-      for (const auto& s : skipped) list.push_back({{"name", s.name}, {"error", s.error}});
+      for (const auto& s : readable.unreadable) {
+        tool.warn("skipping " + s.error);
+        list.push_back({{"name", s.name}, {"error", s.error}});
+      }
       details["skipped"] = std::move(list);
-      ids = std::move(readable);
+      ids = std::move(readable.positions);
       if (ids.empty()) throw Error("none of the " + std::to_string(entries.size()) + " images is readable");
     }
 
@@ -114,35 +91,18 @@ int RunExtract(int argc, char** argv) {
     auto writer = tool.open_output(header);
     auto bar = tool.progress("vpr-extract", "images");
     const auto start = std::chrono::steady_clock::now();
-    std::uint64_t descriptors = 0, short_images = 0;
-    std::size_t fewest = std::numeric_limits<std::size_t>::max();
-    parallel_ordered<ImageRecord>(
-        ids.size(), threads, 0,
-        [&](std::size_t k) {
-          const auto& entry = entries[ids[k]];
-          ImageRecord r = extractor.extract(features::load_gray(entry.path));
-          r.id = ids[k];
-          r.name = entry.name;
-          return r;
-        },
-        [&](std::size_t k, ImageRecord&& r) {
-          writer->write(r);
-          descriptors += r.size();
-          if (r.size() < ex.max_features) ++short_images;
-          fewest = std::min(fewest, r.size());
-          bar.update(k + 1, ids.size());
-        });
+    const features::ExtractStats stats = features::extract_images(entries, ids, extractor, *writer, threads, bar.callback());
     writer->finish();
     bar.finish();
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     char line[256];
-    std::snprintf(line, sizeof line, "%zu images, %llu descriptors (%s, %u bits) in %.2f s (%.1f images/s)", ids.size(),
-                  static_cast<unsigned long long>(descriptors), extractor.type().c_str(), extractor.bits(), seconds,
-                  seconds > 0 ? static_cast<double>(ids.size()) / seconds : 0.0);
+    std::snprintf(line, sizeof line, "%zu images, %llu descriptors (%s, %u bits) in %.2f s (%.1f images/s)", stats.images,
+                  static_cast<unsigned long long>(stats.descriptors), extractor.type().c_str(), extractor.bits(), seconds,
+                  seconds > 0 ? static_cast<double>(stats.images) / seconds : 0.0);
     std::string summary = line;
-    if (short_images > 0)
-      summary += "; " + std::to_string(short_images) + " gave fewer than " + std::to_string(ex.max_features) +
-                 " keypoints (fewest: " + std::to_string(fewest) + ")";
+    if (stats.short_images > 0)
+      summary += "; " + std::to_string(stats.short_images) + " gave fewer than " + std::to_string(ex.max_features) +
+                 " keypoints (fewest: " + std::to_string(stats.fewest) + ")";
     tool.info(summary);
   });
 }

@@ -1,5 +1,5 @@
 vpr_add_library(features
-  SOURCES image.cpp extractor.cpp brief.cpp freak.cpp ldahash.cpp binboost.cpp warp.cpp patch_pairs.cpp
+  SOURCES image.cpp extractor.cpp extract_images.cpp brief.cpp freak.cpp ldahash.cpp binboost.cpp warp.cpp patch_pairs.cpp
   INTERNAL_HEADERS learner.hpp model_learner.hpp
   PUBLIC_DEPS vpr::io ${OpenCV_LIBS})
 

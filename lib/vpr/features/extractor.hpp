@@ -35,6 +35,7 @@ class Extractor {
   const std::string& type() const { return type_; }
   std::uint32_t bits() const { return bits_; }
   const std::string& detector() const { return detector_; }
+  std::uint32_t max_features() const { return opt_.max_features; }
   // Every parameter that determines the output, for the descriptor set's header.
   nlohmann::json parameters() const;
   // The header of a set this extractor writes (history not included). A learned descriptor's type
