@@ -29,6 +29,7 @@ target_compile_definitions(vpr_real_data PRIVATE VPR_SOURCE_DIR="${PROJECT_SOURC
 
 vpr_add_test(test_features
   SOURCES unit/features/test_brief_freak.cpp unit/features/test_matching.cpp unit/features/test_learned.cpp
+    unit/features/test_extract_images.cpp
   DEPS vpr::features vpr_testdata vpr_matching_eval Threads::Threads)
 # The committed BRIEF table is exactly what its seeded generator (Python) makes.
 add_test(NAME patterns.brief_table_reproduces COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/patterns_reproduce.sh brief)
@@ -54,9 +55,9 @@ if(VPR_BUILD_LEARNERS)
   set_tests_properties(models.binboost_learner PROPERTIES ENVIRONMENT "VPR_SRC=${PROJECT_SOURCE_DIR}" TIMEOUT 300)
 endif()
 vpr_add_test(test_cues SOURCES unit/cues/test_cues.cpp DEPS vpr::cues vpr::features vpr_testdata vpr_real_data)
-vpr_add_test(test_segment SOURCES unit/segment/test_segment.cpp DEPS vpr::segment vpr_testdata)
+vpr_add_test(test_segment SOURCES unit/segment/test_segment.cpp unit/segment/test_label_maps.cpp DEPS vpr::segment vpr_testdata)
 vpr_add_test(test_eval SOURCES unit/eval/test_eval.cpp DEPS vpr::eval vpr_testdata opencv_core opencv_imgcodecs)
-vpr_add_test(test_search SOURCES unit/search/test_index.cpp unit/search/test_bf.cpp
+vpr_add_test(test_search SOURCES unit/search/test_index.cpp unit/search/test_bf.cpp unit/search/test_protocol.cpp
   DEPS vpr::search vpr_testdata opencv_core opencv_features2d)
 vpr_add_test(test_hbst SOURCES unit/search/test_hbst.cpp DEPS vpr::search vpr_testdata vpr_real_data)
 vpr_add_test(test_bow SOURCES unit/search/test_bow.cpp DEPS vpr::search vpr_testdata vpr_real_data)

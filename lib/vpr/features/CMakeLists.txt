@@ -1,3 +1,3 @@
 vpr_add_library(features
-  SOURCES image.cpp extractor.cpp brief.cpp freak.cpp ldahash.cpp binboost.cpp warp.cpp patch_pairs.cpp
+  SOURCES image.cpp extractor.cpp extract_images.cpp brief.cpp freak.cpp ldahash.cpp binboost.cpp warp.cpp patch_pairs.cpp
   PUBLIC_DEPS vpr::io ${OpenCV_LIBS})

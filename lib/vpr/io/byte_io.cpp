@@ -266,11 +266,15 @@ void AtomicFile::close_fd() {
   fd_ = -1;
 }
 
-void AtomicFile::commit() {
-  if (committed_) return;
+void AtomicFile::sync_and_close() {
   if (fd_ >= 0 && ::fsync(fd_) != 0 && errno != EINVAL && errno != EROFS)
     throw IoError(path_ + ": write failed: " + errno_text(errno));
   close_fd();
+}
+
+void AtomicFile::commit() {
+  if (committed_) return;
+  sync_and_close();
   // The file was created 0666 & ~umask by open(); rename keeps that mode.
   if (std::rename(temp_.c_str(), path_.c_str()) != 0)
     throw IoError(path_ + ": cannot rename the temporary file into place: " + errno_text(errno));
@@ -322,6 +326,51 @@ void ByteSink::commit() {
     owns_fd_ = false;
     if (::close(fd_) != 0) throw IoError(name_ + ": write failed: " + errno_text(errno));
   }
+}
+
+// ---------------------------------------------------------------------------------------------
+// OutputSet
+
+OutputSet::~OutputSet() {
+  if (committed_) return;
+  files_.clear();  // removes the temporary files
+  std::error_code ec;
+  for (auto it = created_.rbegin(); it != created_.rend(); ++it) std::filesystem::remove(*it, ec);  // only if empty
+}
+
+void OutputSet::write(const std::string& path, const void* data, std::size_t n) {
+  if (writes_in_place(path)) {
+    const auto* p = static_cast<const std::uint8_t*>(data);
+    held_.push_back({path, std::vector<std::uint8_t>(p, p + n)});
+    return;
+  }
+  auto file = std::make_unique<AtomicFile>(path);
+  write_fd(file->fd(), data, n, path);
+  file->sync_and_close();  // a run may write thousands: keep no descriptor open per file
+  files_.push_back(std::move(file));
+}
+
+void OutputSet::create_folder(const std::string& dir) {
+  namespace fs = std::filesystem;
+  std::vector<fs::path> missing;  // innermost first
+  std::error_code ec;
+  for (fs::path p = fs::path(dir).lexically_normal(); !p.empty() && !fs::exists(p, ec); p = p.parent_path()) {
+    missing.push_back(p);
+    if (p == p.parent_path()) break;
+  }
+  fs::create_directories(dir, ec);
+  if (ec || !fs::is_directory(dir)) throw IoError(dir + ": cannot create the folder: " + ec.message());
+  for (auto it = missing.rbegin(); it != missing.rend(); ++it) created_.push_back(it->string());
+}
+
+void OutputSet::commit() {
+  for (const auto& h : held_) {
+    ByteSink sink(h.path);
+    sink.write(h.bytes.data(), h.bytes.size());
+    sink.commit();
+  }
+  for (auto& f : files_) f->commit();
+  committed_ = true;
 }
 
 std::uint32_t crc32_update(std::uint32_t crc, const void* data, std::size_t n) {
