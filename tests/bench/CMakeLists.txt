@@ -73,3 +73,13 @@ set_target_properties(bench_bow PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BI
 add_executable(scale_data scale_data.cpp)
 target_link_libraries(scale_data PRIVATE vpr::io vpr_warnings)
 set_target_properties(scale_data PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+
+# bench_startup: CPU seconds per start of vpr-augment --cue kc:9x9 and vpr-evaluate (no PNG) against
+# vpr-query, and vpr-extract of one image for contrast, from getrusage of the children (issue 22:
+# a tool pays for image decoding only when it decodes an image; target under 0.03 s).
+add_executable(bench_startup bench_startup.cpp)
+target_link_libraries(bench_startup PRIVATE vpr_warnings)
+target_compile_definitions(bench_startup PRIVATE VPR_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  VPR_BIN_DIR="${PROJECT_BINARY_DIR}/bin")
+add_dependencies(bench_startup vpr-extract vpr-index vpr-query vpr-augment vpr-evaluate)
+set_target_properties(bench_startup PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
