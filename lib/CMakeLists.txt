@@ -1,6 +1,8 @@
-# Dependencies run one way: core <- io <- {features, cues, search, eval} <- cli <- tools.
+# Dependencies run one way: core <- io <- {features, cues, search, eval} <- cli <- tools; image (core
+# only) is used by features, cues, segment and eval.
 add_subdirectory(vpr/core)
 add_subdirectory(vpr/io)
+add_subdirectory(vpr/image)
 add_subdirectory(vpr/eval)
 add_subdirectory(vpr/features)
 add_subdirectory(vpr/cues)

@@ -234,7 +234,7 @@ ImageRecord Augmenter::apply(ImageRecord r, const std::string& context, AugmentS
         if (cue.map) {
           map_path = cue.map->expand(r.name);
           try {
-            map = ImageMap::load(map_path, is_label ? MapKind::label : MapKind::depth);
+            map = ImageMap::load(map_path, is_label ? MapKind::label : MapKind::depth, opt_.limits);
           } catch (const IoError& e) {
             throw IoError(cue_where + ": " + e.what());
           } catch (const FormatError& e) {

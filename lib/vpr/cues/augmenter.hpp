@@ -12,6 +12,7 @@
 #include <vpr/core/error.hpp>
 #include <vpr/core/progress.hpp>
 #include <vpr/cues/cue_spec.hpp>
+#include <vpr/image/limits.hpp>
 #include <vpr/io/descriptor_io.hpp>
 
 namespace vpr::cues {
@@ -37,6 +38,7 @@ struct AugmentOptions {
   std::uint32_t weight = 1;    // for cues without weight=
   Mode mode = Mode::append;    // for cues without mode=
   OutOfRange out_of_range = OutOfRange::error;
+  image::Limits limits;  // for label and depth maps
 };
 
 struct AugmentStats {

@@ -13,10 +13,8 @@
 #include <fstream>
 #include <system_error>
 
-#include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
-
 #include <vpr/core/error.hpp>
+#include <vpr/image/image.hpp>
 
 namespace vpr::cues {
 
@@ -89,77 +87,50 @@ std::string PathPattern::expand(const std::string& image_name) const {
 // ---------------------------------------------------------------------------------------------
 // ImageMap
 
-ImageMap ImageMap::load(const std::string& path, MapKind kind) {
-  // One open and one read, then decoding from memory (a map is read per image, so this matters).
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) throw IoError(path + ": cannot open: " + std::strerror(errno));
-  std::vector<unsigned char> bytes;
-  {
-    struct stat st {};
-    if (::fstat(fd, &st) == 0 && S_ISDIR(st.st_mode)) {
-      ::close(fd);
-      throw IoError(path + ": is a directory");
-    }
-    if (st.st_size > 0) bytes.reserve(static_cast<std::size_t>(st.st_size));
-    unsigned char buf[1 << 16];
-    for (;;) {
-      const ssize_t got = ::read(fd, buf, sizeof buf);
-      if (got < 0 && errno == EINTR) continue;
-      if (got < 0) {
-        const int err = errno;
-        ::close(fd);
-        throw IoError(path + ": read failed: " + std::strerror(err));
-      }
-      if (got == 0) break;
-      bytes.insert(bytes.end(), buf, buf + got);
-    }
-    ::close(fd);
-  }
-  auto mat = std::make_shared<cv::Mat>();
-  try {
-    if (!bytes.empty()) *mat = cv::imdecode(bytes, cv::IMREAD_UNCHANGED);
-  } catch (const cv::Exception& e) {
-    throw FormatError(path + ": not a readable image: " + e.what());
-  }
-  if (mat->empty()) throw FormatError(path + ": not a readable image (unknown format or corrupt data)");
+namespace {
+// OpenCV's depth codes (image::Pixels::depth), without OpenCV's headers.
+constexpr int kDepth8U = 0, kDepth16U = 2, kDepth32F = 5, kDepth64F = 6;
+}  // namespace
 
+ImageMap ImageMap::load(const std::string& path, MapKind kind, const image::Limits& limits) {
+  const image::Pixels px = image::load(path, image::Mode::unchanged, limits);
   ImageMap m;
-  m.depth_ = mat->depth();
+  m.depth_ = px.depth;
   switch (m.depth_) {
-    case CV_8U: m.type_name_ = "8-bit"; break;
-    case CV_16U: m.type_name_ = "16-bit"; break;
-    case CV_32F: m.type_name_ = "32-bit float"; break;
-    case CV_64F: m.type_name_ = "64-bit float"; break;
+    case kDepth8U: m.type_name_ = "8-bit"; break;
+    case kDepth16U: m.type_name_ = "16-bit"; break;
+    case kDepth32F: m.type_name_ = "32-bit float"; break;
+    case kDepth64F: m.type_name_ = "64-bit float"; break;
     default: m.type_name_ = "of OpenCV depth " + std::to_string(m.depth_); break;
   }
   const std::string what = kind == MapKind::label ? "label map" : "depth map";
   const std::string accepted = kind == MapKind::label ? "one channel of 8 or 16 bits (class ids)"
                                                       : "one channel of 8 or 16 bits or 32/64-bit float";
-  const bool type_ok = kind == MapKind::label ? (m.depth_ == CV_8U || m.depth_ == CV_16U)
-                                              : (m.depth_ == CV_8U || m.depth_ == CV_16U || m.depth_ == CV_32F ||
-                                                 m.depth_ == CV_64F);
-  if (mat->channels() != 1 || !type_ok)
+  const bool type_ok = kind == MapKind::label ? (m.depth_ == kDepth8U || m.depth_ == kDepth16U)
+                                              : (m.depth_ == kDepth8U || m.depth_ == kDepth16U ||
+                                                 m.depth_ == kDepth32F || m.depth_ == kDepth64F);
+  if (px.channels != 1 || !type_ok)
     throw FormatError(path + ": a " + what + " must have " + accepted + "; this image has " +
-                      std::to_string(mat->channels()) + " channel" + (mat->channels() == 1 ? "" : "s") + " of " +
-                      m.type_name_ + (mat->channels() > 1 ? " (a colour image: convert it to class ids)" : ""));
-  m.width_ = static_cast<std::uint32_t>(mat->cols);
-  m.height_ = static_cast<std::uint32_t>(mat->rows);
-  m.data_ = mat->data;
-  m.step_ = mat->step[0];
-  m.mat_ = std::move(mat);
+                      std::to_string(px.channels) + " channel" + (px.channels == 1 ? "" : "s") + " of " +
+                      m.type_name_ + (px.channels > 1 ? " (a colour image: convert it to class ids)" : ""));
+  m.width_ = px.width;
+  m.height_ = px.height;
+  m.data_ = px.data;
+  m.step_ = px.step;
+  m.mat_ = px.owner;
   return m;
 }
 
 double ImageMap::at(std::uint32_t x, std::uint32_t y) const {
   const unsigned char* row = data_ + std::size_t{y} * step_;
   switch (depth_) {
-    case CV_8U: return row[x];
-    case CV_16U: {
+    case kDepth8U: return row[x];
+    case kDepth16U: {
       std::uint16_t v;
       std::memcpy(&v, row + std::size_t{x} * 2, 2);
       return v;
     }
-    case CV_32F: {
+    case kDepth32F: {
       float v;
       std::memcpy(&v, row + std::size_t{x} * 4, 4);
       return static_cast<double>(v);

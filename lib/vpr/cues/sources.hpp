@@ -8,6 +8,8 @@
 #include <unordered_map>
 #include <vector>
 
+#include <vpr/image/limits.hpp>
+
 namespace vpr::cues {
 
 // A path pattern with the placeholders {path} (the image name as recorded), {dir} (its folder, "."
@@ -32,13 +34,14 @@ enum class MapKind {
   depth,  // one channel of 8 or 16 bits (times the cue's scale) or 32/64-bit float
 };
 
-// A decoded single-channel map image (OpenCV imgcodecs with IMREAD_UNCHANGED, so 16-bit PNG and
-// float TIFF keep their values).
+// A decoded single-channel map image (vpr::image, Mode::unchanged, so 16-bit PNG and float TIFF keep
+// their values).
 class ImageMap {
  public:
-  // Throws IoError if `path` cannot be opened and FormatError if it is not a readable image or not
-  // a single-channel image of a type `kind` accepts; both name the path.
-  static ImageMap load(const std::string& path, MapKind kind);
+  // Throws IoError if `path` cannot be opened and FormatError if it is not a readable image (unknown
+  // format, damaged, past `limits`) or not a single-channel image of a type `kind` accepts; both
+  // name the path.
+  static ImageMap load(const std::string& path, MapKind kind, const image::Limits& limits = {});
   std::uint32_t width() const { return width_; }
   std::uint32_t height() const { return height_; }
   // The value at column x, row y (x < width, y < height), as stored (no scale applied).
@@ -47,7 +50,7 @@ class ImageMap {
   const std::string& type_name() const { return type_name_; }
 
  private:
-  std::shared_ptr<const void> mat_;  // the cv::Mat, kept out of this header
+  std::shared_ptr<const void> mat_;  // the decoder's buffer (image::Pixels::owner)
   const unsigned char* data_ = nullptr;
   std::size_t step_ = 0;
   int depth_ = 0;

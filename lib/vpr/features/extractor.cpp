@@ -178,14 +178,22 @@ Header Extractor::header() const {
 
 void Extractor::detect_describe(const cv::Mat& gray, std::vector<cv::KeyPoint>& kept, cv::Mat& kept_desc) const {
   if (gray.empty() || gray.type() != CV_8UC1) throw UsageError("extract: expected a non-empty 8-bit grayscale image");
+  kept.clear();
+  kept_desc.release();
+  // OpenCV 4.6's ORB, BRISK and A-KAZE detectors fail an assertion on images too small for their
+  // pyramids (ORB and A-KAZE on a side of 1 pixel, BRISK on sides up to 5). Images with a side under
+  // 16 pixels give zero keypoints without calling them: measured on random images of every side
+  // 1..80 (and 1..80 x 300), none of the three finds a keypoint there (ORB and A-KAZE find none on a
+  // side under 64, BRISK none under 32), so only the assertion is gone. FAST and SIFT handle them.
+  constexpr int kMinSide = 16;
+  if ((detector_ == "orb" || detector_ == "brisk" || detector_ == "akaze") && std::min(gray.cols, gray.rows) < kMinSide)
+    return;
   const auto engine = pool_->take();
   const cv::Ptr<cv::Feature2D>& detector = engine->detector;
   const cv::Ptr<cv::Feature2D>& descriptor = engine->descriptor;
   const bool one_pass = detector == descriptor;
 
   const std::size_t want = opt_.max_features;
-  kept.clear();
-  kept_desc.release();
   // Sorts (keypoint, row) pairs by strength and appends them to kept / kept_desc up to `want`.
   auto keep = [&](std::vector<cv::KeyPoint>& kps, const cv::Mat& desc) {
     std::vector<std::size_t> order(kps.size());

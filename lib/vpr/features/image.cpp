@@ -7,49 +7,17 @@
 #include <iostream>
 #include <string>
 
-#include <opencv2/imgcodecs.hpp>
-
 #include <vpr/core/error.hpp>
+#include <vpr/image/mat.hpp>
 
 namespace vpr::features {
 
 namespace fs = std::filesystem;
 
-namespace {
-// OpenCV builds its table of image codecs on the first imread, behind a function-local static. A
-// thread that finds it built skips the guard with a plain load inside the uninstrumented library,
-// so ThreadSanitizer sees no order between the building thread's writes and the reader's
-// (vpr-extract -t 7 under TSan: a "race" on a codec's signature, both ends inside imgcodecs). Decoding
-// one tiny image once under a static of ours, which TSan does see, orders them; it costs one PNG
-// round trip per process.
-void build_opencv_codec_table() {
-  static const bool built = [] {
-    std::vector<uchar> png;
-    cv::imencode(".png", cv::Mat(1, 1, CV_8UC1, cv::Scalar(0)), png);
-    return !cv::imdecode(png, cv::IMREAD_GRAYSCALE).empty();
-  }();
-  (void)built;
-}
-}  // namespace
-
-cv::Mat load_gray(const std::string& path) {
-  build_opencv_codec_table();
-  std::error_code ec;
-  if (!fs::exists(path, ec)) throw IoError(path + ": cannot open: No such file or directory");
-  if (fs::is_directory(path, ec)) throw IoError(path + ": is a directory");
-  {
-    std::ifstream probe(path, std::ios::binary);
-    if (!probe) throw IoError(path + ": cannot open: permission denied or unreadable");
-  }
-  cv::Mat image;
-  try {
-    image = cv::imread(path, cv::IMREAD_GRAYSCALE);
-  } catch (const cv::Exception& e) {
-    throw FormatError(path + ": not a readable image: " + e.what());
-  }
-  if (image.empty()) throw FormatError(path + ": not a readable image (unknown format or corrupt data)");
-  if (image.type() != CV_8UC1) throw FormatError(path + ": decoded to an unexpected pixel type");
-  return image;
+cv::Mat load_gray(const std::string& path, const image::Limits& limits) {
+  cv::Mat gray = image::load_mat(path, image::Mode::gray, limits);
+  if (gray.type() != CV_8UC1) throw FormatError(path + ": decoded to an unexpected pixel type");
+  return gray;
 }
 
 std::vector<ImageEntry> read_image_list(const std::string& list_path) {

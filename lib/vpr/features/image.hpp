@@ -1,4 +1,4 @@
-// Image loading for the extractors (the only module that uses OpenCV's image codecs).
+// Image loading for the extractors (through vpr::image, the one image decoder).
 #pragma once
 
 #include <string>
@@ -7,12 +7,15 @@
 #include <opencv2/core.hpp>
 #include <opencv2/features2d.hpp>
 
+#include <vpr/image/limits.hpp>
+
 namespace vpr::features {
 
-// Reads an image (PNG, JPEG, PGM/PPM, TIFF, ... whatever OpenCV's imgcodecs reads) as 8-bit grayscale;
-// colour is converted with OpenCV's grayscale decoding. Throws IoError if the file cannot be opened
-// and FormatError if it is not a readable image, both naming the file.
-cv::Mat load_gray(const std::string& path);
+// Reads an image (PNG, JPEG, PNM, BMP, TIFF, WebP; vpr::image::load_mat) as 8-bit grayscale; colour is
+// converted with OpenCV's grayscale decoding. Throws IoError if the file cannot be opened and
+// FormatError if it is not a readable image (unknown format, damaged, more pixels than
+// `limits.max_pixels`, more bytes than `limits.max_bytes`), both naming the file.
+cv::Mat load_gray(const std::string& path, const image::Limits& limits = {});
 
 // One entry of an image list: `name` as written (recorded in the descriptor set), `path` where to
 // read it (relative entries are resolved against the list's folder).

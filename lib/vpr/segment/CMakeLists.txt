@@ -2,5 +2,5 @@
 # user-supplied ONNX networks through OpenCV's dnn module. cv::Mat is part of the interface.
 vpr_add_library(segment
   SOURCES segmenter.cpp
-  PUBLIC_DEPS vpr::core opencv_core
-  PRIVATE_DEPS opencv_imgproc opencv_imgcodecs opencv_dnn)
+  PUBLIC_DEPS vpr::core vpr::image opencv_core
+  PRIVATE_DEPS opencv_imgproc opencv_dnn)

@@ -12,23 +12,21 @@
 #include <mutex>
 
 #include <opencv2/dnn.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <vpr/core/error.hpp>
+#include <vpr/image/mat.hpp>
 
 namespace vpr::segment {
 
 namespace {
 
-std::vector<unsigned char> read_bytes(const std::string& path, const std::string& what) {
-  std::error_code ec;
-  if (std::filesystem::is_directory(path, ec)) throw IoError(path + ": is a directory");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IoError(path + ": cannot open" + (what.empty() ? "" : " " + what) + ": " + std::strerror(errno));
-  std::vector<unsigned char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) throw IoError(path + ": read failed");
-  return bytes;
+// A whole file through the one bounded reader (vpr::image::read_file): the model up to 2 GiB (the
+// limit of ONNX's protobuf encoding), the class names up to 1 MiB.
+constexpr std::uint64_t kMaxModelBytes = std::uint64_t{2} << 30;
+constexpr std::uint64_t kMaxClassNameBytes = std::uint64_t{1} << 20;
+std::vector<unsigned char> read_bytes(const std::string& path, std::uint64_t max_bytes) {
+  return image::read_file(path, max_bytes, false);
 }
 
 // OpenCV 4.6 builds its colour-conversion tables on the first BGR->Lab cvtColor behind a plain
@@ -148,7 +146,7 @@ class DnnLabeller final : public Labeller {
                        std::to_string(o.classes) + " classes");
     if ((o.input_width == 0) != (o.input_height == 0) || o.input_width < 0 || o.input_height < 0)
       throw UsageError("--input-size: width and height must both be positive");
-    bytes_ = read_bytes(o.model, "model");
+    bytes_ = read_bytes(o.model, kMaxModelBytes);
     pool_.push_back(read_net());
   }
 
@@ -263,7 +261,7 @@ std::unique_ptr<Labeller> make_builtin(const BuiltinOptions& options) {
 std::unique_ptr<Labeller> make_dnn(const DnnOptions& options) { return std::make_unique<DnnLabeller>(options); }
 
 std::vector<std::string> read_class_names(const std::string& path) {
-  const auto bytes = read_bytes(path, "");
+  const auto bytes = read_bytes(path, kMaxClassNameBytes);
   std::vector<std::string> names;
   std::string line;
   auto take = [&] {
@@ -285,23 +283,13 @@ std::vector<std::string> read_class_names(const std::string& path) {
   return names;
 }
 
-cv::Mat load_color(const std::string& path) {
-  const auto bytes = read_bytes(path, "");
-  cv::Mat img;
-  try {
-    if (!bytes.empty()) img = cv::imdecode(bytes, cv::IMREAD_COLOR);
-  } catch (const cv::Exception& e) {
-    throw FormatError(path + ": not a readable image: " + e.what());
-  }
-  if (img.empty()) throw FormatError(path + ": not a readable image (unknown format or corrupt data)");
-  return img;
+cv::Mat load_color(const std::string& path, const image::Limits& limits) {
+  return image::load_mat(path, image::Mode::color, limits);
 }
 
 std::vector<unsigned char> encode_png(const cv::Mat& labels) {
   CV_Assert(labels.type() == CV_8UC1);
-  std::vector<unsigned char> out;
-  if (!cv::imencode(".png", labels, out)) throw Error("cannot encode a label map as PNG");
-  return out;
+  return image::encode_png(labels);
 }
 
 }  // namespace vpr::segment

@@ -11,6 +11,8 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
+#include <vpr/image/limits.hpp>
+
 namespace vpr::segment {
 
 // A labeller: label() is const and safe to call from several threads at once.
@@ -55,8 +57,9 @@ std::unique_ptr<Labeller> make_dnn(const DnnOptions& options);
 // Reads one class name per line (blank lines and '#' comments ignored). IoError if unreadable.
 std::vector<std::string> read_class_names(const std::string& path);
 
-// Reads an image as 8-bit BGR (grey images are expanded). IoError / FormatError naming the file.
-cv::Mat load_color(const std::string& path);
+// Reads an image as 8-bit BGR (grey images are expanded) through vpr::image. IoError / FormatError
+// naming the file (unknown format, damaged, past `limits`).
+cv::Mat load_color(const std::string& path, const image::Limits& limits = {});
 
 // The PNG encoding of an 8-bit single-channel map.
 std::vector<unsigned char> encode_png(const cv::Mat& labels);
