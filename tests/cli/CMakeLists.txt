@@ -16,16 +16,16 @@ vpr_cli_cases(inspect
   atomic_output_after_kill terminal_refusal kernel_override h5py_reads h5dump_reads)
 vpr_cli_cases(extract
   help bad_option missing_inputs corrupt_image list_file every_descriptor pipe_to_inspect
-  deterministic_any_threads fewer_keypoints_summary history)
+  deterministic_any_threads fewer_keypoints_summary history damaged_images tiny_images)
 vpr_cli_cases(augment
   help bad_option missing_file pipe truncated cue_already_there summary_real label_map column_table
-  deterministic_any_threads history)
+  deterministic_any_threads history damaged_maps)
 vpr_cli_cases(evaluate help bad_option missing_file pipeline_corridor svg_parses malformed_ranking unknown_names kitti_groundtruth png_parses stdin_inputs vprbench_indices)
 vpr_cli_cases(docs help_matches_docs)
 vpr_cli_cases(search
   help bad_usage corridor_end_to_end pipes_and_files_agree streams_per_query layout_mismatch corrupt_index inspect_index
   incremental seed_option train_vocabulary threads_agree)
-vpr_cli_cases(segment help bad_usage unreadable builtin_maps onnx_model corridor_augment)
+vpr_cli_cases(segment help bad_usage unreadable builtin_maps onnx_model corridor_augment damaged_images)
 vpr_cli_cases(experiments paper_rules_small kitti_incremental_synthetic)
 vpr_cli_cases(slurm sweep_usage cluster_sweeps_equal_local cluster_sweep_fails)
 # The cluster cases start their own one-node cluster (exit 77 = skipped where that cannot run: not

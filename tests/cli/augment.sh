@@ -275,4 +275,28 @@ case_history() {
   vpr-inspect "$WORK/n.vprs" | grep -q '"history": \[\]' || fail "--no-history left an entry"
 }
 
+# Label maps that are damaged, too large or a device: exit 1 naming the map, never a partial read.
+case_damaged_maps() {
+  local set
+  set=$(corridor_set 1)
+  label_maps 1
+  local map="$WORK/labels/0000000.png" size
+  size=$(stat -c %s "$map")
+  run vpr-augment --cue "label:8,map=$map" "$set" -o "$WORK/ok.vprs"
+  expect_status 0
+  head -c $((size - 5)) "$map" >"$WORK/cut.png"
+  run vpr-augment --cue "label:8,map=$WORK/cut.png" "$set" -o "$WORK/x.vprs"
+  expect_status 1
+  expect_err_contains "$WORK/cut.png: damaged PNG image: truncated"
+  [ ! -e "$WORK/x.vprs" ] || fail "output written"
+  # /dev/zero as a map: refused after its first bytes, in bounded memory and time.
+  run vpr-augment --cue "label:8,map=/dev/zero" "$set" -o "$WORK/x.vprs"
+  expect_status 1
+  expect_err_contains "/dev/zero: not a readable image"
+  # The pixel cap applies to maps: the 160 x 120 map is over a cap of 1000 pixels.
+  run vpr-augment --max-pixels 1000 --cue "label:8,map=$map" "$set" -o "$WORK/x.vprs"
+  expect_status 1
+  expect_err_contains "$map: 160 x 120 pixels (19200) is more than the cap of 1000 pixels (--max-pixels)"
+}
+
 run_case "$@"

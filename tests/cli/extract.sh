@@ -144,4 +144,79 @@ case_history() {
   vpr-inspect "$WORK/n.vprs" | grep -q '"history": \[\]' || fail "--no-history left an entry"
 }
 
+# A grey PNG of W x H (random pixels, seeded), or with "huge" the real 389 KB PNG of 20000 x 20000.
+make_png() {
+  "${VPR_PYTHON:-python3}" - "$@" <<'PY' || fail "make_png $*"
+import random, struct, sys, zlib
+out, w, h = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+def chunk(t, d): return struct.pack(">I", len(d)) + t + d + struct.pack(">I", zlib.crc32(t + d) & 0xFFFFFFFF)
+random.seed(w * 1000 + h)
+c = zlib.compressobj(9)
+if w * h > 10**7:
+    row = bytes(w + 1)
+    idat = b"".join(c.compress(row) for _ in range(h)) + c.flush()
+else:
+    idat = c.compress(b"".join(b"\0" + bytes(random.randrange(256) for _ in range(w)) for _ in range(h))) + c.flush()
+open(out, "wb").write(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 0, 0, 0, 0)) +
+                      chunk(b"IDAT", idat) + chunk(b"IEND", b""))
+PY
+}
+
+case_damaged_images() {
+  local jpg="$CORRIDOR/query/0000000.jpg" size
+  size=$(stat -c %s "$jpg")
+  head -c $((size / 2)) "$jpg" >"$WORK/half.jpg"
+  head -c $((size - 2)) "$jpg" >"$WORK/noeoi.jpg"
+  head -c 700 "$UKB/../../opencv_graf_homography/graf1.png" >"$WORK/cut.png"
+  for f in half.jpg noeoi.jpg; do
+    run vpr-extract -o "$WORK/x.vprs" "$WORK/$f"
+    expect_status 1
+    expect_err_contains "vpr-extract: error: $WORK/$f: damaged JPEG image: truncated"
+    grep -q "Premature end" "$WORK/stderr" && fail "libjpeg printed on stderr: $err"
+    [ ! -e "$WORK/x.vprs" ] || fail "a failed run left its output"
+  done
+  run vpr-extract -o "$WORK/x.vprs" "$WORK/cut.png"
+  expect_status 1
+  expect_err_contains "$WORK/cut.png: damaged PNG image: truncated"
+  # The pixel cap, from the header of a 389 KB PNG of 20000 x 20000, in well under a second.
+  make_png "$WORK/huge.png" 20000 20000
+  local t0 t1
+  t0=$(date +%s%N)
+  run vpr-extract -o "$WORK/x.vprs" "$WORK/huge.png"
+  t1=$(date +%s%N)
+  expect_status 1
+  expect_err_contains "$WORK/huge.png: 20000 x 20000 pixels (400000000) is more than the cap of 100000000 pixels (--max-pixels)"
+  [ $(((t1 - t0) / 1000000)) -lt 1000 ] || fail "the pixel cap took $(((t1 - t0) / 1000000)) ms"
+  run vpr-extract --max-pixels 1000 -o "$WORK/x.vprs" "$jpg"
+  expect_status 1
+  expect_err_contains "is more than the cap of 1000 pixels"
+  run vpr-extract --max-pixels -1 -o "$WORK/x.vprs" "$jpg"
+  expect_status 2
+  expect_err_contains "--max-pixels"
+  run vpr-extract -o "$WORK/x.vprs" /dev/zero
+  expect_status 1
+  expect_err_contains "/dev/zero: not a readable image"
+  # Skipped and recorded with --skip-unreadable; the good image is still extracted.
+  run vpr-extract --skip-unreadable -o "$WORK/x.vprs" "$WORK/half.jpg" "$jpg" "$WORK/huge.png" "$WORK/cut.png"
+  expect_status 0
+  expect_err_contains "warning: skipping $WORK/half.jpg: damaged JPEG image"
+  expect_err_contains "warning: skipping $WORK/huge.png: 20000 x 20000"
+  vpr-inspect --dump "$WORK/x.vprs" >"$WORK/dump" || fail "dump"
+  [ "$(grep -c '^{"id":' "$WORK/dump")" -eq 1 ] || fail "expected 1 record"
+}
+
+case_tiny_images() {
+  local n spec
+  for n in 1 3 20; do make_png "$WORK/t$n.png" "$n" "$n"; done
+  make_png "$WORK/t1x300.png" 1 300
+  for spec in orb brisk akaze brief freak ldahash binboost; do
+    run vpr-extract -d "$spec" -o "$WORK/t.vprs" "$WORK/t1.png" "$WORK/t3.png" "$WORK/t20.png" "$WORK/t1x300.png"
+    expect_status 0
+    expect_err_contains "vpr-extract: 4 images, "
+    # The detectors that cannot run on them give none (SIFT, behind ldahash, finds a few in 20 x 20).
+    [ "$spec" = ldahash ] || expect_err_contains "4 images, 0 descriptors"
+    grep -q "OpenCV\|Assertion" "$WORK/stderr" && fail "$spec: a library message: $err"
+  done
+}
+
 run_case "$@"

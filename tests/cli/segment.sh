@@ -233,4 +233,25 @@ case_corridor_augment() {
   expect_out_contains "images:              8"
 }
 
+# A damaged image gives no label map: exit 1 naming it, or skipped with --skip-unreadable.
+case_damaged_images() {
+  local jpg="$CORRIDOR/query/0000002.jpg" size
+  size=$(stat -c %s "$jpg")
+  mkdir -p "$WORK/in"
+  head -c $((size / 2)) "$jpg" >"$WORK/in/cut.jpg"
+  run vpr-segment -o "$WORK/l" "$WORK/in/cut.jpg"
+  expect_status 1
+  expect_err_contains "vpr-segment: error: $WORK/in/cut.jpg: damaged JPEG image: truncated"
+  grep -q "Premature end" "$WORK/stderr" && fail "libjpeg printed on stderr: $err"
+  [ ! -e "$WORK/l/$WORK/in/cut.png" ] || fail "a label map was written from a damaged image"
+  run vpr-segment --skip-unreadable -o "$WORK/m" "$WORK/in/cut.jpg" "$jpg"
+  expect_status 0
+  expect_err_contains "warning: skipping $WORK/in/cut.jpg: damaged JPEG image"
+  [ ! -e "$WORK/m/$WORK/in/cut.png" ] || fail "a label map was written from a damaged image"
+  [ -f "$WORK/m/$CORRIDOR/query/0000002.png" ] || fail "no map for the readable image"
+  run vpr-segment --max-pixels 100 -o "$WORK/n" "$jpg"
+  expect_status 1
+  expect_err_contains "is more than the cap of 100 pixels (--max-pixels)"
+}
+
 run_case "$@"

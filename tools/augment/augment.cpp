@@ -50,6 +50,8 @@ int RunAugment(int argc, char** argv) {
                  "image and keypoint) or clamp (to the nearest interval or class, counted on stderr)")
       ->check(CLI::IsMember({"error", "clamp"}))
       ->capture_default_str();
+  image::Limits limits;  // of the label and depth maps
+  tool.add_max_pixels_option(limits.max_pixels);
   tool.add_output_options();
 
   return tool.run(argc, argv, [&] {
@@ -60,6 +62,7 @@ int RunAugment(int argc, char** argv) {
                                                     std::to_string(cues::kMaxBits) + ")");
     opt.mode = cues::parse_mode(o.mode, "--mode");
     opt.out_of_range = cues::parse_out_of_range(o.out_of_range, "--out-of-range");
+    opt.limits = limits;
 
     auto reader = io::open_reader(o.input);
     const cues::Augmenter augmenter(reader->header(), opt);

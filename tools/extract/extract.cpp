@@ -20,6 +20,7 @@ struct ExtractCli {
   std::vector<std::string> images;
   std::vector<std::string> lists;
   bool skip_unreadable = false;
+  image::Limits limits;
 };
 
 struct Skipped {
@@ -56,6 +57,7 @@ int RunExtract(int argc, char** argv) {
       ->capture_default_str();
   app.add_flag("--skip-unreadable", cli_opt.skip_unreadable,
                "report unreadable images on stderr, record them in the history and go on (default: stop with exit 1)");
+  tool.add_max_pixels_option(cli_opt.limits.max_pixels);
   tool.add_output_options();
 
   return tool.run(argc, argv, [&] {
@@ -86,7 +88,7 @@ int RunExtract(int argc, char** argv) {
           entries.size(), threads, 0,
           [&](std::size_t i) -> std::optional<Skipped> {
             try {
-              features::load_gray(entries[i].path);
+              features::load_gray(entries[i].path, cli_opt.limits);
               return std::nullopt;
             } catch (const Error& e) {
               return Skipped{entries[i].name, e.what()};
@@ -120,7 +122,7 @@ int RunExtract(int argc, char** argv) {
         ids.size(), threads, 0,
         [&](std::size_t k) {
           const auto& entry = entries[ids[k]];
-          ImageRecord r = extractor.extract(features::load_gray(entry.path));
+          ImageRecord r = extractor.extract(features::load_gray(entry.path, cli_opt.limits));
           r.id = ids[k];
           r.name = entry.name;
           return r;

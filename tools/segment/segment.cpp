@@ -34,6 +34,7 @@ struct SegmentCli {
   unsigned classes = 12;
   std::string class_names;
   bool skip_unreadable = false;
+  image::Limits limits;
 };
 
 // The result of one image: the PNG bytes, or why it was skipped.
@@ -101,6 +102,7 @@ int RunSegment(int argc, char** argv) {
   app.add_option("--class-names", o.class_names, "file with one class name per line (with a model)");
   app.add_flag("--skip-unreadable", o.skip_unreadable,
                "report unreadable images on stderr, list them in classes.json and go on (default: stop with exit 1)");
+  tool.add_max_pixels_option(o.limits.max_pixels);
 
   return tool.run(argc, argv, [&] {
     std::vector<features::ImageEntry> entries;
@@ -175,7 +177,7 @@ int RunSegment(int argc, char** argv) {
           Made made;
           cv::Mat image;
           try {
-            image = segment::load_color(entries[i].path);
+            image = segment::load_color(entries[i].path, o.limits);
           } catch (const Error& e) {
             if (!o.skip_unreadable) throw;
             made.skipped = e.what();

@@ -12,6 +12,7 @@
 #include <thread>
 
 #include <vpr/core/error.hpp>
+#include <vpr/core/number.hpp>
 #include <vpr/core/hamming.hpp>
 #include <vpr/core/version.hpp>
 #include <vpr/io/byte_io.hpp>
@@ -151,6 +152,20 @@ void Tool::add_output_options(const std::string& what) {
                   "encoding of the output: auto (.h5 -> h5, .jsonl -> text, else stream), stream, h5, text")
       ->check(CLI::IsMember({"auto", "stream", "h5", "hdf5", "text"}))
       ->capture_default_str();
+}
+
+void Tool::add_max_pixels_option(std::uint64_t& max_pixels) {
+  app_.add_option_function<std::string>(
+          "--max-pixels",
+          [&max_pixels](const std::string& text) {
+            const auto value = parse_number<std::uint64_t>(text);
+            if (!value) throw CLI::ValidationError("--max-pixels", "'" + text + "' " + number_problem<std::uint64_t>(text));
+            max_pixels = *value;
+          },
+          "refuse an image of more than N pixels (width x height), checked from its header before decoding; 0 = no "
+          "cap (and formats without a header check are tried too)")
+      ->type_name("UINT")
+      ->default_str(std::to_string(max_pixels));
 }
 
 int Tool::run(int argc, char** argv, const std::function<void()>& body) {

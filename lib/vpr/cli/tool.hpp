@@ -69,6 +69,10 @@ class Tool {
   // Adds -o/--output and -O/--output-format (tools that write a descriptor set or another file).
   void add_output_options(const std::string& what = "output file ('-' = stdout)");
 
+  // Adds --max-pixels N (the tools that decode images: vpr::image::Limits::max_pixels, whose
+  // current value is the default shown). N is read with vpr::parse_number (exit 2 otherwise).
+  void add_max_pixels_option(std::uint64_t& max_pixels);
+
   // Parses argv and runs body; returns the exit code. Prints errors as "<name>: error: <what>".
   int run(int argc, char** argv, const std::function<void()>& body);
 

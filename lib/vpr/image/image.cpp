@@ -348,10 +348,10 @@ void check_intact(Bytes b, const Header& h, const std::string& name) {
   }
 }
 
-std::vector<std::uint8_t> read_file(const std::string& path, std::uint64_t max_bytes, bool require_image) {
-  std::error_code ec;
+std::vector<std::uint8_t> read_file(const std::string& path, std::uint64_t max_bytes, bool require_image,
+                                    const std::string& what) {
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) throw IoError(path + ": cannot open: " + std::strerror(errno));
+  if (fd < 0) throw IoError(path + ": cannot open" + (what.empty() ? "" : " " + what) + ": " + std::strerror(errno));
   struct Closer {
     int fd;
     ~Closer() { ::close(fd); }
@@ -380,7 +380,7 @@ std::vector<std::uint8_t> read_file(const std::string& path, std::uint64_t max_b
       throw FormatError(path + ": more than " + cap_text + " (not a regular file: stopped reading there)");
     if (!sniffed && (bytes.size() >= 16 || got == 0)) {
       if (!bytes.empty() && !sniff(bytes))
-        throw FormatError(path + ": not an image of a format read here (PNG, JPEG, PNM, BMP, TIFF, WebP)");
+        throw FormatError(path + ": not a readable image: not of a format read here (PNG, JPEG, PNM, BMP, TIFF, WebP)");
       sniffed = true;
     }
     if (got == 0) break;
@@ -393,8 +393,8 @@ void check(Bytes bytes, const std::string& name, const Limits& limits) {
   const auto header = read_header(bytes, name);
   if (!header) {
     if (limits.max_pixels == 0) return;
-    throw FormatError(name + ": not an image of a format whose size can be checked before decoding (PNG, JPEG, "
-                             "PNM, BMP, TIFF, WebP); --max-pixels 0 lets OpenCV try any format it reads");
+    throw FormatError(name + ": not a readable image: not of a format whose size can be checked before decoding "
+                             "(PNG, JPEG, PNM, BMP, TIFF, WebP); --max-pixels 0 lets OpenCV try any format it reads");
   }
   if (header->width == 0 || header->height == 0)
     throw FormatError(name + ": " + format_name(header->format) + " header gives an empty image (" +

@@ -65,8 +65,10 @@ void check_intact(std::span<const std::uint8_t> bytes, const Header& header, con
 
 // The whole file at `path` (not "-"), at most `max_bytes` (0 = no cap). With `require_image`, an
 // input whose first bytes are no known format fails after reading them. Throws IoError for a file
-// that cannot be opened or read (or a folder) and FormatError past the cap, naming the file.
-std::vector<std::uint8_t> read_file(const std::string& path, std::uint64_t max_bytes, bool require_image);
+// that cannot be opened or read (or a folder) and FormatError past the cap, naming the file (and
+// `what` it is, if given: "FILE: cannot open model: ...").
+std::vector<std::uint8_t> read_file(const std::string& path, std::uint64_t max_bytes, bool require_image,
+                                    const std::string& what = "");
 
 // A decoded image: `height` rows of `step` bytes at `data`, each `width` pixels of `channels`
 // samples of `depth` (OpenCV's depth code: 0 8-bit, 2 16-bit, 5 32-bit float, 6 64-bit float, ...).

@@ -25,8 +25,8 @@ namespace {
 // limit of ONNX's protobuf encoding), the class names up to 1 MiB.
 constexpr std::uint64_t kMaxModelBytes = std::uint64_t{2} << 30;
 constexpr std::uint64_t kMaxClassNameBytes = std::uint64_t{1} << 20;
-std::vector<unsigned char> read_bytes(const std::string& path, std::uint64_t max_bytes) {
-  return image::read_file(path, max_bytes, false);
+std::vector<unsigned char> read_bytes(const std::string& path, const std::string& what, std::uint64_t max_bytes) {
+  return image::read_file(path, max_bytes, false, what);
 }
 
 // OpenCV 4.6 builds its colour-conversion tables on the first BGR->Lab cvtColor behind a plain
@@ -146,7 +146,7 @@ class DnnLabeller final : public Labeller {
                        std::to_string(o.classes) + " classes");
     if ((o.input_width == 0) != (o.input_height == 0) || o.input_width < 0 || o.input_height < 0)
       throw UsageError("--input-size: width and height must both be positive");
-    bytes_ = read_bytes(o.model, kMaxModelBytes);
+    bytes_ = read_bytes(o.model, "model", kMaxModelBytes);
     pool_.push_back(read_net());
   }
 
@@ -261,7 +261,7 @@ std::unique_ptr<Labeller> make_builtin(const BuiltinOptions& options) {
 std::unique_ptr<Labeller> make_dnn(const DnnOptions& options) { return std::make_unique<DnnLabeller>(options); }
 
 std::vector<std::string> read_class_names(const std::string& path) {
-  const auto bytes = read_bytes(path, kMaxClassNameBytes);
+  const auto bytes = read_bytes(path, "", kMaxClassNameBytes);
   std::vector<std::string> names;
   std::string line;
   auto take = [&] {
