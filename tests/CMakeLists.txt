@@ -43,7 +43,7 @@ add_test(NAME models.binboost_reproduces
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/patterns_reproduce.sh binboost $<TARGET_FILE:vpr-learn-binboost>)
 set_tests_properties(models.binboost_reproduces PROPERTIES ENVIRONMENT "VPR_SRC=${PROJECT_SOURCE_DIR}" TIMEOUT 900
   PROCESSORS 2)
-vpr_add_test(test_image SOURCES unit/image/test_image.cpp DEPS vpr::image ZLIB::ZLIB Threads::Threads)
+vpr_add_test(test_image SOURCES unit/image/test_image.cpp DEPS vpr::image ZLIB::ZLIB Threads::Threads opencv_imgcodecs)
 vpr_add_test(test_cues SOURCES unit/cues/test_cues.cpp DEPS vpr::cues vpr::features vpr_testdata opencv_imgcodecs)
 vpr_add_test(test_segment SOURCES unit/segment/test_segment.cpp DEPS vpr::segment vpr_testdata)
 vpr_add_test(test_eval SOURCES unit/eval/test_eval.cpp DEPS vpr::eval vpr_testdata opencv_core opencv_imgcodecs)

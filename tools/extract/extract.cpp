@@ -37,7 +37,7 @@ int RunExtract(int argc, char** argv) {
   ExtractCli cli_opt;
   features::ExtractorOptions ex;
   auto& app = tool.app();
-  app.add_option("images", cli_opt.images, "images to read (PNG, JPEG, PGM/PPM, TIFF, ...); the names are kept as given");
+  app.add_option("images", cli_opt.images, "images to read (PNG, JPEG, PNM, BMP, TIFF, WebP); the names are kept as given");
   app.add_option("-l,--list", cli_opt.lists,
                  "file with one image per line, relative to the list's folder unless absolute; '#' comments "
                  "and blank lines are ignored; '-' = stdin (may be repeated)");

@@ -85,7 +85,7 @@ int RunSegment(int argc, char** argv) {
                  "network through OpenCV's dnn module (--model), or the built-in colour/texture labeller.");
   SegmentCli o;
   auto& app = tool.app();
-  app.add_option("images", o.images, "images to read (PNG, JPEG, PGM/PPM, TIFF, ...); names are kept as given");
+  app.add_option("images", o.images, "images to read (PNG, JPEG, PNM, BMP, TIFF, WebP); names are kept as given");
   app.add_option("-l,--list", o.lists,
                  "file with one image per line, relative to the list's folder unless absolute; '#' comments "
                  "and blank lines are ignored; '-' = stdin (may be repeated)");

@@ -14,6 +14,8 @@
 #include <thread>
 #include <vector>
 
+#include <opencv2/imgcodecs.hpp>
+
 #include <vpr/core/error.hpp>
 #include <vpr/image/image.hpp>
 #include <vpr/image/mat.hpp>
@@ -261,4 +263,24 @@ TEST_CASE("image: unknown formats are refused under a cap and tried without", "[
   const std::string uncapped = message_of([&] { vi::decode(junk, vi::Mode::gray, "j.bin", {0, 0}); });
   CHECK(uncapped.find("j.bin: not a readable image") != std::string::npos);
   CHECK_THROWS_AS(vi::decode(Bytes{}, vi::Mode::gray, "empty.png"), vpr::FormatError);
+}
+
+// Last (it calls OpenCV's imread directly, outside the guard): the decoder gives exactly the pixels
+// cv::imread gave before it, for every image in tests/data, in gray and colour.
+TEST_CASE("image: every image of tests/data decodes as cv::imread decodes it", "[image]") {
+  std::size_t n = 0;
+  for (const auto& e : std::filesystem::recursive_directory_iterator(kData)) {
+    const std::string ext = e.path().extension().string();
+    if (ext != ".jpg" && ext != ".png") continue;
+    const std::string path = e.path().string();
+    INFO(path);
+    for (const auto& [mode, flag] : {std::pair{vi::Mode::gray, cv::IMREAD_GRAYSCALE}, std::pair{vi::Mode::color, cv::IMREAD_COLOR}}) {
+      const cv::Mat ours = vi::load_mat(path, mode), theirs = cv::imread(path, flag);
+      REQUIRE(ours.type() == theirs.type());
+      REQUIRE(ours.size() == theirs.size());
+      CHECK(cv::norm(ours, theirs, cv::NORM_INF) == 0);
+    }
+    ++n;
+  }
+  CHECK(n >= 50);
 }
