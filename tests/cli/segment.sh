@@ -243,7 +243,14 @@ case_damaged_images() {
   expect_status 1
   expect_err_contains "vpr-segment: error: $WORK/in/cut.jpg: damaged JPEG image: truncated"
   grep -q "Premature end" "$WORK/stderr" && fail "libjpeg printed on stderr: $err"
-  [ ! -e "$WORK/l/$WORK/in/cut.png" ] || fail "a label map was written from a damaged image"
+  [ ! -e "$WORK/l" ] || fail "a run that wrote no map left its output folder"
+  run vpr-segment --skip-unreadable -o "$WORK/l" "$WORK/in/cut.jpg"
+  expect_status 1
+  [ ! -e "$WORK/l" ] || fail "a run whose only image is unreadable left its output folder"
+  mkdir -p "$WORK/mine"
+  run vpr-segment -o "$WORK/mine" "$WORK/in/cut.jpg"
+  expect_status 1
+  [ -d "$WORK/mine" ] || fail "a folder that existed before the run was removed"
   run vpr-segment --skip-unreadable -o "$WORK/m" "$WORK/in/cut.jpg" "$jpg"
   expect_status 0
   expect_err_contains "warning: skipping $WORK/in/cut.jpg: damaged JPEG image"

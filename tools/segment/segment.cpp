@@ -162,14 +162,26 @@ int RunSegment(int argc, char** argv) {
     }
 
     std::error_code ec;
+    const bool existed = fs::exists(o.output, ec);
     fs::create_directories(o.output, ec);
     if (ec || !fs::is_directory(o.output)) throw IoError(o.output + ": cannot create the folder: " + ec.message());
+    std::size_t written = 0;
+    // A run that writes no map (every image unreadable, or the first one stops it) leaves no folder
+    // it created; fs::remove leaves a folder that is not empty.
+    struct RemoveIfUnused {
+      const std::string& dir;
+      const bool& existed;
+      const std::size_t& written;
+      ~RemoveIfUnused() {
+        std::error_code e;
+        if (!existed && written == 0) fs::remove(dir, e);
+      }
+    } cleanup{o.output, existed, written};
 
     const unsigned threads = tool.threads();
     features::set_opencv_threads(1);  // parallel across images instead
     auto bar = tool.progress("vpr-segment", "images");
     const auto start = std::chrono::steady_clock::now();
-    std::size_t written = 0;
     nlohmann::json skipped = nlohmann::json::array();
     parallel_ordered<Made>(
         entries.size(), threads, 0,
