@@ -93,7 +93,20 @@ int check_jpeg(const unsigned char* data, std::size_t size, char* err, std::size
   jpeg_create_decompress(&cinfo);
   jpeg_mem_src(&cinfo, data, static_cast<unsigned long>(size));
   jpeg_read_header(&cinfo, TRUE);
-  jpeg_read_coefficients(&cinfo);
+  // The cheapest full pass: every component's data is entropy-decoded (that is where the warnings
+  // come from), but the output is grey at 1/8 scale (the IDCT keeps the DC term only), without fancy
+  // upsampling: about as fast as the decode itself is not.
+  cinfo.out_color_space = JCS_GRAYSCALE;
+  cinfo.scale_num = 1;
+  cinfo.scale_denom = 8;
+  cinfo.dct_method = JDCT_IFAST;
+  cinfo.do_fancy_upsampling = FALSE;
+  jpeg_start_decompress(&cinfo);
+  {
+    JSAMPARRAY row = (*cinfo.mem->alloc_sarray)(reinterpret_cast<j_common_ptr>(&cinfo), JPOOL_IMAGE,
+                                                cinfo.output_width * static_cast<JDIMENSION>(cinfo.output_components), 1);
+    while (cinfo.output_scanline < cinfo.output_height) jpeg_read_scanlines(&cinfo, row, 1);
+  }
   jpeg_finish_decompress(&cinfo);
   jpeg_destroy_decompress(&cinfo);
   return 0;
