@@ -32,8 +32,8 @@ struct VprCodecs {
   // 0 = decoded into *out; 1 = failed (err says why).
   int (*decode)(const unsigned char* data, std::size_t size, int mode, VprDecoded* out, char* err, std::size_t err_size);
   void (*release)(void* handle);
-  // Runs libjpeg over a JPEG's entropy-coded data (jpeg_read_coefficients, no pixels) with every
-  // warning and error turned into a failure. 0 = intact; 1 = damaged (libjpeg's message in err).
+  // Decodes a JPEG with libjpeg (grey, 1/8 scale, pixels discarded) with every warning and error
+  // turned into a failure. 0 = intact; 1 = damaged (libjpeg's message in err).
   int (*check_jpeg)(const unsigned char* data, std::size_t size, char* err, std::size_t err_size);
   // cv::imencode(".png", *(const cv::Mat*)mat) into *(std::vector<unsigned char>*)out. 0 = done.
   int (*encode_png)(const void* mat, void* out, char* err, std::size_t err_size);

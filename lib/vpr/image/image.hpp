@@ -13,10 +13,12 @@
 //   PAM, Sun raster, ...) have no header parser here, so they are refused while a cap is set; with
 //   the cap 0 (no cap) they are handed to OpenCV unchecked.
 // - Damage check: a damaged image is an unreadable image. PNG chunks are walked to IEND with their
-//   CRCs; JPEG marker segments and entropy-coded data are walked to EOI and the entropy-coded data
-//   is then decoded by libjpeg with an error manager of ours that turns every warning ("Corrupt
-//   JPEG data", "Premature end of JPEG file") into a FormatError, so nothing of libjpeg's reaches
-//   stderr; binary PNM and uncompressed BMP must hold all their pixel bytes; WebP its RIFF size.
+//   CRCs; JPEG marker segments and entropy-coded data are walked to EOI and the image is then
+//   decoded once by libjpeg (grey, 1/8 scale: every component's entropy-coded data, where the
+//   warnings come from) with an error manager of ours that turns every warning ("Corrupt JPEG
+//   data", "Premature end of JPEG file") into a FormatError, so nothing of libjpeg's reaches stderr
+//   when OpenCV decodes it after. The cost: about one more entropy decoding (measured +2.5-3.5 ms
+//   on a 640 x 480 photo whose decode takes 3 ms, +0.08 ms on a 160 x 120 one); binary PNM and uncompressed BMP must hold all their pixel bytes; WebP its RIFF size.
 // - Codecs on demand: the OpenCV imgcodecs calls live in a loadable module of ours
 //   (libvpr_imgcodecs.so, codec_module.hpp) opened with dlopen on the first decode or encode
 //   (module.hpp says where it is looked for; $VPR_IMGCODECS overrides), so a tool that never touches
