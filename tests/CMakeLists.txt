@@ -30,7 +30,7 @@ target_compile_definitions(vpr_real_data PRIVATE VPR_SOURCE_DIR="${PROJECT_SOURC
 vpr_add_test(test_features
   SOURCES unit/features/test_brief_freak.cpp unit/features/test_matching.cpp unit/features/test_learned.cpp
     unit/features/test_extract_images.cpp
-  DEPS vpr::features vpr_testdata vpr_matching_eval Threads::Threads)
+  DEPS vpr::features vpr_testdata vpr_matching_eval Threads::Threads opencv_imgcodecs)
 # The committed BRIEF table is exactly what its seeded generator (Python) makes.
 add_test(NAME patterns.brief_table_reproduces COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/patterns_reproduce.sh brief)
 set_tests_properties(patterns.brief_table_reproduces PROPERTIES ENVIRONMENT "VPR_SRC=${PROJECT_SOURCE_DIR}" TIMEOUT 120)
@@ -54,7 +54,8 @@ if(VPR_BUILD_LEARNERS)
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/patterns_reproduce.sh binboost-small $<TARGET_FILE:vpr-learn-binboost>)
   set_tests_properties(models.binboost_learner PROPERTIES ENVIRONMENT "VPR_SRC=${PROJECT_SOURCE_DIR}" TIMEOUT 300)
 endif()
-vpr_add_test(test_cues SOURCES unit/cues/test_cues.cpp DEPS vpr::cues vpr::features vpr_testdata vpr_real_data)
+vpr_add_test(test_image SOURCES unit/image/test_image.cpp DEPS vpr::image ZLIB::ZLIB Threads::Threads opencv_imgcodecs)
+vpr_add_test(test_cues SOURCES unit/cues/test_cues.cpp DEPS vpr::cues vpr::features vpr_testdata vpr_real_data opencv_imgcodecs)
 vpr_add_test(test_segment SOURCES unit/segment/test_segment.cpp unit/segment/test_label_maps.cpp DEPS vpr::segment vpr_testdata)
 vpr_add_test(test_eval SOURCES unit/eval/test_eval.cpp DEPS vpr::eval vpr_testdata opencv_core opencv_imgcodecs)
 vpr_add_test(test_search SOURCES unit/search/test_index.cpp unit/search/test_bf.cpp unit/search/test_protocol.cpp

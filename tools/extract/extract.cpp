@@ -19,6 +19,7 @@ struct ExtractCli {
   std::vector<std::string> images;
   std::vector<std::string> lists;
   bool skip_unreadable = false;
+  image::Limits limits;
 };
 
 }  // namespace
@@ -30,7 +31,7 @@ int RunExtract(int argc, char** argv) {
   ExtractCli cli_opt;
   features::ExtractorOptions ex;
   auto& app = tool.app();
-  app.add_option("images", cli_opt.images, "images to read (PNG, JPEG, PGM/PPM, TIFF, ...); the names are kept as given");
+  app.add_option("images", cli_opt.images, "images to read (PNG, JPEG, PNM, BMP, TIFF, WebP); the names are kept as given");
   app.add_option("-l,--list", cli_opt.lists,
                  "file with one image per line, relative to the list's folder unless absolute; '#' comments "
                  "and blank lines are ignored; '-' = stdin (may be repeated)");
@@ -49,6 +50,7 @@ int RunExtract(int argc, char** argv) {
       ->capture_default_str();
   app.add_flag("--skip-unreadable", cli_opt.skip_unreadable,
                "report unreadable images on stderr, record them in the history and go on (default: stop with exit 1)");
+  tool.add_max_pixels_option(cli_opt.limits.max_pixels);
   tool.add_output_options();
 
   return tool.run(argc, argv, [&] {
@@ -73,7 +75,7 @@ int RunExtract(int argc, char** argv) {
       // The header (and its history) comes first in a stream, so unreadable images are found before
       // anything is written: one decoding pass, in parallel, keeping nothing.
       auto bar = tool.progress("vpr-extract: checking", "images");
-      features::Readable readable = features::find_readable(entries, threads, bar.callback());
+      features::Readable readable = features::find_readable(entries, cli_opt.limits, threads, bar.callback());
       bar.finish();
       nlohmann::json list = nlohmann::json::array();
       for (const auto& s : readable.unreadable) {
@@ -90,7 +92,7 @@ int RunExtract(int argc, char** argv) {
     auto writer = tool.open_output(header);
     auto bar = tool.progress("vpr-extract", "images");
     const auto start = std::chrono::steady_clock::now();
-    const features::ExtractStats stats = features::extract_images(entries, ids, extractor, *writer, threads, bar.callback());
+    const features::ExtractStats stats = features::extract_images(entries, ids, cli_opt.limits, extractor, *writer, threads, bar.callback());
     writer->finish();
     bar.finish();
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -34,6 +34,7 @@ struct SegmentCli {
   unsigned classes = 12;
   std::string class_names;
   bool skip_unreadable = false;
+  image::Limits limits;
 };
 
 // The result of one image: the PNG bytes, or why it was skipped.
@@ -99,7 +100,7 @@ int RunSegment(int argc, char** argv) {
                  "network through OpenCV's dnn module (--model), or the built-in colour/texture labeller.");
   SegmentCli o;
   auto& app = tool.app();
-  app.add_option("images", o.images, "images to read (PNG, JPEG, PGM/PPM, TIFF, ...); names are kept as given");
+  app.add_option("images", o.images, "images to read (PNG, JPEG, PNM, BMP, TIFF, WebP); names are kept as given");
   app.add_option("-l,--list", o.lists,
                  "file with one image per line, relative to the list's folder unless absolute; '#' comments "
                  "and blank lines are ignored; '-' = stdin (may be repeated)");
@@ -116,6 +117,7 @@ int RunSegment(int argc, char** argv) {
   app.add_option("--class-names", o.class_names, "file with one class name per line (with a model)");
   app.add_flag("--skip-unreadable", o.skip_unreadable,
                "report unreadable images on stderr, list them in classes.json and go on (default: stop with exit 1)");
+  tool.add_max_pixels_option(o.limits.max_pixels);
 
   return tool.run(argc, argv, [&] {
     std::vector<features::ImageEntry> entries;
@@ -149,7 +151,7 @@ int RunSegment(int argc, char** argv) {
           Made made;
           cv::Mat image;
           try {
-            image = segment::load_color(entries[i].path);
+            image = segment::load_color(entries[i].path, o.limits);
           } catch (const Error& e) {
             if (!o.skip_unreadable) throw;
             made.skipped = e.what();

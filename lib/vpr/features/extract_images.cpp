@@ -10,13 +10,14 @@
 
 namespace vpr::features {
 
-Readable find_readable(const std::vector<ImageEntry>& entries, unsigned threads, const ProgressFn& progress) {
+Readable find_readable(const std::vector<ImageEntry>& entries, const image::Limits& limits, unsigned threads,
+                       const ProgressFn& progress) {
   Readable out;
   parallel_ordered<std::optional<Unreadable>>(
       entries.size(), threads, 0,
       [&](std::size_t i) -> std::optional<Unreadable> {
         try {
-          load_gray(entries[i].path);
+          load_gray(entries[i].path, limits);
           return std::nullopt;
         } catch (const Error& e) {
           return Unreadable{entries[i].name, e.what()};
@@ -33,15 +34,15 @@ Readable find_readable(const std::vector<ImageEntry>& entries, unsigned threads,
 }
 
 ExtractStats extract_images(const std::vector<ImageEntry>& entries, const std::vector<std::size_t>& positions,
-                            const Extractor& extractor, io::DescriptorWriter& writer, unsigned threads,
-                            const ProgressFn& progress) {
+                            const image::Limits& limits, const Extractor& extractor, io::DescriptorWriter& writer,
+                            unsigned threads, const ProgressFn& progress) {
   ExtractStats stats;
   std::size_t fewest = std::numeric_limits<std::size_t>::max();
   parallel_ordered<ImageRecord>(
       positions.size(), threads, 0,
       [&](std::size_t k) {
         const auto& entry = entries[positions[k]];
-        ImageRecord r = extractor.extract(load_gray(entry.path));
+        ImageRecord r = extractor.extract(load_gray(entry.path, limits));
         r.id = positions[k];
         r.name = entry.name;
         return r;

@@ -25,8 +25,9 @@ struct Readable {
   std::vector<Unreadable> unreadable;  // the others, in input order
 };
 
-// Decodes every entry once (in parallel, keeping nothing). progress counts entries.
-Readable find_readable(const std::vector<ImageEntry>& entries, unsigned threads, const ProgressFn& progress = {});
+// Decodes every entry once under `limits` (in parallel, keeping nothing). progress counts entries.
+Readable find_readable(const std::vector<ImageEntry>& entries, const image::Limits& limits, unsigned threads,
+                       const ProgressFn& progress = {});
 
 struct ExtractStats {
   std::size_t images = 0;
@@ -37,9 +38,9 @@ struct ExtractStats {
 
 // The records of entries[positions[k]] for every k, in that order: id = the position in the input
 // (an image keeps its id whether or not others are skipped), name = the entry's name. Written to
-// `writer` (not finished here). progress counts images.
+// `writer` (not finished here). Images are decoded under `limits`. progress counts images.
 ExtractStats extract_images(const std::vector<ImageEntry>& entries, const std::vector<std::size_t>& positions,
-                            const Extractor& extractor, io::DescriptorWriter& writer, unsigned threads,
-                            const ProgressFn& progress = {});
+                            const image::Limits& limits, const Extractor& extractor, io::DescriptorWriter& writer,
+                            unsigned threads, const ProgressFn& progress = {});
 
 }  // namespace vpr::features

@@ -20,7 +20,7 @@ TEST_CASE("extract images: unreadable ones are found, the rest keep their input 
                                                      {"q/1.jpg", corridor + "0000001.jpg"},
                                                      {"q/missing.jpg", dir.file("missing.jpg")}};  // name, path
   std::uint64_t seen = 0;
-  const features::Readable readable = features::find_readable(entries, 2, [&](std::uint64_t done, auto) { seen = done; });
+  const features::Readable readable = features::find_readable(entries, {}, 2, [&](std::uint64_t done, auto) { seen = done; });
   CHECK(seen == 4);
   CHECK(readable.positions == std::vector<std::size_t>{0, 2});
   REQUIRE(readable.unreadable.size() == 2);
@@ -35,7 +35,7 @@ TEST_CASE("extract images: unreadable ones are found, the rest keep their input 
   for (unsigned threads : {1U, 2U}) {
     const std::string out = dir.file("t" + std::to_string(threads) + ".vprs");
     auto writer = io::open_writer(out, io::Encoding::stream, extractor.header());
-    const auto stats = features::extract_images(entries, readable.positions, extractor, *writer, threads);
+    const auto stats = features::extract_images(entries, readable.positions, {}, extractor, *writer, threads);
     writer->finish();
     CHECK(stats.images == 2);
     runs.push_back(io::read_set(out));
@@ -54,5 +54,5 @@ TEST_CASE("extract images: unreadable ones are found, the rest keep their input 
   CHECK(runs[1].images == runs[0].images);
   // Bad input fails with the file named.
   auto writer = io::open_writer(dir.file("x.vprs"), io::Encoding::stream, extractor.header());
-  CHECK_THROWS_WITH(features::extract_images(entries, {1}, extractor, *writer, 1), Catch::Contains(dir.file("bad.jpg")));
+  CHECK_THROWS_WITH(features::extract_images(entries, {1}, {}, extractor, *writer, 1), Catch::Contains(dir.file("bad.jpg")));
 }
