@@ -722,10 +722,10 @@ def main():
     tab = dict(tiny.images[2], name="db/with\ttab.png")
     tab_db = Db(ORB, tiny.images[:2] + [tab])
     bad("image-name-tab.vpri", tiny_file(table=image_table(tab_db)), "format",
-        "image table entry 2: image name contains a tab")
+        "image table entry 2: image name")
     nl = dict(tiny.images[0], name="db/line\nbreak.png")
     bad("image-name-newline.vpri", tiny_file(table=image_table(Db(ORB, [nl] + tiny.images[1:]))), "format",
-        "contains a tab, CR, LF or NUL")
+        "contains a line break")
     bad("huge-name-length.vpri", tiny_file(table=struct.pack("<QIIII", 0, 1, 1, 4, 0xFFFFFFF0) + b"x" * 64),
         "format", "exceeds 64 KiB")
     huge_images = header_json("bf", {}, ORB, 0xFFFFFFFF, n_tiny)

@@ -4,6 +4,7 @@ vpr_add_library(core
   SOURCES
     bits.cpp
     descriptor_set.cpp
+    name.cpp
     spec.cpp
     summary.cpp
     hamming.cpp

@@ -1,5 +1,6 @@
 // Implements formats/descriptor-set.md sec. 2 (the model) and sec. 3 (the header JSON).
 #include <vpr/core/descriptor_set.hpp>
+#include <vpr/core/name.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -226,8 +227,9 @@ ImageRecord ImageRecord::empty_for(const Header& header) {
 void validate(const ImageRecord& r, const Header& h, const std::string& what) {
   const std::size_t n = r.keypoints.size();
   auto bad = [&](const std::string& field, const std::string& msg) { fail(what, field, msg); };
-  if (r.name.find_first_of(std::string_view("\t\r\n\0", 4)) != std::string::npos)
-    bad("name", "contains a tab, line break or NUL (names must fit in one TSV field)");
+  if (const std::string problem = name_problem(r.name); !problem.empty())
+    bad("name", "'" + printable(r.name) + "' " + problem + " (names are UTF-8, fit in one TSV field, at most " +
+                    std::to_string(kMaxNameBytes) + " bytes)");
   if (r.descriptors.bits() != h.descriptor_bits)
     bad("descriptors", "width " + std::to_string(r.descriptors.bits()) + " bits, header declares " +
                            std::to_string(h.descriptor_bits));

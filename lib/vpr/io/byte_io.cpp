@@ -112,6 +112,11 @@ ByteSource::ByteSource(const std::string& path) : path_(path), name_(display_nam
   buf_.resize(kBufferSize);
 }
 
+ByteSource::ByteSource(InMemory, std::string_view bytes, const std::string& name) : path_(name), name_(name), eof_(true) {
+  buf_.assign(bytes.begin(), bytes.end());
+  end_ = buf_.size();
+}
+
 ByteSource::~ByteSource() {
   if (owns_fd_) ::close(fd_);
 }
@@ -179,22 +184,22 @@ void ByteSource::read_exact(void* out, std::size_t n, const std::string& what) {
                          std::to_string(n) + " bytes at offset " + std::to_string(consumed_ - got) + ")");
 }
 
-bool ByteSource::read_line(std::string& line) {
-  line.clear();
+bool ByteSource::read_until(std::string& out, char delim, std::size_t max) {
+  std::size_t room = max;
   for (;;) {
-    if (begin_ == end_ && !fill(1)) {
-      return !line.empty();
-    }
+    if (room == 0) return false;
+    if (begin_ == end_ && !fill(1)) return false;
     const auto* start = buf_.data() + begin_;
-    const auto* nl = static_cast<const std::uint8_t*>(std::memchr(start, '\n', end_ - begin_));
-    const std::size_t take = nl ? static_cast<std::size_t>(nl - start) : end_ - begin_;
-    line.append(reinterpret_cast<const char*>(start), take);
+    const std::size_t avail = std::min(end_ - begin_, room);
+    const auto* hit = static_cast<const std::uint8_t*>(std::memchr(start, delim, avail));
+    const std::size_t take = hit ? static_cast<std::size_t>(hit - start) : avail;
+    out.append(reinterpret_cast<const char*>(start), take);
     begin_ += take;
     consumed_ += take;
-    if (nl) {
+    room -= take;
+    if (hit) {
       ++begin_;
       ++consumed_;
-      if (!line.empty() && line.back() == '\r') line.pop_back();
       return true;
     }
   }
@@ -211,16 +216,27 @@ std::vector<std::uint8_t> ByteSource::read_all() {
   return out;
 }
 
-std::string read_complete_lines(ByteSource& src) {
-  const std::vector<std::uint8_t> bytes = src.read_all();
-  if (!bytes.empty() && bytes.back() != '\n') {
-    const auto nl = std::find(bytes.rbegin(), bytes.rend(), static_cast<std::uint8_t>('\n'));
-    const auto line = 1 + std::count(bytes.begin(), bytes.end(), static_cast<std::uint8_t>('\n'));
-    throw TruncatedError(src.name() + ": truncated: the last line (line " + std::to_string(line) + ", " +
-                         std::to_string(nl - bytes.rbegin()) + " bytes) has no line end; the writer was cut off");
-  }
-  return std::string(bytes.begin(), bytes.end());
+LineReader::LineReader(ByteSource& src, std::size_t max_line, bool complete)
+    : src_(src), max_line_(max_line), complete_(complete) {}
+
+bool LineReader::next(std::string& line) {
+  line.clear();
+  // One byte past the limit tells a line of exactly max_line_ bytes from a longer one.
+  const bool ended = src_.read_until(line, '\n', max_line_ + 1);
+  if (!ended && line.empty()) return false;  // end of input
+  ++line_;
+  if (line.size() > max_line_)
+    fail("the line is longer than " + std::to_string(max_line_) + " bytes, the limit of this format");
+  if (!ended && complete_)
+    throw TruncatedError(src_.name() + ": truncated: the last line (line " + std::to_string(line_) + ", " +
+                         std::to_string(line.size()) + " bytes) has no line end; the writer was cut off");
+  if (!line.empty() && line.back() == '\r') line.pop_back();
+  return true;
 }
+
+std::string LineReader::where() const { return src_.name() + ": line " + std::to_string(line_); }
+
+void LineReader::fail(const std::string& what) const { throw FormatError(where() + ": " + what); }
 
 // ---------------------------------------------------------------------------------------------
 // AtomicFile

@@ -6,6 +6,7 @@
 #include <memory>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace vpr::io {
@@ -24,6 +25,9 @@ class ByteSource {
  public:
   // Opens `path` ("-" = stdin). Throws IoError naming the file.
   explicit ByteSource(const std::string& path);
+  // Bytes already in memory (parsers given a string, fuzz targets), named `name` in messages.
+  struct InMemory {};
+  ByteSource(InMemory, std::string_view bytes, const std::string& name);
   ~ByteSource();
   ByteSource(const ByteSource&) = delete;
   ByteSource& operator=(const ByteSource&) = delete;
@@ -37,8 +41,10 @@ class ByteSource {
   std::size_t read(void* out, std::size_t n);
   // Reads exactly n bytes or throws TruncatedError("<name>: truncated: <what> ...").
   void read_exact(void* out, std::size_t n, const std::string& what);
-  // Reads one line without its '\n' (and a trailing '\r'); false at end of input.
-  bool read_line(std::string& line);
+  // Appends to `out` the bytes up to the next `delim` (consumed, not appended), but at most `max`
+  // bytes; returns true if the delimiter was found. A false return means end of input or, with
+  // `max` bytes appended, that the limit was reached (the rest of the line is not read).
+  bool read_until(std::string& out, char delim, std::size_t max);
   // Reads everything that is left.
   std::vector<std::uint8_t> read_all();
   // Total bytes consumed so far.
@@ -55,11 +61,36 @@ class ByteSource {
   std::uint64_t consumed_ = 0;
 };
 
-// Everything left in `src` as text whose every line ends with '\n', the last one too (the line-based
-// formats a writer streams: rankings, ground-truth TSV). An input whose last line has no line end
-// was cut off: TruncatedError("<name>: truncated: the last line has no line end ..."). Empty input
-// is returned as it is.
-std::string read_complete_lines(ByteSource& src);
+// The longest line the line-based text formats accept by default, in bytes without the line end
+// (rankings, ground truth in every form, image lists, cue tables, text vocabularies; the formats/
+// pages say so).
+inline constexpr std::size_t kMaxLineBytes = std::size_t{1} << 20;
+
+// The one reader of line-based text: streams `src` line by line, each line at most `max_line` bytes,
+// so that no input (a 100 MB line, /dev/zero) costs more than about `max_line` bytes of memory.
+// A longer line is FormatError("<name>: line N: the line is longer than <max> bytes ..."). With
+// `complete`, every line must end with '\n', the last one too (the formats a writer streams:
+// rankings, ground-truth TSV): a last line without it was cut off, TruncatedError("<name>:
+// truncated: the last line (line N, K bytes) has no line end; the writer was cut off").
+class LineReader {
+ public:
+  LineReader(ByteSource& src, std::size_t max_line = kMaxLineBytes, bool complete = false);
+  // The next line without its '\n' and one trailing '\r'; false at end of input.
+  bool next(std::string& line);
+  // The number of the line `next` returned last (1 = the first).
+  std::size_t line_number() const { return line_; }
+  const std::string& name() const { return src_.name(); }
+  // "<name>: line N", for messages.
+  std::string where() const;
+  // Throws FormatError("<name>: line N: <what>").
+  [[noreturn]] void fail(const std::string& what) const;
+
+ private:
+  ByteSource& src_;
+  std::size_t max_line_;
+  bool complete_;
+  std::size_t line_ = 0;
+};
 
 // A file output that appears under its final name only when complete: data goes to a temporary file
 // in the same folder, commit() renames it. Destroyed without commit() (an error, an exception), the

@@ -2,10 +2,13 @@
 #include <charconv>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 #include <nlohmann/json.hpp>
 
 #include <vpr/core/error.hpp>
+#include <vpr/core/name.hpp>
+#include <vpr/core/number.hpp>
 #include <vpr/io/codecs.hpp>
 
 namespace vpr::io::detail {
@@ -141,6 +144,8 @@ class TextWriter final : public DescriptorWriter {
   std::uint64_t count_ = 0;
 };
 
+constexpr std::size_t kMaxTextRecordBytes = std::size_t{64} << 20;
+
 class TextReader final : public DescriptorReader {
  public:
   explicit TextReader(std::unique_ptr<ByteSource> source) : DescriptorReader(source->name()), src_(std::move(source)) {
@@ -195,18 +200,19 @@ class TextReader final : public DescriptorReader {
   static FormatVersion parse_version(const std::string& s, const std::string& what) {
     FormatVersion v;
     const auto dot = s.find('.');
-    const char* end = s.data() + s.size();
-    if (dot == std::string::npos || std::from_chars(s.data(), s.data() + dot, v.major).ptr != s.data() + dot ||
-        std::from_chars(s.data() + dot + 1, end, v.minor).ptr != end)
-      throw FormatError(what + ": version '" + s + "' is not MAJOR.MINOR");
+    const auto major = dot == std::string::npos ? std::nullopt : parse_number<std::uint16_t>(std::string_view(s).substr(0, dot));
+    const auto minor = dot == std::string::npos ? std::nullopt : parse_number<std::uint16_t>(std::string_view(s).substr(dot + 1));
+    if (!major || !minor) throw FormatError(what + ": version '" + printable(s) + "' is not MAJOR.MINOR");
+    v.major = *major;
+    v.minor = *minor;
     return v;
   }
 
   // Next non-blank line parsed as JSON; false at end of input.
   bool next_line(json& out) {
     std::string line;
-    while (src_->read_line(line)) {
-      ++line_no_;
+    while (lines_.next(line)) {
+      line_no_ = lines_.line_number();
       if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
       try {
         out = json::parse(line);
@@ -269,6 +275,9 @@ class TextReader final : public DescriptorReader {
   }
 
   std::unique_ptr<ByteSource> src_;
+  // A record line holds every keypoint of one image: longer lines than other text formats, still
+  // bounded (formats/descriptor-set-text.md).
+  LineReader lines_{*src_, kMaxTextRecordBytes};
   Header header_;
   FormatVersion version_;
   std::uint64_t count_ = 0;

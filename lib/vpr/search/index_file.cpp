@@ -6,6 +6,7 @@
 #include <filesystem>
 
 #include <vpr/core/error.hpp>
+#include <vpr/core/name.hpp>
 #include <vpr/io/byte_io.hpp>
 #include <vpr/search/payload.hpp>
 #include <vpr/search/registry.hpp>
@@ -17,7 +18,7 @@ namespace {
 constexpr std::array<std::uint8_t, 8> kMagic{0x89, 'V', 'P', 'R', 'I', 'X', '\r', '\n'};
 constexpr std::array<char, 4> kEndTag{'E', 'N', 'D', '!'};
 constexpr std::uint32_t kMaxHeaderBytes = 64U << 20;
-constexpr std::uint32_t kMaxNameBytes = 64U << 10;
+constexpr std::uint32_t kMaxNameLength = 64U << 10;  // read bound; names are then checked by check_name
 
 }  // namespace
 
@@ -123,10 +124,10 @@ LoadedIndex load_index(io::ByteSource& source) {
     image.height = in.get<std::uint32_t>(where);
     image.descriptors = in.get<std::uint32_t>(where);
     const auto name_length = in.get<std::uint32_t>(where);
-    if (name_length > kMaxNameBytes) in.fail(where + ": name length " + std::to_string(name_length) + " exceeds 64 KiB");
+    if (name_length > kMaxNameLength) in.fail(where + ": name length " + std::to_string(name_length) + " exceeds 64 KiB");
     image.name = in.get_string(name_length, where);
-    if (image.name.find_first_of(std::string("\t\r\n\0", 4)) != std::string::npos)
-      in.fail(where + ": image name contains a tab, CR, LF or NUL");
+    if (const std::string problem = name_problem(image.name); !problem.empty())
+      in.fail(where + ": image name '" + printable(image.name) + "' " + problem);
     counted += image.descriptors;
     table.push_back(std::move(image));
   }

@@ -70,22 +70,63 @@ TEST_CASE("sources peek, read lines and report truncation", "[byte_io]") {
   test::write_file(path, "first\r\nsecond\n\nlast");
   io::ByteSource src(path);
   CHECK(std::string(reinterpret_cast<const char*>(src.peek(5).data()), 5) == "first");
+  io::LineReader lines(src);
   std::string line;
-  REQUIRE(src.read_line(line));
+  REQUIRE(lines.next(line));
   CHECK(line == "first");
-  REQUIRE(src.read_line(line));
+  REQUIRE(lines.next(line));
   CHECK(line == "second");
-  REQUIRE(src.read_line(line));
+  REQUIRE(lines.next(line));
   CHECK(line.empty());
-  REQUIRE(src.read_line(line));
+  REQUIRE(lines.next(line));
   CHECK(line == "last");
-  CHECK_FALSE(src.read_line(line));
+  CHECK(lines.line_number() == 4);
+  CHECK_FALSE(lines.next(line));
 
   io::ByteSource again(path);
   char buf[64];
   CHECK_THROWS_AS(again.read_exact(buf, sizeof buf, "a thing"), TruncatedError);
   CHECK(io::display_name("-", false) == "stdin");
   CHECK(io::display_name("-", true) == "stdout");
+}
+
+TEST_CASE("the line reader bounds every line and detects a cut last line", "[byte_io][limits]") {
+  const auto source = [](const std::string& text) {
+    return io::ByteSource(io::ByteSource::InMemory{}, text, "mem.txt");
+  };
+  std::string line;
+  SECTION("a line of exactly the limit reads, one byte more fails naming the line") {
+    auto src = source("ab\n" + std::string(8, 'x') + "\n" + std::string(9, 'y') + "\n");
+    io::LineReader lines(src, 8);
+    REQUIRE(lines.next(line));
+    REQUIRE(lines.next(line));
+    CHECK(line == std::string(8, 'x'));
+    CHECK_THROWS_AS(lines.next(line), FormatError);
+    auto again = source("ab\n" + std::string(8, 'x') + "\n" + std::string(9, 'y') + "\n");
+    io::LineReader lines2(again, 8);
+    lines2.next(line);
+    lines2.next(line);
+    CHECK_THROWS_WITH(lines2.next(line), Catch::Contains("mem.txt: line 3: the line is longer than 8 bytes"));
+  }
+  SECTION("complete: a last line without its line end was cut off") {
+    auto src = source("a\nbcd");
+    io::LineReader lines(src, io::kMaxLineBytes, true);
+    REQUIRE(lines.next(line));
+    CHECK_THROWS_AS(lines.next(line), TruncatedError);
+    auto src2 = source("a\nbcd");
+    io::LineReader lines2(src2, io::kMaxLineBytes, true);
+    lines2.next(line);
+    CHECK_THROWS_WITH(lines2.next(line), Catch::Contains("mem.txt: truncated: the last line (line 2, 3 bytes) has no line end"));
+    auto empty = source("");
+    io::LineReader none(empty, io::kMaxLineBytes, true);
+    CHECK_FALSE(none.next(line));
+  }
+  SECTION("/dev/zero (one endless line) fails at the limit, not at the end of memory") {
+    io::ByteSource zero("/dev/zero");
+    io::LineReader lines(zero);
+    CHECK_THROWS_WITH(lines.next(line), Catch::Contains("/dev/zero: line 1: the line is longer than 1048576 bytes"));
+    CHECK(zero.offset() <= io::kMaxLineBytes + 1);
+  }
 }
 
 TEST_CASE("devices and FIFOs are written in place, never replaced", "[byte_io]") {
