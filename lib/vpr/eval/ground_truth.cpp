@@ -6,14 +6,14 @@
 #include <cctype>
 #include <cstdio>
 #include <cmath>
-#include <cstdlib>
 #include <filesystem>
-#include <fstream>
 #include <functional>
 #include <set>
 #include <sstream>
 
 #include <vpr/core/error.hpp>
+#include <vpr/core/name.hpp>
+#include <vpr/core/number.hpp>
 #include <vpr/core/spec.hpp>
 #include <vpr/io/byte_io.hpp>
 
@@ -23,15 +23,17 @@ namespace {
 
 int strength(Relevance r) { return r == Relevance::kGood ? 2 : r == Relevance::kOk ? 1 : 0; }
 
-// The whole text of a file ("-" = stdin, named "stdin" in messages), as a stream of lines. With
-// `complete`, the last line must end with a line end (the TSV that vpr-groundtruth writes; the
-// datasets' native files are taken as they come).
-std::istringstream open_text(const std::string& path, bool complete = false) {
+// Calls fn(line, reader) for every line of `path` ("-" = stdin, named "stdin" in messages), read by
+// the one bounded line reader (formats/ground-truth.md: lines of at most 1 MiB). With `complete`,
+// the last line must end with a line end (the TSV that vpr-groundtruth writes; the datasets'
+// native files are taken as they come).
+void for_each_line(const std::string& path, bool complete,
+                   const std::function<void(std::string&, const io::LineReader&)>& fn) {
   if (!io::is_std_stream(path) && std::filesystem::is_directory(path)) throw IoError(path + ": is a folder, expected a file");
   io::ByteSource src(path);
-  if (complete) return std::istringstream(io::read_complete_lines(src));
-  const auto bytes = src.read_all();
-  return std::istringstream(std::string(bytes.begin(), bytes.end()));
+  io::LineReader in(src, io::kMaxLineBytes, complete);
+  std::string line;
+  while (in.next(line)) fn(line, in);
 }
 
 // The name of an input in messages: "stdin" for "-".
@@ -49,9 +51,8 @@ std::vector<std::string> tokens(const std::string& line) {
   return out;
 }
 
-// Strips a trailing '\r' and reports whether the line is blank or a comment.
-bool skip_line(std::string& line) {
-  if (!line.empty() && line.back() == '\r') line.pop_back();
+// Whether the line (its line end already stripped by the line reader) is blank or a comment.
+bool skip_line(const std::string& line) {
   const auto first = line.find_first_not_of(" \t");
   return first == std::string::npos || line[first] == '#';
 }
@@ -60,18 +61,22 @@ bool skip_line(std::string& line) {
 // comment, the fields split at white space. IoError for a file that cannot be read.
 void for_each_record(const std::string& path,
                      const std::function<void(const std::vector<std::string>&, std::size_t)>& fn) {
-  auto in = open_text(path);
-  std::string line;
-  for (std::size_t n = 1; std::getline(in, line); ++n)
-    if (!skip_line(line)) fn(tokens(line), n);
+  for_each_line(path, false, [&](std::string& line, const io::LineReader& in) {
+    if (!skip_line(line)) fn(tokens(line), in.line_number());
+  });
 }
 
-std::string styled(const NameStyle& s, const std::string& name) { return s.prefix + name + s.suffix; }
+// An image name of a native ground truth as the descriptor sets spell it, checked by the one name
+// validator (core/name.hpp) at line `n` of `path`.
+std::string styled(const NameStyle& s, const std::string& name, const std::string& path, std::size_t n) {
+  std::string out = s.prefix + name + s.suffix;
+  check_name(out, path + ": line " + std::to_string(n));
+  return out;
+}
 
-bool parse_double(const std::string& t, double& v) {
-  char* end = nullptr;
-  v = std::strtod(t.c_str(), &end);
-  return !t.empty() && end == t.c_str() + t.size() && std::isfinite(v);
+// A finite number, or the FormatError naming the line (the text escaped).
+void number_token(const std::string& t, const std::string& path, std::size_t n, const char* what = "a number") {
+  if (!parse_number<double>(t)) bad_line(path, n, "'" + printable(t) + "' is not " + what);
 }
 
 }  // namespace
@@ -146,33 +151,29 @@ std::vector<std::string> GroundTruth::images() const {
 // formats/ground-truth.md sec. 2.
 GroundTruth read_ground_truth_tsv(const std::string& path_arg) {
   const std::string path = shown(path_arg);
-  auto in = open_text(path_arg, true);
   GroundTruth gt;
-  std::string line;
-  for (std::size_t n = 1; std::getline(in, line); ++n) {
-    if (skip_line(line)) continue;
+  for_each_line(path_arg, true, [&](std::string& line, const io::LineReader& in) {
+    if (skip_line(line)) return;
+    const std::size_t n = in.line_number();
     const auto cols = split(line, '\t');
     if (cols.size() > 3) bad_line(path, n, "expected query<TAB>reference[<TAB>good|ok|junk], got " + std::to_string(cols.size()) + " columns");
-    if (cols[0].empty()) bad_line(path, n, "empty query name");
-    // Image names never hold CR or NUL (formats/descriptor-set.md sec. 2); a trailing CR would not
-    // even survive being written again.
-    for (std::size_t c = 0; c < std::min<std::size_t>(cols.size(), 2); ++c)
-      if (cols[c].find_first_of(std::string("\r\0", 2)) != std::string::npos)
-        bad_line(path, n, std::string(c == 0 ? "query" : "reference") + " name contains a CR or NUL character");
+    // Names as every format has them (formats/descriptor-set.md sec. 2): a name with a CR would
+    // not even survive being written again.
+    check_name(cols[0], in.where(), "query name");
     if (cols.size() == 1) {
       gt.add_query(cols[0]);
-      continue;
+      return;
     }
-    if (cols[1].empty()) bad_line(path, n, "empty reference name");
+    check_name(cols[1], in.where(), "reference name");
     Relevance r = Relevance::kGood;
     if (cols.size() == 3) {
       if (cols[2] == "good") r = Relevance::kGood;
       else if (cols[2] == "ok") r = Relevance::kOk;
       else if (cols[2] == "junk") r = Relevance::kJunk;
-      else bad_line(path, n, "label '" + cols[2] + "' is not good, ok or junk");
+      else bad_line(path, n, "label '" + printable(cols[2]) + "' is not good, ok or junk");
     }
     gt.add(cols[0], cols[1], r);
-  }
+  });
   return gt;
 }
 
@@ -190,10 +191,10 @@ GroundTruth read_pairs(const std::string& path_arg, const NameStyle& style) {
   const std::string path = shown(path_arg);
   GroundTruth gt;
   for_each_record(path_arg, [&](const std::vector<std::string>& t, std::size_t n) {
-    const std::string q = styled(style, t[0]);
-    if (gt.has_query(q)) bad_line(path, n, "query '" + t[0] + "' listed twice");
+    const std::string q = styled(style, t[0], path, n);
+    if (gt.has_query(q)) bad_line(path, n, "query '" + printable(t[0]) + "' listed twice");
     gt.add_query(q);
-    for (std::size_t i = 1; i < t.size(); ++i) gt.add(q, styled(style, t[i]), Relevance::kGood);
+    for (std::size_t i = 1; i < t.size(); ++i) gt.add(q, styled(style, t[i], path, n), Relevance::kGood);
   });
   return gt;
 }
@@ -213,18 +214,15 @@ std::vector<std::string> read_index_names(const std::string& path) {
   }
   // As vpr-extract reads an image list: '#' starts a comment, surrounding blanks are trimmed,
   // blank lines are skipped, the name is kept as written.
-  const std::string name = shown(path);
-  auto in = open_text(path);
-  std::string line;
-  for (std::size_t n = 1; std::getline(in, line); ++n) {
+  for_each_line(path, false, [&](std::string& line, const io::LineReader& in) {
     if (const auto hash = line.find('#'); hash != std::string::npos) line.erase(hash);
     const auto first = line.find_first_not_of(" \t\r");
-    if (first == std::string::npos) continue;
+    if (first == std::string::npos) return;
     const auto last = line.find_last_not_of(" \t\r");
     std::string image = line.substr(first, last - first + 1);
-    if (image.find('\t') != std::string::npos) bad_line(name, n, "image name contains a tab");
+    check_name(image, in.where());
     names.push_back(std::move(image));
-  }
+  });
   return names;
 }
 
@@ -236,9 +234,9 @@ GroundTruth read_index_pairs(const std::string& path_arg, const IndexNames& list
   // The name of index token `t` in `names`; nullptr if it is out of range and dropping is allowed.
   auto lookup = [&](const std::string& t, const std::vector<std::string>& names, const std::string& list, const char* what,
                     std::size_t n) -> const std::string* {
-    if (t.empty() || t.size() > 18 || t.find_first_not_of("0123456789") != std::string::npos)
-      bad_line(path, n, std::string(what) + " index '" + t + "' is not a non-negative integer");
-    const auto k = static_cast<std::size_t>(std::stoull(t));
+    const auto index = parse_number<std::size_t>(t);
+    if (!index) bad_line(path, n, std::string(what) + " index '" + printable(t) + "' is not a non-negative integer");
+    const std::size_t k = *index;
     if (k < names.size()) return &names[k];
     if (lists.drop_out_of_range) return nullptr;
     bad_line(path, n, std::string(what) + " index " + t + " is outside " + list + " (" + std::to_string(names.size()) +
@@ -270,8 +268,8 @@ GroundTruth read_groups(const std::string& path_arg, const NameStyle& style) {
   std::set<std::string> seen;
   for_each_record(path_arg, [&](const std::vector<std::string>& t, std::size_t n) {
     if (t.size() != 2) bad_line(path, n, "expected 'image group', got " + std::to_string(t.size()) + " fields");
-    if (!seen.insert(t[0]).second) bad_line(path, n, "image '" + t[0] + "' listed twice");
-    items.emplace_back(styled(style, t[0]), t[1]);
+    if (!seen.insert(t[0]).second) bad_line(path, n, "image '" + printable(t[0]) + "' listed twice");
+    items.emplace_back(styled(style, t[0], path, n), t[1]);
   });
   std::map<std::string, std::vector<std::string>> groups;
   for (const auto& [img, g] : items) groups[g].push_back(img);
@@ -297,30 +295,24 @@ GroundTruth read_oxford(const std::string& folder, bool paris, const NameStyle& 
   std::sort(stems.begin(), stems.end());
   if (stems.empty()) throw FormatError(folder + ": no *_query.txt files (not an Oxford/Paris gt_files folder)");
   auto image = [&](const std::string& base, const std::string& file, std::size_t n) {
-    if (!paris) return styled(style, base);
+    if (!paris) return styled(style, base, file, n);
     // paris_<landmark>_NNNNNN: the landmark is between the first and the last '_'.
     const auto a = base.find('_'), b = base.rfind('_');
-    if (a == std::string::npos || b == a) bad_line(file, n, "'" + base + "' is not a Paris image name (paris_<landmark>_<number>)");
-    return styled(style, base.substr(a + 1, b - a - 1) + "/" + base);
+    if (a == std::string::npos || b == a) bad_line(file, n, "'" + printable(base) + "' is not a Paris image name (paris_<landmark>_<number>)");
+    return styled(style, base.substr(a + 1, b - a - 1) + "/" + base, file, n);
   };
   GroundTruth gt;
   for (const auto& stem : stems) {
     const std::string qfile = (fs::path(folder) / (stem + "_query.txt")).string();
-    auto in = open_text(qfile);
-    std::string line, query;
-    for (std::size_t n = 1; std::getline(in, line); ++n) {
-      if (skip_line(line)) continue;
-      const auto t = tokens(line);
+    std::string query;
+    for_each_record(qfile, [&](const std::vector<std::string>& t, std::size_t n) {
       if (!query.empty()) bad_line(qfile, n, "a query file names one query");
       if (t.size() != 5) bad_line(qfile, n, "expected 'image x1 y1 x2 y2', got " + std::to_string(t.size()) + " fields");
-      for (std::size_t i = 1; i < 5; ++i) {
-        double v = 0;
-        if (!parse_double(t[i], v)) bad_line(qfile, n, "'" + t[i] + "' is not a number");
-      }
+      for (std::size_t i = 1; i < 5; ++i) number_token(t[i], qfile, n);
       std::string base = t[0];
       if (base.rfind("oxc1_", 0) == 0) base = base.substr(5);
       query = image(base, qfile, n);
-    }
+    });
     if (query.empty()) throw FormatError(qfile + ": names no query");
     gt.add_query(query);
     const std::pair<const char*, Relevance> kinds[] = {
@@ -328,13 +320,10 @@ GroundTruth read_oxford(const std::string& folder, bool paris, const NameStyle& 
     for (const auto& [suffix, rel] : kinds) {
       const std::string file = (fs::path(folder) / (stem + suffix)).string();
       if (!fs::exists(file)) throw IoError(file + ": cannot open (every query needs _good, _ok and _junk lists)");
-      auto lin = open_text(file);
-      for (std::size_t n = 1; std::getline(lin, line); ++n) {
-        if (skip_line(line)) continue;
-        const auto t = tokens(line);
+      for_each_record(file, [&](const std::vector<std::string>& t, std::size_t n) {
         if (t.size() != 1) bad_line(file, n, "expected one image name, got " + std::to_string(t.size()) + " fields");
         gt.add(query, image(t[0], file, n), rel);
-      }
+      });
     }
   }
   return gt;
@@ -345,13 +334,12 @@ GroundTruth read_holidays(const std::string& path_arg, const NameStyle& style) {
   GroundTruth gt;
   for_each_record(path_arg, [&](const std::vector<std::string>& t, std::size_t n) {
     if (t.size() % 2 != 1) bad_line(path, n, "expected 'query 0 ref1 1 ref2 ...' (query, then rank and image pairs)");
-    const std::string q = styled(style, t[0]);
-    if (gt.has_query(q)) bad_line(path, n, "query '" + t[0] + "' listed twice");
+    const std::string q = styled(style, t[0], path, n);
+    if (gt.has_query(q)) bad_line(path, n, "query '" + printable(t[0]) + "' listed twice");
     gt.add_query(q);
     for (std::size_t i = 1; i + 1 < t.size(); i += 2) {
-      double rank = 0;
-      if (!parse_double(t[i], rank)) bad_line(path, n, "'" + t[i] + "' is not a rank number");
-      if (t[i + 1] != t[0]) gt.add(q, styled(style, t[i + 1]), Relevance::kGood);
+      number_token(t[i], path, n, "a rank number");
+      if (t[i + 1] != t[0]) gt.add(q, styled(style, t[i + 1], path, n), Relevance::kGood);
     }
   });
   return gt;
@@ -367,12 +355,12 @@ GroundTruth read_zubud(const std::string& path_arg, int views, const NameStyle& 
     std::string object = t[1];
     const auto dot = object.find('.');
     if (dot != std::string::npos) object = object.substr(0, dot);
-    if (object.rfind("object", 0) != 0) bad_line(path, n, "'" + t[1] + "' is not a ZuBuD object (object####)");
-    const std::string q = styled(style, t[0]);
+    if (object.rfind("object", 0) != 0) bad_line(path, n, "'" + printable(t[1]) + "' is not a ZuBuD object (object####)");
+    const std::string q = styled(style, t[0], path, n);
     for (int v = 1; v <= views; ++v) {
       char buf[32];
       std::snprintf(buf, sizeof buf, ".view%02d.png", v);
-      gt.add(q, styled(style, object + buf), Relevance::kGood);
+      gt.add(q, styled(style, object + buf, path, n), Relevance::kGood);
     }
   });
   return gt;
@@ -398,18 +386,20 @@ GroundTruth read_kitti_poses(const std::string& path_arg, const KittiOptions& o)
   if (o.every == 0) throw UsageError("kitti-poses: --every must be at least 1");
   frame_name(o.frame_pattern, 0);  // validates the pattern
   const std::string path = shown(path_arg);
-  auto in = open_text(path_arg);
   std::vector<std::array<double, 12>> poses;
-  std::string line;
-  for (std::size_t n = 1; std::getline(in, line); ++n) {
+  for_each_line(path_arg, false, [&](std::string& line, const io::LineReader& in) {
+    const std::size_t n = in.line_number();
     if (skip_line(line)) bad_line(path, n, "blank line (a poses file has one pose per frame)");
     const auto t = tokens(line);
     if (t.size() != 12) bad_line(path, n, "expected 12 numbers (a 3x4 pose), got " + std::to_string(t.size()));
     std::array<double, 12> p{};
-    for (std::size_t i = 0; i < 12; ++i)
-      if (!parse_double(t[i], p[i])) bad_line(path, n, "'" + t[i] + "' is not a number");
+    for (std::size_t i = 0; i < 12; ++i) {
+      const auto v = parse_number<double>(t[i]);
+      if (!v) bad_line(path, n, "'" + printable(t[i]) + "' is not a number");
+      p[i] = *v;
+    }
     poses.push_back(p);
-  }
+  });
   GroundTruth gt;
   for (std::size_t q = 0; q < poses.size(); q += o.every) {
     const std::string qname = frame_name(o.frame_pattern, q);

@@ -208,7 +208,7 @@ Evaluation evaluate(const GroundTruth& gt, const Ranking& rk, const EvalOptions&
   m["max_f1_schedule"] = max_f1(ev.schedule);
   m["pr_auc"] = pr_auc(ev.by_score);
   m["recall_at_100_precision"] = recall_at_full_precision(ev.by_score);
-  m["mean_seconds_per_image"] = rk.queries.empty() ? nlohmann::json(nullptr)
+  m["mean_seconds_per_image"] = rk.queries.empty() || !rk.timed ? nlohmann::json(nullptr)
                                                    : nlohmann::json((seconds + rk.meta.value("build_seconds", 0.0)) /
                                                                     static_cast<double>(rk.queries.size()));
   m["pairs"] = {{"lines", rk.lines}, {"evaluated", pairs.size()}, {"positives", positives}};

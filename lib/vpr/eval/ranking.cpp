@@ -4,13 +4,14 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
-#include <cstdlib>
 #include <filesystem>
-#include <set>
+#include <optional>
 #include <sstream>
 #include <unordered_map>
 
 #include <vpr/core/error.hpp>
+#include <vpr/core/name.hpp>
+#include <vpr/core/number.hpp>
 #include <vpr/core/spec.hpp>
 #include <vpr/io/byte_io.hpp>
 
@@ -18,71 +19,88 @@ namespace vpr::eval {
 
 namespace {
 
-[[noreturn]] void bad_line(const std::string& path, std::size_t line, const std::string& what) {
-  throw FormatError(path + ": line " + std::to_string(line) + ": " + what);
+// The columns a ranking header may name (formats/ranking.md sec. 1): the first four are required in
+// this order; `matches` and `seconds` are optional and may stand anywhere after them.
+struct Columns {
+  std::size_t matches = 0, seconds = 0;  // 0 = absent (column 0 is always the query)
+  std::size_t needed = 4;                // fields a data line must have
+};
+
+// The column header, or nothing if `line` (after its '#') is another comment.
+std::optional<Columns> column_header(const std::string& line) {
+  auto cols = split(line.substr(1), '\t');
+  for (auto& c : cols) {
+    const auto a = c.find_first_not_of(' '), b = c.find_last_not_of(' ');
+    c = a == std::string::npos ? "" : c.substr(a, b - a + 1);
+  }
+  const std::vector<std::string> want = {"query", "rank", "reference", "score"};
+  if (cols.size() < want.size() || !std::equal(want.begin(), want.end(), cols.begin())) return std::nullopt;
+  Columns c;
+  for (std::size_t k = want.size(); k < cols.size(); ++k) {
+    if (cols[k] == "matches" && c.matches == 0) c.matches = k;
+    if (cols[k] == "seconds" && c.seconds == 0) c.seconds = k;
+  }
+  c.needed = std::max({c.needed, c.matches + 1, c.seconds + 1});
+  return c;
 }
 
-bool parse_number(const std::string& t, double& v) {
-  char* end = nullptr;
-  v = std::strtod(t.c_str(), &end);
-  return !t.empty() && end == t.c_str() + t.size() && !std::isnan(v);
+// A number field of a data line, or the reader's FormatError naming the line, the column and the
+// field as it is (escaped: a NUL inside it does not cut the message).
+template <class T>
+T number_field(const io::LineReader& in, const std::string& text, const char* column, const char* kind) {
+  const auto v = parse_number<T>(text);
+  if (!v) in.fail(std::string(column) + " '" + printable(text) + "' is not " + kind);
+  return *v;
 }
 
-bool parse_count(const std::string& t, std::uint64_t& v) {
-  if (t.empty() || t.find_first_not_of("0123456789") != std::string::npos || t.size() > 19) return false;
-  v = std::stoull(t);
-  return true;
-}
-
-}  // namespace
-
-Ranking parse_ranking(const std::string& text, const std::string& name) {
+Ranking read_lines(io::ByteSource& src) {
   Ranking rk;
-  rk.path = name;
-  std::istringstream in(text);
+  rk.path = src.name();
+  io::LineReader in(src, io::kMaxLineBytes, true);
   std::string line;
-  bool header = false;
+  std::optional<Columns> header;
   std::unordered_map<std::string, std::size_t> index;  // query -> position in rk.queries
-  std::vector<std::set<std::size_t>> ranks;
+  std::vector<std::unordered_map<std::size_t, std::size_t>> ranks;   // per query: rank -> line
+  std::vector<std::unordered_map<std::string, std::size_t>> refs;    // per query: reference -> line
   std::size_t last = static_cast<std::size_t>(-1);
-  for (std::size_t n = 1; std::getline(in, line); ++n) {
-    if (!line.empty() && line.back() == '\r') line.pop_back();
+  while (in.next(line)) {
+    const std::size_t n = in.line_number();
     if (line.empty()) continue;
     if (line[0] == '#') {
       if (line.rfind("#!", 0) == 0) {
-        if (header) bad_line(name, n, "'#!' metadata lines come before the column header");
+        if (header) in.fail("'#!' metadata lines come before the column header");
         nlohmann::json j;
         try {
           j = nlohmann::json::parse(line.substr(2));
         } catch (const nlohmann::json::exception& e) {
-          bad_line(name, n, std::string("metadata is not valid JSON: ") + e.what());
+          in.fail(std::string("metadata is not valid JSON: ") + e.what());
         }
-        if (!j.is_object()) bad_line(name, n, "metadata must be a JSON object");
+        if (!j.is_object()) in.fail("metadata must be a JSON object");
         rk.meta.update(j);
       } else if (!header) {
-        auto cols = split(line.substr(1), '\t');
-        for (auto& c : cols) {
-          const auto a = c.find_first_not_of(' '), b = c.find_last_not_of(' ');
-          c = a == std::string::npos ? "" : c.substr(a, b - a + 1);
-        }
-        const std::vector<std::string> want = {"query", "rank", "reference", "score", "matches", "seconds"};
-        if (cols.size() >= want.size() && std::equal(want.begin(), want.end(), cols.begin())) header = true;
+        header = column_header(line);
+        if (header) rk.timed = header->seconds != 0;
       }
       continue;
     }
-    if (!header) bad_line(name, n, "data before the column header '# query<TAB>rank<TAB>reference<TAB>score<TAB>matches<TAB>seconds'");
+    if (!header) in.fail("data before the column header '# query<TAB>rank<TAB>reference<TAB>score' (then optionally matches, seconds)");
     const auto cols = split(line, '\t');
-    if (cols.size() < 6) bad_line(name, n, "expected 6 tab-separated columns, got " + std::to_string(cols.size()));
-    if (cols[0].empty()) bad_line(name, n, "empty query name");
-    std::uint64_t rank = 0, matches = 0;
-    double score = 0, seconds = 0;
-    if (!parse_count(cols[1], rank)) bad_line(name, n, "rank '" + cols[1] + "' is not a non-negative integer");
-    if (!parse_number(cols[5], seconds) || seconds < 0) bad_line(name, n, "seconds '" + cols[5] + "' is not a non-negative number");
+    if (cols.size() < header->needed)
+      in.fail("expected " + std::to_string(header->needed) + " tab-separated columns, got " + std::to_string(cols.size()));
+    check_name(cols[0], in.where(), "query name");
+    const auto rank = number_field<std::size_t>(in, cols[1], "rank", "a non-negative integer");
+    double seconds = 0;
+    if (header->seconds != 0) {
+      seconds = number_field<double>(in, cols[header->seconds], "seconds", "a non-negative number");
+      if (seconds < 0) in.fail("seconds '" + cols[header->seconds] + "' is not a non-negative number");
+    }
     const bool empty_result = cols[2] == "-";
+    double score = 0;
+    std::uint64_t matches = 0;
     if (!empty_result) {
-      if (cols[2].empty()) bad_line(name, n, "empty reference name");
-      if (!parse_number(cols[3], score)) bad_line(name, n, "score '" + cols[3] + "' is not a number");
-      if (!parse_count(cols[4], matches)) bad_line(name, n, "matches '" + cols[4] + "' is not a non-negative integer");
+      check_name(cols[2], in.where(), "reference name");
+      score = number_field<double>(in, cols[3], "score", "a finite number");
+      if (header->matches != 0) matches = number_field<std::uint64_t>(in, cols[header->matches], "matches", "a non-negative integer");
     }
     auto it = index.find(cols[0]);
     std::size_t qi;
@@ -91,27 +109,40 @@ Ranking parse_ranking(const std::string& text, const std::string& name) {
       index.emplace(cols[0], qi);
       rk.queries.push_back({cols[0], {}, seconds});
       ranks.emplace_back();
+      refs.emplace_back();
     } else {
       qi = it->second;
-      if (qi != last) bad_line(name, n, "the lines of query '" + cols[0] + "' are not contiguous");
+      if (qi != last) in.fail("the lines of query '" + printable(cols[0]) + "' are not contiguous");
       rk.queries[qi].seconds = std::max(rk.queries[qi].seconds, seconds);
     }
     last = qi;
     ++rk.lines;
     if (empty_result) continue;
-    if (!ranks[qi].insert(rank).second) bad_line(name, n, "rank " + cols[1] + " given twice for query '" + cols[0] + "'");
+    if (const auto [r, fresh] = ranks[qi].emplace(rank, n); !fresh)
+      in.fail("rank " + cols[1] + " given twice for query '" + printable(cols[0]) + "' (first at line " + std::to_string(r->second) + ")");
+    // A reference ranked twice for one query would count its relevance twice: every metric could
+    // pass 1 (formats/ranking.md sec. 2).
+    if (const auto [r, fresh] = refs[qi].emplace(cols[2], n); !fresh)
+      in.fail("reference '" + printable(cols[2]) + "' already ranked at line " + std::to_string(r->second));
     rk.queries[qi].items.push_back({rank, cols[2], score, matches});
   }
-  if (!header) throw FormatError(name + ": no column header (not a ranking, formats/ranking.md)");
+  if (!header) throw FormatError(rk.path + ": no column header (not a ranking, formats/ranking.md)");
   for (auto& q : rk.queries)
     std::stable_sort(q.items.begin(), q.items.end(), [](const RankedItem& a, const RankedItem& b) { return a.rank < b.rank; });
   return rk;
 }
 
+}  // namespace
+
+Ranking parse_ranking(const std::string& text, const std::string& name) {
+  io::ByteSource src(io::ByteSource::InMemory{}, text, name);
+  return read_lines(src);
+}
+
 Ranking read_ranking(const std::string& path) {
   if (!io::is_std_stream(path) && std::filesystem::is_directory(path)) throw IoError(path + ": cannot open: is a folder");
   io::ByteSource src(path);  // "-" = stdin, named "stdin" in messages
-  return parse_ranking(io::read_complete_lines(src), src.name());
+  return read_lines(src);
 }
 
 namespace {

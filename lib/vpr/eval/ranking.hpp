@@ -29,10 +29,12 @@ struct Ranking {
   nlohmann::json meta = nlohmann::json::object();  // the `#!` lines merged (provenance)
   std::vector<QueryResult> queries;                // in order of first appearance
   std::size_t lines = 0;                           // data lines read
+  bool timed = true;                               // the ranking has a `seconds` column
 };
 
-// Reads formats/ranking.md 1.x. Throws FormatError("file: line N: ...") for malformed lines, a rank
-// given twice for a query, or a query whose lines are not contiguous.
+// Reads formats/ranking.md 1.x, line by line within the format's line limit. Throws
+// FormatError("file: line N: ...") for malformed lines, invalid names, a rank or a reference given
+// twice for a query, or a query whose lines are not contiguous; TruncatedError for a cut last line.
 Ranking read_ranking(const std::string& path);
 Ranking parse_ranking(const std::string& text, const std::string& name);
 

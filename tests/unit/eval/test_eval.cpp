@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <set>
 #include <sstream>
 
@@ -384,7 +385,7 @@ TEST_CASE("readers: VPR-Bench index lists become image names") {
   CHECK(read_index_names((dir / "ref").string()) ==
         std::vector<std::string>{(dir / "ref/0000.jpg").string(), (dir / "ref/0001.jpg").string(), (dir / "ref/0002.jpg").string()});
   { std::ofstream(dir / "tab.txt") << "a.jpg\nb\tc.jpg\n"; }
-  CHECK_THROWS_WITH(read_index_names((dir / "tab.txt").string()), Contains("tab.txt: line 2: image name contains a tab"));
+  CHECK_THROWS_WITH(read_index_names((dir / "tab.txt").string()), Contains("tab.txt: line 2: image name 'b\\tc.jpg' contains a tab"));
   CHECK_THROWS_AS(read_index_names((dir / "none.txt").string()), vpr::IoError);
   fs::remove_all(dir);
 }
@@ -435,9 +436,109 @@ TEST_CASE("ground truth: names with CR or NUL are refused naming the line", "[ev
   const std::string path = dir.file("gt.tsv");
   for (const std::string& bad : {std::string("q\r\r\n"), std::string("q\tr\r\tgood\n"), std::string("ok\nq\tr\0x\n", 9)}) {
     vpr::test::write_file(path, bad);
-    CHECK_THROWS_WITH(read_ground_truth_tsv(path), Catch::Contains("name contains a CR or NUL character") &&
-                                                             Catch::Contains(": line " + std::string(bad[0] == 'o' ? "2" : "1")));
+    CHECK_THROWS_WITH(read_ground_truth_tsv(path), (Catch::Contains("contains a line break") || Catch::Contains("contains a NUL byte")) &&
+                                                             Catch::Contains(": line " + std::string(bad[0] == 'o' ? "2" : "1") + ": "));
   }
   vpr::test::write_file(path, "q\r\nq\tr\tgood\r\n");  // a CRLF line end is not part of the name
   CHECK(read_ground_truth_tsv(path).labels("q").size() == 1);
+}
+
+// formats/ranking.md sec. 2: a reference ranked twice for one query is refused (it counted its
+// relevance twice: mAP 2.0, AUC 2.0 and max F1 1.33 with exit 0).
+TEST_CASE("ranking: a reference repeated within a query is refused naming both lines", "[eval][ranking]") {
+  CHECK_THROWS_WITH(parse_ranking(kHead + "q\t0\tr\t2\t2\t0\nq\t1\tr\t1\t1\t0\n", "d.tsv"),
+                    Contains("d.tsv: line 3: reference 'r' already ranked at line 2"));
+  // The same reference under two queries is fine.
+  CHECK(parse_ranking(kHead + "q\t0\tr\t2\t2\t0\np\t0\tr\t1\t1\t0\n", "d.tsv").queries.size() == 2);
+  // Names go through the one validator: NUL, CR, invalid UTF-8, too long.
+  CHECK_THROWS_WITH(parse_ranking(kHead + std::string("q\t0\tr\0x\t1\t1\t0\n", 20), "d.tsv"),
+                    Contains("d.tsv: line 2: reference name 'r\\0x' contains a NUL byte"));
+  CHECK_THROWS_WITH(parse_ranking(kHead + "q\r\t0\tr\t1\t1\t0\n", "d.tsv"), Contains("d.tsv: line 2: query name 'q\\r'"));
+  CHECK_THROWS_WITH(parse_ranking(kHead + "q\xFF\t0\tr\t1\t1\t0\n", "d.tsv"), Contains("'q\\xFF' is not valid UTF-8"));
+  CHECK_THROWS_WITH(parse_ranking(kHead + "q\t0\t" + std::string(5000, 'r') + "\t1\t1\t0\n", "d.tsv"),
+                    Contains("d.tsv: line 2: reference name") && Contains("is longer than 4096 bytes"));
+  // A NUL inside a number is shown, not cut.
+  CHECK_THROWS_WITH(parse_ranking(kHead + std::string("q\t0\tr\t1\0zz\t1\t0\n", 17), "d.tsv"),
+                    Contains("score '1\\0zz' is not a finite number"));
+  // A line past 1 MiB fails naming it.
+  CHECK_THROWS_WITH(parse_ranking(kHead + "q\t0\tr\t" + std::string(2 << 20, '1') + "\t1\t0\n", "d.tsv"),
+                    Contains("d.tsv: line 2: the line is longer than 1048576 bytes"));
+}
+
+// formats/ranking.md 1.1: rankings written by other systems, `query rank reference score` with
+// `matches` and `seconds` optional.
+TEST_CASE("ranking: the four-column form of other systems, and the optional columns", "[eval][ranking]") {
+  GroundTruth gt;
+  gt.add("q", "a", Relevance::kGood);
+  const auto four = parse_ranking("# query\trank\treference\tscore\nq\t0\ta\t0.9\nq\t1\tb\t0.5\n", "other.tsv");
+  REQUIRE(four.queries.size() == 1);
+  CHECK(four.queries[0].items.size() == 2);
+  CHECK(four.queries[0].items[1].matches == 0);
+  CHECK_FALSE(four.timed);
+  const auto ev = evaluate(gt, four, {});
+  CHECK(ev.metrics["map"].get<double>() == Approx(1.0));
+  CHECK(ev.metrics["mean_seconds_per_image"].is_null());  // no seconds column: no time
+  // seconds without matches, in another position, with a further column
+  const auto timed = parse_ranking("# query\trank\treference\tscore\tnote\tseconds\nq\t0\ta\t0.9\tx\t0.25\n", "t.tsv");
+  CHECK(timed.timed);
+  CHECK(timed.queries[0].seconds == 0.25);
+  CHECK(evaluate(gt, timed, {}).metrics["mean_seconds_per_image"].get<double>() == Approx(0.25));
+  // the six-column form reads as before
+  const auto six = parse_ranking(kHead + "q\t0\ta\t3\t7\t0.5\n", "six.tsv");
+  CHECK(six.timed);
+  CHECK(six.queries[0].items[0].matches == 7);
+  // a data line shorter than the header's columns fails
+  CHECK_THROWS_WITH(parse_ranking("# query\trank\treference\tscore\tnote\tseconds\nq\t0\ta\t0.9\n", "t.tsv"),
+                    Contains("t.tsv: line 2: expected 6 tab-separated columns, got 4"));
+  CHECK_THROWS_WITH(parse_ranking("# query\trank\treference\nq\t0\ta\n", "t.tsv"), Contains("t.tsv: line 2: data before the column header"));
+}
+
+// Every metric lies in [0, 1] for any ranking the reader accepts (seeded random rankings with random
+// ground truth, junk, empty results and ties).
+TEST_CASE("metrics: every value lies in [0, 1] over random rankings", "[eval][property]") {
+  std::mt19937 rng(20261218);
+  for (int trial = 0; trial < 300; ++trial) {
+    const int images = 1 + static_cast<int>(rng() % 12), queries = 1 + static_cast<int>(rng() % 6);
+    GroundTruth gt;
+    for (int q = 0; q < queries; ++q) {
+      const std::string qn = "q" + std::to_string(q);
+      gt.add_query(qn);
+      for (int r = 0; r < images; ++r)
+        if (rng() % 3 == 0) gt.add(qn, "r" + std::to_string(r), static_cast<Relevance>(rng() % 3));
+    }
+    std::string text = kHead;
+    for (int q = 0; q < queries + 1; ++q) {  // one query the ground truth does not know
+      std::vector<int> refs(static_cast<std::size_t>(images) + 1);
+      for (std::size_t i = 0; i < refs.size(); ++i) refs[i] = static_cast<int>(i);
+      std::shuffle(refs.begin(), refs.end(), rng);
+      const std::size_t n = rng() % (refs.size() + 1);
+      const std::string qn = "q" + std::to_string(q);
+      if (n == 0) text += qn + "\t0\t-\t\t\t0.1\n";
+      for (std::size_t k = 0; k < n; ++k)
+        text += qn + "\t" + std::to_string(k) + "\tr" + std::to_string(refs[k]) + "\t" + std::to_string(rng() % 5) + "\t1\t0.1\n";
+    }
+    const Ranking rk = parse_ranking(text, "random.tsv");
+    const auto unit = [&](const nlohmann::json& v, const std::string& what) {
+      INFO(what << " in trial " << trial << ":\n" << text);
+      if (v.is_null()) return;
+      REQUIRE(v.is_number());
+      CHECK(v.get<double>() >= 0.0);
+      CHECK(v.get<double>() <= 1.0);
+    };
+    for (const char* rule : {"oxford", "step"}) {
+      EvalOptions opt;
+      opt.ap_rule = rule;
+      opt.at = {1, 2, 5};
+      const Evaluation ev = evaluate(gt, rk, opt);
+      for (const char* key : {"map", "map_oxford", "map_step", "max_f1", "max_f1_schedule", "pr_auc", "recall_at_100_precision"})
+        unit(ev.metrics[key], key);
+      for (const char* group : {"recall_at", "precision_at", "per_query", "per_query_step"})
+        for (const auto& [k, v] : ev.metrics[group].items()) unit(v, std::string(group) + "." + k);
+      for (const auto* curve : {&ev.schedule, &ev.by_score})
+        for (const PrPoint& p : *curve) {
+          unit(p.precision, "precision");
+          unit(p.recall, "recall");
+        }
+    }
+  }
 }
