@@ -32,5 +32,6 @@ vpr_cli_cases(slurm sweep_usage cluster_sweeps_equal_local cluster_sweep_fails)
 # root, no slurm packages) and take the machine's cores: one at a time.
 set_tests_properties(cli.slurm.cluster_sweeps_equal_local cli.slurm.cluster_sweep_fails PROPERTIES
   TIMEOUT 300 SKIP_RETURN_CODE 77 RESOURCE_LOCK slurm_cluster)
+vpr_cli_cases(hostile unbounded_lines invalid_names duplicate_names rankings)
 vpr_cli_cases(faults
   killed_producer_descriptor_sets killed_producer_index killed_producer_text killed_real_producer kill_writer file_size_limit full_tmpfs sigpipe)

@@ -128,7 +128,7 @@ case_cue_already_there() {
   vpr-augment -q --cue kc:9x9 --weight 4 "$set" -o "$WORK/kc.vprs" || fail "first"
   run vpr-augment --cue kc:5x5 "$WORK/kc.vprs" -o "$WORK/x.vprs"
   expect_status 1
-  expect_err_contains "cue 'kc' is already in the set (kc:9x9,weight=4, 16 bits, weight 4, append)"
+  expect_err_contains "vpr-augment: error: $WORK/kc.vprs: cue 'kc' is already in the set (kc:9x9,weight=4, 16 bits, weight 4, append)"
   [ ! -e "$WORK/x.vprs" ] || fail "output written"
   # Under another name it adds to the layout, after the existing bits.
   run vpr-augment --cue kc:5x5,name=kc5 --weight 2 "$WORK/kc.vprs" -o "$WORK/x.vprs"

@@ -171,7 +171,8 @@ case_layout_mismatch() {
   [ ! -e "$WORK/both.vpri" ] || fail "a failed vpr-index left its output"
   run vpr-index -m bf "$WORK/ref.vprs" "$WORK/ref.vprs" -o "$WORK/both.vpri"
   expect_status 1
-  expect_err_contains "image name 'ref/0000000.jpg' was already added"
+  # The shared unique-name check (core/name.hpp), naming the file and both records.
+  expect_err_contains "$WORK/ref.vprs: record 0: image name 'ref/0000000.jpg' was already used ($WORK/ref.vprs: record 0)"
 }
 
 case_corrupt_index() {

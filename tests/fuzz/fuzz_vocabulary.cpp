@@ -37,8 +37,8 @@ VPR_FUZZ_TARGET(vocabulary) {
     vpr::fuzz::check(binary == v, "target vocabulary: the binary round trip changed the vocabulary");
     std::ostringstream text;
     v.write_text(text, metric);
-    std::istringstream in(text.str());
-    const Vocabulary back = Vocabulary::read_text(in, "text round trip", metric, layout_string);
+    vpr::io::ByteSource in(vpr::io::ByteSource::InMemory{}, text.str(), "text round trip");
+    const Vocabulary back = Vocabulary::read_text(in, metric, layout_string);
     vpr::fuzz::check(back == v, "target vocabulary: the text round trip changed the vocabulary");
   } catch (const vpr::Error& e) {
     vpr::fuzz::fail(std::string("target vocabulary: a vocabulary the reader accepted does not round-trip: ") + e.what());

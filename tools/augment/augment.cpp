@@ -62,7 +62,7 @@ int RunAugment(int argc, char** argv) {
     opt.out_of_range = cues::parse_out_of_range(o.out_of_range, "--out-of-range");
 
     auto reader = io::open_reader(o.input);
-    const cues::Augmenter augmenter(reader->header(), opt);
+    const cues::Augmenter augmenter(reader->header(), opt, reader->name());
     Header header = augmenter.header();
     nlohmann::json specs = nlohmann::json::array();
     for (std::size_t k = 0; k < augmenter.added(); ++k) specs.push_back(augmenter.layout(k).spec);

@@ -59,8 +59,7 @@ int RunExtract(int argc, char** argv) {
   tool.add_output_options();
 
   return tool.run(argc, argv, [&] {
-    std::vector<features::ImageEntry> entries;
-    for (const auto& image : cli_opt.images) entries.push_back({image, image});
+    std::vector<features::ImageEntry> entries = features::image_arguments(cli_opt.images);
     for (const auto& list : cli_opt.lists) {
       if (list != "-" && !std::filesystem::exists(list)) throw UsageError(list + ": no such image list");
       auto listed = features::read_image_list(list);

@@ -3,10 +3,10 @@
 
 #include <chrono>
 #include <cstdio>
-#include <unordered_map>
 
 #include <vpr/cli/tool.hpp>
 #include <vpr/core/error.hpp>
+#include <vpr/core/name.hpp>
 #include <vpr/io/byte_io.hpp>
 #include <vpr/search/bow/bow.hpp>
 #include <vpr/search/bow/vocabulary.hpp>
@@ -42,7 +42,7 @@ class InputSets {
       if (i > 0) check(reader->header(), reader->name());
       ImageRecord record;
       for (std::uint64_t k = 0; reader->next(record); ++k) {
-        add(record, reader->name() + " record " + std::to_string(k));
+        add(record, reader->name() + ": record " + std::to_string(k));
         bar.update(++done, std::nullopt);
       }
     }
@@ -140,15 +140,12 @@ int RunIndex(int argc, char** argv) {
     InputSets sets(inputs, "index");
     Header header = sets.header();
     const std::unique_ptr<search::Index> index = method->create(params, header);
-    std::unordered_map<std::string, std::string> seen;  // image name -> where it was first seen
+    UniqueNames names;  // rankings name images, so names are unique across the inputs
     const auto start = std::chrono::steady_clock::now();
     const nlohmann::json input_names = sets.read(
         tool, [&](const Header& other, const std::string& name) { index->check_layout(other, name); },
         [&](const ImageRecord& record, const std::string& where) {
-          const auto [it, fresh] = seen.emplace(record.name, where);
-          if (!fresh)
-            throw FormatError(where + ": image name '" + record.name + "' was already added (" + it->second +
-                              "); rankings name images, so names must be unique");
+          names.add(record.name, where);
           index->add(record);
         });
     if (bow) {

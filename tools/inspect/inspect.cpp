@@ -7,6 +7,7 @@
 
 #include <vpr/cli/tool.hpp>
 #include <vpr/core/error.hpp>
+#include <vpr/core/name.hpp>
 #include <vpr/core/summary.hpp>
 #include <vpr/search/index_file.hpp>
 
@@ -190,8 +191,10 @@ int RunInspect(int argc, char** argv) {
 
     if (opt.check) {
       std::set<std::uint64_t> ids;
+      UniqueNames names;
       std::uint64_t images = 0, descriptors = 0;
       while (reader->next(record)) {
+        names.add(record.name, reader->name() + ": record " + std::to_string(images));
         if (!ids.insert(record.id).second)
           throw FormatError(reader->name() + ": record " + std::to_string(images) + " (image '" + record.name +
                             "'): id: " + std::to_string(record.id) + " is used by an earlier record");

@@ -8,6 +8,7 @@
 
 #include <vpr/cli/tool.hpp>
 #include <vpr/core/error.hpp>
+#include <vpr/core/name.hpp>
 #include <vpr/core/parallel.hpp>
 #include <vpr/eval/ranking.hpp>
 #include <vpr/io/byte_io.hpp>
@@ -167,6 +168,7 @@ int RunQuery(int argc, char** argv) {
       double seconds = 0;
     };
     std::size_t position = 0;
+    UniqueNames names;  // a name twice would rank an image twice (formats/descriptor-set.md sec. 2)
     // With --index, `-t` queries run at a time, each on one thread (a loaded index answers from
     // several threads at once); read, ranked and written in input order, query by query. With
     // --incremental, one at a time (each needs the images before it added), with the threads inside.
@@ -176,6 +178,7 @@ int RunQuery(int argc, char** argv) {
         across,
         [&](Job& job) {
           while (reader->next(job.record)) {
+            names.add(job.record.name, reader->name() + ": record " + std::to_string(position));
             job.position = position++;
             if (!o.incremental || job.position % o.every == 0) return true;
           }

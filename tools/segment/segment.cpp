@@ -103,8 +103,7 @@ int RunSegment(int argc, char** argv) {
                "report unreadable images on stderr, list them in classes.json and go on (default: stop with exit 1)");
 
   return tool.run(argc, argv, [&] {
-    std::vector<features::ImageEntry> entries;
-    for (const auto& image : o.images) entries.push_back({image, image});
+    std::vector<features::ImageEntry> entries = features::image_arguments(o.images);
     for (const auto& list : o.lists) {
       if (list != "-" && !fs::exists(list)) throw UsageError(list + ": no such image list");
       auto listed = features::read_image_list(list);

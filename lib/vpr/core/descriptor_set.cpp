@@ -227,7 +227,9 @@ ImageRecord ImageRecord::empty_for(const Header& header) {
 void validate(const ImageRecord& r, const Header& h, const std::string& what) {
   const std::size_t n = r.keypoints.size();
   auto bad = [&](const std::string& field, const std::string& msg) { fail(what, field, msg); };
-  if (const std::string problem = name_problem(r.name); !problem.empty())
+  // An empty name is left to the readers that rely on names (UniqueNames): records made in memory by
+  // the library (extract, then augment) get their names from the tools.
+  if (const std::string problem = r.name.empty() ? std::string() : name_problem(r.name); !problem.empty())
     bad("name", "'" + printable(r.name) + "' " + problem + " (names are UTF-8, fit in one TSV field, at most " +
                     std::to_string(kMaxNameBytes) + " bytes)");
   if (r.descriptors.bits() != h.descriptor_bits)

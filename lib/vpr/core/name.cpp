@@ -95,6 +95,7 @@ std::string printable(std::string_view text, std::size_t max_bytes) {
 }
 
 void UniqueNames::add(const std::string& name, const std::string& where) {
+  check_name(name, where);
   const auto [it, fresh] = first_.emplace(name, where);
   if (!fresh)
     throw FormatError(where + ": image name '" + printable(name) + "' was already used (" + it->second +

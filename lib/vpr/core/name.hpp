@@ -34,7 +34,8 @@ std::string printable(std::string_view text, std::size_t max_bytes = 200);
 // Names are unique within a descriptor set (formats/descriptor-set.md sec. 2): rankings and ground
 // truth refer to images by name. The one check, for every reader that relies on names (vpr-index,
 // vpr-query, vpr-inspect --check): add() throws FormatError("<where>: image name 'x' was already
-// used (<where it was first seen>); names are unique within a descriptor set ...").
+// used (<where it was first seen>); names are unique within a descriptor set ..."), and for a name
+// that check_name refuses (an empty one included: records made in memory may have none).
 class UniqueNames {
  public:
   void add(const std::string& name, const std::string& where);

@@ -63,7 +63,7 @@ struct Augmenter::Cue {
   std::shared_ptr<const ColumnTable> table;
 };
 
-Augmenter::Augmenter(const Header& input, AugmentOptions options) : in_(input), out_(input), opt_(std::move(options)) {
+Augmenter::Augmenter(const Header& input, AugmentOptions options, const std::string& input_name) : in_(input), out_(input), opt_(std::move(options)) {
   if (opt_.cues.empty()) throw UsageError("no cue given (--cue SPEC, e.g. --cue kc:9x9)");
   std::set<std::string> given;
   for (const auto& spec : opt_.cues)
@@ -74,7 +74,7 @@ Augmenter::Augmenter(const Header& input, AugmentOptions options) : in_(input), 
   for (const auto& spec : opt_.cues) {
     for (const auto& existing : in_.cues)
       if (existing.name == spec.name)
-        throw LayoutError("cue '" + spec.name + "' is already in the set (" + existing.spec + ", " +
+        throw LayoutError(input_name + ": cue '" + spec.name + "' is already in the set (" + existing.spec + ", " +
                           std::to_string(existing.bits) + " bits, weight " + std::to_string(existing.weight) + ", " +
                           existing.mode + "); give the new cue another name with name=..., or augment the set it was "
                           "made from");

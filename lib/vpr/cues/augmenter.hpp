@@ -51,8 +51,9 @@ class Augmenter {
  public:
   // Builds the output header from `input`. Throws UsageError if no cue is given or one name is
   // given twice, LayoutError for a conflict with the input (see above), and IoError / FormatError
-  // (naming the file) if a column table cannot be read.
-  Augmenter(const Header& input, AugmentOptions options);
+  // (naming the file) if a column table cannot be read. `input_name` names the input set in
+  // messages about its header (e.g. a cue that is already in it).
+  Augmenter(const Header& input, AugmentOptions options, const std::string& input_name = "the input set");
   ~Augmenter();
   Augmenter(const Augmenter&) = delete;
   Augmenter& operator=(const Augmenter&) = delete;

@@ -17,6 +17,9 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include <vpr/core/error.hpp>
+#include <vpr/core/name.hpp>
+#include <vpr/core/number.hpp>
+#include <vpr/io/byte_io.hpp>
 
 namespace vpr::cues {
 
@@ -229,20 +232,18 @@ std::string trim(const std::string& s) {
 ColumnTable ColumnTable::load(const std::string& path, const std::vector<std::string>& columns) {
   std::error_code ec;
   if (fs::is_directory(path, ec)) throw IoError(path + ": is a directory");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IoError(path + ": cannot open: " + std::strerror(errno));
+  io::ByteSource src(path);  // IoError "<path>: cannot open: ..."
+  io::LineReader in(src);    // lines of at most 1 MiB (formats/cues.md, cue tables)
   ColumnTable t;
   t.path_ = path;
   std::string line;
-  std::size_t line_no = 0;
   bool have_header = false, tsv = true;
   std::vector<std::size_t> wanted;  // field index of each wanted column
   std::size_t header_fields = 0;
   std::unordered_map<std::string, std::size_t> first_line;
-  while (std::getline(in, line)) {
-    ++line_no;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    const std::string where = path + ": line " + std::to_string(line_no);
+  while (in.next(line)) {
+    const std::size_t line_no = in.line_number();
+    const std::string where = in.where();
     if (trim(line).empty()) continue;
     if (!have_header) {
       std::string head = line;
@@ -276,24 +277,20 @@ ColumnTable ColumnTable::load(const std::string& path, const std::vector<std::st
       throw FormatError(where + ": " + std::to_string(fields.size()) + " fields, the header has " +
                         std::to_string(header_fields));
     std::string key = tsv ? fields[0] : trim(fields[0]);
-    if (key.empty()) throw FormatError(where + ": empty key (image name) in the first column");
+    check_name(key, where, "key (image name)");
     std::vector<double> values;
     values.reserve(wanted.size());
     for (std::size_t k = 0; k < wanted.size(); ++k) {
       const std::string cell = trim(fields[wanted[k]]);
-      double v = 0;
-      const char* end = cell.data() + cell.size();
-      const auto [ptr, err] = std::from_chars(cell.data(), end, v);
-      if (cell.empty() || err != std::errc() || ptr != end || !std::isfinite(v))
-        throw FormatError(where + ": column '" + columns[k] + "': '" + cell + "' is not a finite number");
-      values.push_back(v);
+      const auto v = parse_number<double>(cell);
+      if (!v) throw FormatError(where + ": column '" + columns[k] + "': '" + printable(cell) + "' is not a finite number");
+      values.push_back(*v);
     }
     auto [it, inserted] = first_line.emplace(key, line_no);
     if (!inserted)
-      throw FormatError(where + ": image '" + key + "' has a row already (line " + std::to_string(it->second) + ")");
+      throw FormatError(where + ": image '" + printable(key) + "' has a row already (line " + std::to_string(it->second) + ")");
     t.rows_.emplace(std::move(key), std::move(values));
   }
-  if (in.bad()) throw IoError(path + ": read failed");
   if (!have_header) throw FormatError(path + ": empty table (no header line)");
   return t;
 }

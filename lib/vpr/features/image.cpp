@@ -4,12 +4,14 @@
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
-#include <iostream>
+#include <memory>
 #include <string>
 
 #include <opencv2/imgcodecs.hpp>
 
 #include <vpr/core/error.hpp>
+#include <vpr/core/name.hpp>
+#include <vpr/io/byte_io.hpp>
 
 namespace vpr::features {
 
@@ -52,32 +54,42 @@ cv::Mat load_gray(const std::string& path) {
   return image;
 }
 
-std::vector<ImageEntry> read_image_list(const std::string& list_path) {
-  const bool from_stdin = list_path == "-";
-  std::ifstream file;
-  if (!from_stdin) {
-    file.open(list_path);
-    if (!file) throw IoError(list_path + ": cannot open the image list");
+std::vector<ImageEntry> image_arguments(const std::vector<std::string>& images) {
+  std::vector<ImageEntry> out;
+  for (std::size_t i = 0; i < images.size(); ++i) {
+    if (const std::string problem = name_problem(images[i]); !problem.empty())
+      throw UsageError("image argument " + std::to_string(i + 1) + " '" + printable(images[i]) + "' " + problem +
+                       " (image names are UTF-8 without tabs or line breaks, at most " + std::to_string(kMaxNameBytes) +
+                       " bytes)");
+    out.push_back({images[i], images[i]});
   }
-  std::istream& in = from_stdin ? std::cin : file;
-  const std::string what = from_stdin ? "stdin" : list_path;
+  return out;
+}
+
+std::vector<ImageEntry> read_image_list(const std::string& list_path) {
+  const bool from_stdin = io::is_std_stream(list_path);
+  std::error_code ec;
+  if (!from_stdin && fs::is_directory(list_path, ec)) throw IoError(list_path + ": is a directory, expected an image list");
+  std::unique_ptr<io::ByteSource> src;
+  try {
+    src = std::make_unique<io::ByteSource>(list_path);
+  } catch (const IoError&) {
+    throw IoError(list_path + ": cannot open the image list");
+  }
   const fs::path base = from_stdin ? fs::path() : fs::path(list_path).parent_path();
+  io::LineReader in(*src);  // lines of at most 1 MiB (docs/vpr-extract.md, image lists)
   std::vector<ImageEntry> out;
   std::string line;
-  std::size_t line_no = 0;
-  while (std::getline(in, line)) {
-    ++line_no;
+  while (in.next(line)) {
     if (const auto hash = line.find('#'); hash != std::string::npos) line.erase(hash);
     const auto first = line.find_first_not_of(" \t\r");
     if (first == std::string::npos) continue;
     const auto last = line.find_last_not_of(" \t\r");
     std::string name = line.substr(first, last - first + 1);
-    if (name.find('\t') != std::string::npos)
-      throw FormatError(what + ": line " + std::to_string(line_no) + ": image name contains a tab");
+    check_name(name, in.where());
     const fs::path p(name);
     out.push_back({name, p.is_absolute() || base.empty() ? name : (base / p).string()});
   }
-  if (in.bad()) throw IoError(what + ": read failed");
   return out;
 }
 

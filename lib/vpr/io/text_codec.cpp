@@ -144,7 +144,7 @@ class TextWriter final : public DescriptorWriter {
   std::uint64_t count_ = 0;
 };
 
-constexpr std::size_t kMaxTextRecordBytes = std::size_t{64} << 20;
+constexpr std::size_t kMaxTextRecordBytes = std::size_t{8} << 20;
 
 class TextReader final : public DescriptorReader {
  public:

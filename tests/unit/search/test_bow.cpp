@@ -223,8 +223,8 @@ TEST_CASE("bow: ORB-SLAM text vocabulary import, export and errors", "[bow]") {
   // Export and re-import: the same vocabulary.
   std::ostringstream out;
   v.write_text(out, m);
-  std::istringstream in(out.str());
-  CHECK(Vocabulary::read_text(in, "exported", m, h.layout_string()) == v);
+  vpr::io::ByteSource in(vpr::io::ByteSource::InMemory{}, out.str(), "exported");
+  CHECK(Vocabulary::read_text(in, m, h.layout_string()) == v);
   // Binary round trip of the imported vocabulary.
   v.save(dir.file("voc.bin"));
   CHECK(Vocabulary::load(dir.file("voc.bin"), m, h.layout_string()) == v);
@@ -243,6 +243,9 @@ TEST_CASE("bow: ORB-SLAM text vocabulary import, export and errors", "[bow]") {
   fails("2 2 0 0\n" + line(0, 1, 3, 0, "x"), ":2: weight 'x'");
   fails("2 1 0 0\n" + line(0, 0, 3, 0, "0") + line(1, 1, 3, 0, "0"), ":3: node at depth 2");
   fails("2 2 0 0\n" + line(0, 0, 3, 0, "0"), ":2: node 1 is not a leaf but has no children");
+  // Lines are bounded (formats/vocabulary.md sec. 3): a 2 MiB line fails at 1 MiB, naming it.
+  fails("2 2 0 0\n" + std::string(2 << 20, '7') + "\n", ": line 2: the line is longer than 1048576 bytes");
+  fails("2 2 0 0\n" + line(0, 1, 3, 0, "+1"), ":2: weight '+1'");
   // A 128-bit text vocabulary for a 256-bit layout: refused naming both widths.
   std::string narrow = "2 1 0 0\n0 1";
   for (int i = 0; i < 16; ++i) narrow += " 7";

@@ -27,6 +27,8 @@
 #include <sstream>
 
 #include <vpr/core/error.hpp>
+#include <vpr/core/name.hpp>
+#include <vpr/core/number.hpp>
 #include <vpr/core/parallel.hpp>
 #include <vpr/io/byte_io.hpp>
 #include <vpr/search/payload.hpp>
@@ -652,17 +654,17 @@ Vocabulary Vocabulary::load(const std::string& path, const Metric& metric, const
     v.check_layout(metric, layout, source.name());
     return v;
   }
-  const std::vector<std::uint8_t> bytes = source.read_all();
-  std::istringstream text(std::string(bytes.begin(), bytes.end()));
-  return read_text(text, source.name(), metric, layout);
+  return read_text(source, metric, layout);
 }
 
 // ---- ORB-SLAM's text format (formats/vocabulary.md sec. 3) ----
 
-Vocabulary Vocabulary::read_text(std::istream& in, const std::string& name, const Metric& metric, const std::string& layout) {
+Vocabulary Vocabulary::read_text(io::ByteSource& source, const Metric& metric, const std::string& layout) {
+  const std::string& name = source.name();
+  io::LineReader in(source);
   std::string line;
   std::size_t lineno = 1;
-  if (!std::getline(in, line)) text_fail(name, 1, "empty file: expected the header 'k L scoring weighting'");
+  if (!in.next(line)) text_fail(name, 1, "empty file: expected the header 'k L scoring weighting'");
   const auto fields = [](const std::string& s) {
     std::vector<std::string_view> out;
     std::size_t i = 0;
@@ -675,12 +677,11 @@ Vocabulary Vocabulary::read_text(std::istream& in, const std::string& name, cons
     return out;
   };
   const auto integer = [&](std::string_view f, long long lo, long long hi, const char* what) {
-    long long v = 0;
-    const auto [p, ec] = std::from_chars(f.data(), f.data() + f.size(), v);
-    if (ec != std::errc() || p != f.data() + f.size() || v < lo || v > hi)
-      text_fail(name, lineno, std::string(what) + " '" + std::string(f) + "' is not an integer in [" + std::to_string(lo) +
+    const auto v = parse_number<long long>(f);
+    if (!v || *v < lo || *v > hi)
+      text_fail(name, lineno, std::string(what) + " '" + printable(f) + "' is not an integer in [" + std::to_string(lo) +
                                   ", " + std::to_string(hi) + "]");
-    return v;
+    return *v;
   };
   auto h = fields(line);
   if (h.size() != 4) text_fail(name, 1, "header has " + std::to_string(h.size()) + " fields, expected 'k L scoring weighting'");
@@ -698,8 +699,8 @@ Vocabulary Vocabulary::read_text(std::istream& in, const std::string& name, cons
   std::vector<std::uint8_t> bytes;  // descriptor bytes, `width` per node
   std::vector<std::vector<std::uint32_t>> children(1);
   std::size_t width = 0;
-  while (std::getline(in, line)) {
-    ++lineno;
+  while (in.next(line)) {
+    lineno = in.line_number();
     auto f = fields(line);
     if (f.empty()) continue;
     if (f.size() < 4) text_fail(name, lineno, "expected 'parent is_leaf <descriptor bytes> weight', got " + std::to_string(f.size()) + " fields");
@@ -715,10 +716,9 @@ Vocabulary Vocabulary::read_text(std::istream& in, const std::string& name, cons
     const auto is_leaf = static_cast<std::uint8_t>(integer(f[1], 0, 1, "is_leaf"));
     for (std::size_t b = 0; b < width; ++b) bytes.push_back(static_cast<std::uint8_t>(integer(f[2 + b], 0, 255, "descriptor byte")));
     const std::string_view wf = f.back();
-    double w = 0;
-    const auto [ptr, ec] = std::from_chars(wf.data(), wf.data() + wf.size(), w);
-    if (ec != std::errc() || ptr != wf.data() + wf.size() || !std::isfinite(w) || w < 0)
-      text_fail(name, lineno, "weight '" + std::string(wf) + "' is not a finite number >= 0");
+    const auto parsed = parse_number<double>(wf);
+    if (!parsed || *parsed < 0) text_fail(name, lineno, "weight '" + printable(wf) + "' is not a finite number >= 0");
+    const double w = *parsed;
     const auto d = static_cast<std::uint8_t>(depth[p] + 1);
     if (d > v.levels_) text_fail(name, lineno, "node at depth " + std::to_string(d) + ", deeper than L " + std::to_string(v.levels_));
     children[p].push_back(id);

@@ -15,6 +15,10 @@
 #include <vpr/core/progress.hpp>
 #include <vpr/search/metric.hpp>
 
+namespace vpr::io {
+class ByteSource;
+}
+
 namespace vpr::search {
 class PayloadWriter;
 class PayloadReader;
@@ -108,8 +112,9 @@ class Vocabulary {
   // Loads a binary vocabulary or (detected by content) ORB-SLAM's text format; text imports take
   // `metric`/`layout` as theirs after checking the descriptor width against them.
   static Vocabulary load(const std::string& path, const Metric& metric, const std::string& layout);
-  // ORB-SLAM's text format (formats/vocabulary.md sec. 3). `name` is for messages.
-  static Vocabulary read_text(std::istream& in, const std::string& name, const Metric& metric, const std::string& layout);
+  // ORB-SLAM's text format (formats/vocabulary.md sec. 3), streamed line by line (lines of at most
+  // 1 MiB); messages name `in`.
+  static Vocabulary read_text(io::ByteSource& in, const Metric& metric, const std::string& layout);
   void write_text(std::ostream& out, const Metric& metric) const;  // UsageError if the layout does not fit
 
   std::uint64_t memory_bytes() const;
