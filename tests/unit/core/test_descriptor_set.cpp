@@ -126,6 +126,11 @@ TEST_CASE("records are checked against the header", "[model]") {
       r.name = bad_name;
       CHECK_THROWS_WITH(validate(r, h, "rec"), Catch::Contains("name"));
     }
+    // Names are UTF-8 of at most 4 KiB (core/name.hpp): every encoding refuses them on reading.
+    r.name = "a\xFF.png";
+    CHECK_THROWS_WITH(validate(r, h, "rec"), Catch::Contains("rec: name: 'a\\xFF.png' is not valid UTF-8"));
+    r.name = std::string(5000, 'n');
+    CHECK_THROWS_WITH(validate(r, h, "rec"), Catch::Contains("is longer than 4096 bytes"));
   }
   SECTION("wrong width") {
     r.descriptors = BitMatrix(128, r.size());
