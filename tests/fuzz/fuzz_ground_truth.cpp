@@ -6,21 +6,17 @@
 
 namespace {
 
-bool same(const vpr::eval::GroundTruth& a, const vpr::eval::GroundTruth& b) {
-  if (a.queries() != b.queries()) return false;
-  for (const auto& q : a.queries())
-    if (a.labels(q) != b.labels(q)) return false;
-  return true;
-}
-
 vpr::eval::GroundTruth read(vpr::fuzz::Bytes data) {
   const vpr::fuzz::MemFile file(data);
   return vpr::eval::read_ground_truth_tsv(file.path());
 }
 
+void read_only(vpr::fuzz::Bytes data) { read(data); }
+
 }  // namespace
 
 VPR_FUZZ_TARGET(ground_truth) {
+  vpr::fuzz::check_refuses_long_line(data, &read_only, "ground_truth");
   const vpr::eval::GroundTruth gt = read(data);
   const std::string text = vpr::eval::ground_truth_tsv(gt);
   vpr::eval::GroundTruth back;
@@ -29,5 +25,5 @@ VPR_FUZZ_TARGET(ground_truth) {
   } catch (const vpr::Error& e) {
     vpr::fuzz::fail(std::string("target ground_truth: ground truth the reader accepted does not read back: ") + e.what());
   }
-  vpr::fuzz::check(same(gt, back), "target ground_truth: the round trip changed the ground truth");
+  vpr::fuzz::check(vpr::fuzz::same_ground_truth(gt, back), "target ground_truth: the round trip changed the ground truth");
 }

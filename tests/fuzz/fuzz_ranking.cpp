@@ -19,9 +19,12 @@ bool same(const vpr::eval::Ranking& a, const vpr::eval::Ranking& b) {
   return true;
 }
 
+void read_only(vpr::fuzz::Bytes data) { vpr::eval::parse_ranking(vpr::fuzz::as_text(data), "fuzz input"); }
+
 }  // namespace
 
 VPR_FUZZ_TARGET(ranking) {
+  vpr::fuzz::check_refuses_long_line(data, &read_only, "ranking");
   const vpr::eval::Ranking rk = vpr::eval::parse_ranking(vpr::fuzz::as_text(data), "fuzz input");
   std::string text = vpr::eval::ranking_preamble(rk.meta);
   for (const auto& q : rk.queries) text += vpr::eval::ranking_lines(q);

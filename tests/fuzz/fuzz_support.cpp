@@ -1,6 +1,9 @@
 // The fuzz targets' shared frame: registry, the error contract, in-memory inputs, round trips.
 #include "fuzz_target.hpp"
 
+#include <vpr/eval/ground_truth.hpp>
+#include <vpr/io/byte_io.hpp>
+
 #include <sys/mman.h>
 #include <unistd.h>
 
@@ -16,6 +19,27 @@
 #include <vpr/io/codecs.hpp>
 
 namespace vpr::fuzz {
+
+bool same_ground_truth(const eval::GroundTruth& a, const eval::GroundTruth& b) {
+  if (a.queries() != b.queries()) return false;
+  for (const auto& q : a.queries())
+    if (a.labels(q) != b.labels(q)) return false;
+  return true;
+}
+
+void check_refuses_long_line(Bytes data, void (*read)(Bytes), const char* target) {
+  std::vector<std::uint8_t> longer(data.begin(), data.end());
+  longer.push_back('\n');
+  longer.insert(longer.end(), io::kMaxLineBytes + 1, 'x');
+  longer.push_back('\n');
+  try {
+    read(longer);
+  } catch (const Error&) {
+    return;
+  }
+  fail(std::string("target ") + target + ": an input with a line past the 1 MiB limit was accepted");
+}
+
 
 std::vector<Target>& targets() {
   static std::vector<Target> all;

@@ -19,6 +19,10 @@
 #include <vpr/core/error.hpp>
 #include <vpr/io/descriptor_io.hpp>
 
+namespace vpr::eval {
+class GroundTruth;
+}
+
 namespace vpr::fuzz {
 
 using Bytes = std::span<const std::uint8_t>;
@@ -73,6 +77,14 @@ std::vector<std::uint8_t> encode_set(const DescriptorSet& set, io::Encoding enco
 // The round trips of a set a reader accepted: its stream bytes are a fixed point of decode(encode)
 // in every encoding, so no codec loses or changes anything it accepted.
 void check_set_round_trips(const DescriptorSet& set, const char* target);
+
+// Ground truths: the same queries in the same order with the same labels.
+bool same_ground_truth(const eval::GroundTruth& a, const eval::GroundTruth& b);
+
+// The line limit of the text readers (io::LineReader, 1 MiB): `data` followed by one line a byte
+// longer than the limit must be refused with a vpr::Error, whatever `data` holds (fuzz inputs are
+// at most 64 KiB, so the limit is otherwise never reached). `read` reads bytes as the target does.
+void check_refuses_long_line(Bytes data, void (*read)(Bytes), const char* target);
 
 }  // namespace vpr::fuzz
 

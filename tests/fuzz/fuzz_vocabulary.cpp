@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <sstream>
 
+#include <vpr/io/byte_io.hpp>
 #include <vpr/search/bow/vocabulary.hpp>
 #include <vpr/search/metric.hpp>
 
@@ -21,12 +22,19 @@ const vpr::Header& layout() {
   return h;
 }
 
+void read_only(vpr::fuzz::Bytes data) {
+  static const vpr::search::Metric metric(layout());
+  const vpr::fuzz::MemFile file(data);
+  vpr::search::bow::Vocabulary::load(file.path(), metric, layout().layout_string());
+}
+
 }  // namespace
 
 VPR_FUZZ_TARGET(vocabulary) {
   using vpr::search::bow::Vocabulary;
   static const vpr::search::Metric metric(layout());
   static const std::string layout_string = layout().layout_string();
+  vpr::fuzz::check_refuses_long_line(data, &read_only, "vocabulary");
   const vpr::fuzz::MemFile file(data);
   const Vocabulary v = Vocabulary::load(file.path(), metric, layout_string);
   try {

@@ -6,6 +6,8 @@ from these few valid inputs, written from the format specs:
   vocabulary    formats/vocabulary.md sec. 2 (binary) and sec. 3 (ORB-SLAM text), 256-bit ORB
   ranking       formats/ranking.md
   ground_truth  formats/ground-truth.md sec. 2
+  native_ground_truth  formats/ground-truth.md sec. 3 (the datasets' own files)
+  image_list    docs/vpr-extract.md (image lists) and formats/cues.md (cue tables)
   cue_spec      formats/cues.md sec. 2
   method_spec   lib/vpr/search/registry.cpp (docs/vpr-index.md)
 
@@ -66,6 +68,18 @@ def main():
 
     write("ground_truth", "labels.tsv", "# query\treference\tlabel\nq1\tr1\tgood\nq1\tr2\tok\nq1\tr3\tjunk\nq2\tr1\nq3\n")
     write("ground_truth", "crlf.tsv", "a\tb\tgood\r\nc\r\n\r\n# end\r\n")
+
+    # native_ground_truth: the first byte picks the form (0 pairs, 1 groups, 2 holidays, 3 zubud, 4 kitti-poses).
+    write("native_ground_truth", "pairs.txt", "\x00# query relevant...\nq0 r0 r1\nq1\n\nq2 r2\n")
+    write("native_ground_truth", "groups.txt", "\x01a.jpg 0\nb.jpg 0\nc.jpg 1\n")
+    write("native_ground_truth", "holidays.dat", "\x02100000.jpg 0 100001.jpg 1 100002.jpg\n100100.jpg 0 100101.jpg\n")
+    write("native_ground_truth", "zubud.txt", "\x03Query Object\nqimg0001.JPG object0001\nqimg0002.JPG object0002.view03.png\n")
+    pose = lambda x: "1 0 0 %g 0 1 0 0 0 0 1 0" % x
+    write("native_ground_truth", "kitti.txt", "\x04" + "".join(pose(x) + "\n" for x in [0, 1, 2, 30, 0.5, 1.5]))
+    # image_list: the first byte picks the reader (even: image list, odd: cue table with column v).
+    write("image_list", "list.txt", "\x00# images\nquery/0000000.jpg\n  /abs/b.png  \n\ncaf\u00e9.jpg # comment\n")
+    write("image_list", "table.tsv", "\x01image\tv\tw\na.jpg\t1.5\tx\nb.jpg\t-2e3\ty\n")
+    write("image_list", "table.csv", "\x01# image,v\r\n\"a,b.jpg\",1\r\nc.jpg, 2 \r\n")
 
     for i, spec in enumerate(["kc:9x9", "kc:3x3,name=coarse,weight=8", "kc:9x9,weight=16,mode=weighted",
                               "label:12,map=labels/{dir}/{stem}.png",
