@@ -33,15 +33,5 @@ void read_only(vpr::fuzz::Bytes data) { read(data); }
 
 VPR_FUZZ_TARGET(native_ground_truth) {
   vpr::fuzz::check_refuses_long_line(data, &read_only, "native_ground_truth");
-  const vpr::eval::GroundTruth gt = read(data);
-  const std::string text = vpr::eval::ground_truth_tsv(gt);
-  vpr::eval::GroundTruth back;
-  try {
-    const vpr::fuzz::MemFile file({reinterpret_cast<const std::uint8_t*>(text.data()), text.size()});
-    back = vpr::eval::read_ground_truth_tsv(file.path());
-  } catch (const vpr::Error& e) {
-    vpr::fuzz::fail(std::string("target native_ground_truth: ground truth a native reader accepted does not read back: ") +
-                    e.what());
-  }
-  vpr::fuzz::check(vpr::fuzz::same_ground_truth(gt, back), "target native_ground_truth: the TSV round trip changed the ground truth");
+  vpr::fuzz::check_ground_truth_round_trip(read(data), "native_ground_truth");
 }

@@ -20,11 +20,19 @@
 
 namespace vpr::fuzz {
 
-bool same_ground_truth(const eval::GroundTruth& a, const eval::GroundTruth& b) {
-  if (a.queries() != b.queries()) return false;
-  for (const auto& q : a.queries())
-    if (a.labels(q) != b.labels(q)) return false;
-  return true;
+void check_ground_truth_round_trip(const eval::GroundTruth& gt, const char* target) {
+  const std::string text = eval::ground_truth_tsv(gt);
+  eval::GroundTruth back;
+  try {
+    const MemFile file({reinterpret_cast<const std::uint8_t*>(text.data()), text.size()});
+    back = eval::read_ground_truth_tsv(file.path());
+  } catch (const Error& e) {
+    fail(std::string("target ") + target + ": ground truth the reader accepted does not read back: " + e.what());
+  }
+  bool same = gt.queries() == back.queries();
+  for (const auto& q : gt.queries())
+    if (same && gt.labels(q) != back.labels(q)) same = false;
+  check(same, std::string("target ") + target + ": the TSV round trip changed the ground truth");
 }
 
 void check_refuses_long_line(Bytes data, void (*read)(Bytes), const char* target) {

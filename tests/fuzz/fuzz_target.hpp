@@ -78,8 +78,9 @@ std::vector<std::uint8_t> encode_set(const DescriptorSet& set, io::Encoding enco
 // in every encoding, so no codec loses or changes anything it accepted.
 void check_set_round_trips(const DescriptorSet& set, const char* target);
 
-// Ground truths: the same queries in the same order with the same labels.
-bool same_ground_truth(const eval::GroundTruth& a, const eval::GroundTruth& b);
+// A ground truth a reader accepted, written as the TSV (eval::ground_truth_tsv), must read back to
+// the same queries in the same order with the same labels.
+void check_ground_truth_round_trip(const eval::GroundTruth& gt, const char* target);
 
 // The line limit of the text readers (io::LineReader, 1 MiB): `data` followed by one line a byte
 // longer than the limit must be refused with a vpr::Error, whatever `data` holds (fuzz inputs are
