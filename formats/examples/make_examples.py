@@ -201,7 +201,7 @@ def main():
     bad("truncated-record.vprs", good[:len(good) // 2], "truncated", "truncated")
     bad("no-end-record.vprs", good[:-24], "truncated", "without the end record")
     bad("bad-magic.vprs", b"\x89VPRDX\r\n" + good[8:], "format", "not a descriptor set")
-    bad("newer-major.vprs", stream(orb, orb_imgs, version=(2, 0)), "version", "2.0 is newer than this program reads (1.0)")
+    bad("newer-major.vprs", stream(orb, orb_imgs, version=(2, 0)), "version", "2.0 is newer than this program reads (1.1)")
     bad("bad-checksum.vprs", stream(orb, orb_imgs, crc_fix=False), "format", "checksum mismatch")
     bad("wrong-count.vprs", stream(orb, orb_imgs, end_count=7), "format", "end record counts 7 records")
     bad("trailing-data.vprs", good + b"\0", "format", "unexpected data after the end record")

@@ -91,7 +91,7 @@ case_pipe() {
   corridor_set 4 >/dev/null || fail "extract"
   (cd "$WORK/ds" && vpr-extract -q --list list4.txt | vpr-augment -q --cue kc:9x9,weight=16 - | vpr-inspect --check -) \
     >"$WORK/res" || fail "pipe"
-  grep -q "stdin: ok: 4 images, [0-9]* descriptors of 512 bits (stream 1.0)" "$WORK/res" || fail "got: $(cat "$WORK/res")"
+  grep -q "stdin: ok: 4 images, [0-9]* descriptors of 512 bits (stream 1.1)" "$WORK/res" || fail "got: $(cat "$WORK/res")"
   # The default input is stdin too, and HDF5 arrives through it as well.
   vpr-inspect -q -o "$WORK/q4.h5" "$WORK/q4.vprs" || fail "to h5"
   vpr-augment -q --cue kc:5x3 --mode weighted <"$WORK/q4.h5" | vpr-inspect --summary --json - >"$WORK/s.json" || fail "h5 pipe"

@@ -108,7 +108,7 @@ PY
 
 case_pipe_to_inspect() {
   vpr-extract "$UKB/ukbench00000.jpg" "$UKB/ukbench00001.jpg" | vpr-inspect --check - >"$WORK/res" || fail "pipe"
-  grep -q "stdin: ok: 2 images, 2000 descriptors of 256 bits (stream 1.0)" "$WORK/res" || fail "got: $(cat "$WORK/res")"
+  grep -q "stdin: ok: 2 images, 2000 descriptors of 256 bits (stream 1.1)" "$WORK/res" || fail "got: $(cat "$WORK/res")"
 }
 
 case_deterministic_any_threads() {

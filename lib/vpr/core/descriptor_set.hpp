@@ -20,7 +20,7 @@ struct FormatVersion {
   std::string str() const { return std::to_string(major) + "." + std::to_string(minor); }
   friend bool operator==(const FormatVersion&, const FormatVersion&) = default;
 };
-inline constexpr FormatVersion kDescriptorSetVersion{1, 0};
+inline constexpr FormatVersion kDescriptorSetVersion{1, 1};
 
 // Throws VersionError if a file of version `found` cannot be read by this build (newer major).
 // `what` names the file. Older versions and newer minors of the same major are accepted.

@@ -96,7 +96,7 @@ TEST_CASE("format versions", "[model]") {
   CHECK_NOTHROW(check_readable_version({1, 0}, "f"));
   CHECK_NOTHROW(check_readable_version({1, 7}, "f"));
   CHECK_THROWS_AS(check_readable_version({2, 0}, "f"), VersionError);
-  CHECK_THROWS_WITH(check_readable_version({2, 1}, "db"), Catch::Contains("2.1") && Catch::Contains("1.0"));
+  CHECK_THROWS_WITH(check_readable_version({2, 1}, "db"), Catch::Contains("2.1") && Catch::Contains("1.1"));
   CHECK_THROWS_AS(check_readable_version({0, 9}, "f"), VersionError);
 }
 

@@ -984,7 +984,7 @@ TEST_CASE("hdf5: rejects bad root attributes", "[hdf5]") {
   SECTION("a newer major version") {
     put_number_attribute<std::uint16_t>(path, "version_major", H5T_STD_U16LE, H5T_NATIVE_UINT16, 2);
     CHECK_THROWS_AS(vpr::io::detail::make_hdf5_reader_file(path, path), vpr::VersionError);
-    CHECK_THROWS_WITH(vpr::io::read_set(path), Contains(path) && Contains("2.0") && Contains("1.0"));
+    CHECK_THROWS_WITH(vpr::io::read_set(path), Contains(path) && Contains("version 2.1") && Contains("reads (1.1)"));
   }
   SECTION("a newer major version is refused before anything else is checked") {
     put_number_attribute<std::uint16_t>(path, "version_major", H5T_STD_U16LE, H5T_NATIVE_UINT16, 3);

@@ -94,7 +94,7 @@ TEST_CASE("corrupt streams are rejected with a clear error", "[stream]") {
     b[8] = 2;
     test::write_file(bad, b);
     CHECK_THROWS_AS(io::read_set(bad), VersionError);
-    CHECK_THROWS_WITH(io::read_set(bad), Catch::Contains("2.0") && Catch::Contains("1.0"));
+    CHECK_THROWS_WITH(io::read_set(bad), Catch::Contains("version 2.1") && Catch::Contains("reads (1.1)"));
   }
   SECTION("a flipped descriptor byte fails the checksum") {
     std::string b = good;
@@ -145,20 +145,20 @@ TEST_CASE("records with unknown tags of a newer minor version are skipped", "[st
   std::uint32_t header_len = 0;
   std::memcpy(&header_len, b.data() + 12, 4);
   const std::size_t first_record = 16 + header_len;
-  // A future record "NEW?" with 5 payload bytes before the first image, in a file of minor version 1.
+  // A future record "NEW?" with 5 payload bytes before the first image, in a file of minor version 2.
   std::string extra = "NEW?" + std::string(8, '\0') + "abcde";
   put_u64(extra, 4, 5);
   b.insert(first_record, extra);
-  b[10] = 1;
+  b[10] = 2;
   const std::size_t end_at = b.size() - 24;  // the end record: tag, length, count, CRC
   const auto crc = static_cast<std::uint32_t>(::crc32(0, reinterpret_cast<const Bytef*>(b.data()), static_cast<uInt>(end_at)));
   std::memcpy(b.data() + b.size() - 4, &crc, 4);
   const std::string future = dir.file("future.vprs");
   test::write_file(future, b);
-  CHECK(io::open_reader(future)->version() == FormatVersion{1, 1});
+  CHECK(io::open_reader(future)->version() == FormatVersion{1, 2});
   CHECK(io::read_set(future) == set);
 
-  b[10] = 0;  // the same bytes claiming minor 0: the tag is unknown to its own version
+  b[10] = 1;  // the same bytes claiming minor 1 (this reader's): the tag is unknown to its own version
   test::write_file(future, b);
   CHECK_THROWS_WITH(io::read_set(future), Catch::Contains("unknown record tag 'NEW?'"));
 }
