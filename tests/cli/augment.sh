@@ -91,7 +91,7 @@ case_pipe() {
   corridor_set 4 >/dev/null || fail "extract"
   (cd "$WORK/ds" && vpr-extract -q --list list4.txt | vpr-augment -q --cue kc:9x9,weight=16 - | vpr-inspect --check -) \
     >"$WORK/res" || fail "pipe"
-  grep -q "stdin: ok: 4 images, [0-9]* descriptors of 512 bits (stream 1.0)" "$WORK/res" || fail "got: $(cat "$WORK/res")"
+  grep -q "stdin: ok: 4 images, [0-9]* descriptors of 512 bits (stream 1.1)" "$WORK/res" || fail "got: $(cat "$WORK/res")"
   # The default input is stdin too, and HDF5 arrives through it as well.
   vpr-inspect -q -o "$WORK/q4.h5" "$WORK/q4.vprs" || fail "to h5"
   vpr-augment -q --cue kc:5x3 --mode weighted <"$WORK/q4.h5" | vpr-inspect --summary --json - >"$WORK/s.json" || fail "h5 pipe"
@@ -128,7 +128,7 @@ case_cue_already_there() {
   vpr-augment -q --cue kc:9x9 --weight 4 "$set" -o "$WORK/kc.vprs" || fail "first"
   run vpr-augment --cue kc:5x5 "$WORK/kc.vprs" -o "$WORK/x.vprs"
   expect_status 1
-  expect_err_contains "cue 'kc' is already in the set (kc:9x9,weight=4, 16 bits, weight 4, append)"
+  expect_err_contains "vpr-augment: error: $WORK/kc.vprs: cue 'kc' is already in the set (kc:9x9,weight=4, 16 bits, weight 4, append)"
   [ ! -e "$WORK/x.vprs" ] || fail "output written"
   # Under another name it adds to the layout, after the existing bits.
   run vpr-augment --cue kc:5x5,name=kc5 --weight 2 "$WORK/kc.vprs" -o "$WORK/x.vprs"

@@ -1,6 +1,9 @@
 // The fuzz targets' shared frame: registry, the error contract, in-memory inputs, round trips.
 #include "fuzz_target.hpp"
 
+#include <vpr/eval/ground_truth.hpp>
+#include <vpr/io/byte_io.hpp>
+
 #include <sys/mman.h>
 #include <unistd.h>
 
@@ -16,6 +19,35 @@
 #include <vpr/io/codecs.hpp>
 
 namespace vpr::fuzz {
+
+void check_ground_truth_round_trip(const eval::GroundTruth& gt, const char* target) {
+  const std::string text = eval::ground_truth_tsv(gt);
+  eval::GroundTruth back;
+  try {
+    const MemFile file({reinterpret_cast<const std::uint8_t*>(text.data()), text.size()});
+    back = eval::read_ground_truth_tsv(file.path());
+  } catch (const Error& e) {
+    fail(std::string("target ") + target + ": ground truth the reader accepted does not read back: " + e.what());
+  }
+  bool same = gt.queries() == back.queries();
+  for (const auto& q : gt.queries())
+    if (same && gt.labels(q) != back.labels(q)) same = false;
+  check(same, std::string("target ") + target + ": the TSV round trip changed the ground truth");
+}
+
+void check_refuses_long_line(Bytes data, void (*read)(Bytes), const char* target) {
+  std::vector<std::uint8_t> longer(data.begin(), data.end());
+  longer.push_back('\n');
+  longer.insert(longer.end(), io::kMaxLineBytes + 1, 'x');
+  longer.push_back('\n');
+  try {
+    read(longer);
+  } catch (const Error&) {
+    return;
+  }
+  fail(std::string("target ") + target + ": an input with a line past the 1 MiB limit was accepted");
+}
+
 
 std::vector<Target>& targets() {
   static std::vector<Target> all;

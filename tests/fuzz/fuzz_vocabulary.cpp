@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <sstream>
 
+#include <vpr/io/byte_io.hpp>
 #include <vpr/search/bow/vocabulary.hpp>
 #include <vpr/search/metric.hpp>
 
@@ -21,12 +22,19 @@ const vpr::Header& layout() {
   return h;
 }
 
+void read_only(vpr::fuzz::Bytes data) {
+  static const vpr::search::Metric metric(layout());
+  const vpr::fuzz::MemFile file(data);
+  vpr::search::bow::Vocabulary::load(file.path(), metric, layout().layout_string());
+}
+
 }  // namespace
 
 VPR_FUZZ_TARGET(vocabulary) {
   using vpr::search::bow::Vocabulary;
   static const vpr::search::Metric metric(layout());
   static const std::string layout_string = layout().layout_string();
+  vpr::fuzz::check_refuses_long_line(data, &read_only, "vocabulary");
   const vpr::fuzz::MemFile file(data);
   const Vocabulary v = Vocabulary::load(file.path(), metric, layout_string);
   try {
@@ -37,8 +45,8 @@ VPR_FUZZ_TARGET(vocabulary) {
     vpr::fuzz::check(binary == v, "target vocabulary: the binary round trip changed the vocabulary");
     std::ostringstream text;
     v.write_text(text, metric);
-    std::istringstream in(text.str());
-    const Vocabulary back = Vocabulary::read_text(in, "text round trip", metric, layout_string);
+    vpr::io::ByteSource in(vpr::io::ByteSource::InMemory{}, text.str(), "text round trip");
+    const Vocabulary back = Vocabulary::read_text(in, metric, layout_string);
     vpr::fuzz::check(back == v, "target vocabulary: the text round trip changed the vocabulary");
   } catch (const vpr::Error& e) {
     vpr::fuzz::fail(std::string("target vocabulary: a vocabulary the reader accepted does not round-trip: ") + e.what());

@@ -120,8 +120,7 @@ int RunSegment(int argc, char** argv) {
   tool.add_max_pixels_option(o.limits.max_pixels);
 
   return tool.run(argc, argv, [&] {
-    std::vector<features::ImageEntry> entries;
-    for (const auto& image : o.images) entries.push_back({image, image});
+    std::vector<features::ImageEntry> entries = features::image_arguments(o.images);
     for (const auto& list : o.lists) {
       if (list != "-" && !fs::exists(list)) throw UsageError(list + ": no such image list");
       auto listed = features::read_image_list(list);

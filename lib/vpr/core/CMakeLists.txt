@@ -5,6 +5,7 @@ vpr_add_library(core
     bits.cpp
     descriptor_set.cpp
     json_fields.cpp
+    name.cpp
     params.cpp
     summary.cpp
     hamming.cpp

@@ -21,7 +21,7 @@ struct FormatVersion {
   std::string str() const { return std::to_string(major) + "." + std::to_string(minor); }
   friend bool operator==(const FormatVersion&, const FormatVersion&) = default;
 };
-inline constexpr FormatVersion kDescriptorSetVersion{1, 0};
+inline constexpr FormatVersion kDescriptorSetVersion{1, 1};
 // "MAJOR.MINOR" (decimal, parse_number's rules for each part) as a version, or nothing.
 std::optional<FormatVersion> parse_format_version(std::string_view text);
 

@@ -2,10 +2,13 @@
 #include <charconv>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 #include <nlohmann/json.hpp>
 
 #include <vpr/core/error.hpp>
+#include <vpr/core/name.hpp>
+#include <vpr/core/number.hpp>
 #include <vpr/io/codecs.hpp>
 
 namespace vpr::io::detail {
@@ -141,6 +144,8 @@ class TextWriter final : public DescriptorWriter {
   std::uint64_t count_ = 0;
 };
 
+constexpr std::size_t kMaxTextRecordBytes = std::size_t{8} << 20;
+
 class TextReader final : public DescriptorReader {
  public:
   explicit TextReader(std::unique_ptr<ByteSource> source) : DescriptorReader(source->name()), src_(std::move(source)) {
@@ -194,15 +199,15 @@ class TextReader final : public DescriptorReader {
  private:
   static FormatVersion parse_version(const std::string& s, const std::string& what) {
     const auto v = parse_format_version(s);
-    if (!v) throw FormatError(what + ": version '" + s + "' is not MAJOR.MINOR");
+    if (!v) throw FormatError(what + ": version '" + printable(s) + "' is not MAJOR.MINOR");
     return *v;
   }
 
   // Next non-blank line parsed as JSON; false at end of input.
   bool next_line(json& out) {
     std::string line;
-    while (src_->read_line(line)) {
-      ++line_no_;
+    while (lines_.next(line)) {
+      line_no_ = lines_.line_number();
       if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
       try {
         out = json::parse(line);
@@ -265,6 +270,9 @@ class TextReader final : public DescriptorReader {
   }
 
   std::unique_ptr<ByteSource> src_;
+  // A record line holds every keypoint of one image: longer lines than other text formats, still
+  // bounded (formats/descriptor-set-text.md).
+  LineReader lines_{*src_, kMaxTextRecordBytes};
   Header header_;
   FormatVersion version_;
   std::uint64_t count_ = 0;

@@ -4,6 +4,7 @@
 #include <chrono>
 
 #include <vpr/core/error.hpp>
+#include <vpr/core/name.hpp>
 #include <vpr/core/parallel.hpp>
 
 namespace vpr::search {
@@ -14,15 +15,19 @@ double since(std::chrono::steady_clock::time_point t) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
 }
 
-// Reads every `every`-th record, works on `across` at a time, answers in input order.
+// Reads every `every`-th record, works on `across` at a time, answers in input order. Every record's
+// name must be new in the input: a name twice would rank an image twice (formats/descriptor-set.md
+// sec. 2).
 std::uint64_t run(io::DescriptorReader& reader, unsigned across, std::size_t every,
                   const std::function<void(Answer&)>& work, const AnswerFn& answer) {
   std::size_t position = 0;
+  UniqueNames names;
   std::uint64_t queries = 0;
   parallel_ordered_stream<Answer>(
       across,
       [&](Answer& a) {
         while (reader.next(a.query)) {
+          names.add(a.query.name, reader.name() + ": record " + std::to_string(position));
           a.position = position++;
           if (a.position % every == 0) return true;
         }
