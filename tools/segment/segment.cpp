@@ -10,6 +10,7 @@
 #include <vpr/cli/tool.hpp>
 #include <vpr/core/error.hpp>
 #include <vpr/core/number.hpp>
+#include <vpr/core/params.hpp>
 #include <vpr/core/parallel.hpp>
 #include <vpr/features/image.hpp>
 #include <vpr/io/byte_io.hpp>
@@ -43,22 +44,13 @@ struct Made {
   std::optional<std::string> skipped;
 };
 
-double parse_number(const std::string& text, const std::string& what) {
+// A number of --mean or --input-size (vpr::parse_number), or a usage error naming the option.
+double option_number(const std::string& text, const std::string& what) {
   const auto v = vpr::parse_number<double>(text);
-  if (!v) throw UsageError(what + ": '" + text + "' is not a number");
+  if (!v) throw UsageError(what + ": '" + text + "' " + number_problem<double>(text));
   return *v;
 }
 
-std::vector<std::string> split(const std::string& s, char sep) {
-  std::vector<std::string> out;
-  std::size_t at = 0;
-  for (;;) {
-    const auto next = s.find(sep, at);
-    out.push_back(s.substr(at, next == std::string::npos ? std::string::npos : next - at));
-    if (next == std::string::npos) return out;
-    at = next + 1;
-  }
-}
 
 // The labeller the options ask for: the ONNX network of --model, else the built-in one.
 std::unique_ptr<segment::Labeller> make_labeller(const SegmentCli& o, const CLI::App& app) {
@@ -77,11 +69,11 @@ std::unique_ptr<segment::Labeller> make_labeller(const SegmentCli& o, const CLI:
   d.swap_rb = o.swap_rb;
   const auto m = split(o.mean, ',');
   if (m.size() != 3) throw UsageError("--mean '" + o.mean + "': expected R,G,B");
-  for (std::size_t k = 0; k < 3; ++k) d.mean[k] = parse_number(m[k], "--mean");
+  for (std::size_t k = 0; k < 3; ++k) d.mean[k] = option_number(m[k], "--mean");
   if (!o.input_size.empty()) {
     const auto wh = split(o.input_size, 'x');
     if (wh.size() != 2) throw UsageError("--input-size '" + o.input_size + "': expected WxH, e.g. 480x360");
-    const double w = parse_number(wh[0], "--input-size"), h = parse_number(wh[1], "--input-size");
+    const double w = option_number(wh[0], "--input-size"), h = option_number(wh[1], "--input-size");
     if (w < 1 || h < 1 || w > 65536 || h > 65536 || w != std::floor(w) || h != std::floor(h))
       throw UsageError("--input-size '" + o.input_size + "': width and height must be whole numbers 1..65536");
     d.input_width = static_cast<int>(w);
