@@ -112,7 +112,8 @@ int main(int argc, char** argv) {
     for (std::size_t i = 0; i < images.size(); ++i) records[i] = extractor.extract(images[i]);
   });
   const double t_extract_decode = best_of(runs, [&] {
-    for (std::size_t i = 0; i < images.size(); ++i) records[i] = extractor.extract(vpr::features::load_gray(entries[i].path));
+    for (std::size_t i = 0; i < images.size(); ++i)
+      records[i] = extractor.extract(vpr::features::load_gray(entries[i].path));
   });
   std::uint64_t descriptors = 0;
   for (std::size_t i = 0; i < records.size(); ++i) {
@@ -121,23 +122,25 @@ int main(int argc, char** argv) {
     descriptors += records[i].size();
   }
   const double n_images = static_cast<double>(images.size()), n_desc = static_cast<double>(descriptors);
-  std::printf("bench_augment: %zu corridor images (%dx%d), %llu ORB-256 descriptors, best of %d runs\n\n", images.size(),
-              images[0].cols, images[0].rows, static_cast<unsigned long long>(descriptors), runs);
+  std::printf("bench_augment: %zu corridor images (%dx%d), %llu ORB-256 descriptors, best of %d runs\n\n",
+              images.size(), images[0].cols, images[0].rows, static_cast<unsigned long long>(descriptors), runs);
   std::printf("| step | descriptors/s | us/image | ratio to extraction |\n|---|---|---|---|\n");
   std::printf("| extraction (Extractor::extract on decoded images, 1 thread): the peer | %.3g | %.1f | 1 |\n",
               n_desc / t_extract, 1e6 * t_extract / n_images);
-  std::printf("| extraction with JPEG decoding (load_gray + extract) | %.3g | %.1f | %.2f |\n", n_desc / t_extract_decode,
-              1e6 * t_extract_decode / n_images, t_extract_decode / t_extract);
+  std::printf("| extraction with JPEG decoding (load_gray + extract) | %.3g | %.1f | %.2f |\n",
+              n_desc / t_extract_decode, 1e6 * t_extract_decode / n_images, t_extract_decode / t_extract);
 
   // Inputs for label/depth cues: label maps on disk (class = column / 20) and value channels.
   Temp temp;
   cv::Mat labels(images[0].rows, images[0].cols, CV_8UC1);
   for (int y = 0; y < labels.rows; ++y)
-    for (int x = 0; x < labels.cols; ++x) labels.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(x * 12 / labels.cols);
+    for (int x = 0; x < labels.cols; ++x)
+      labels.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(x * 12 / labels.cols);
   for (const auto& e : entries) {
     const fs::path p = temp.path / e.name;
     fs::create_directories(p.parent_path());
-    if (!cv::imwrite((p.parent_path() / (p.stem().string() + ".png")).string(), labels)) fail("cannot write label maps");
+    if (!cv::imwrite((p.parent_path() / (p.stem().string() + ".png")).string(), labels))
+      fail("cannot write label maps");
   }
   vpr::Header with_values = extractor.header();
   with_values.cue_values = {"label", "depth"};
@@ -162,10 +165,15 @@ int main(int argc, char** argv) {
       {"kc:9x9 lambda 1, append", {"kc:9x9,weight=1"}, vpr::cues::Mode::append, false},
       {"kc:9x9 lambda 16, append (the paper)", {"kc:9x9,weight=16"}, vpr::cues::Mode::append, false},
       {"kc:9x9 lambda 16, weighted", {"kc:9x9,weight=16"}, vpr::cues::Mode::weighted, false},
-      {"label:12 lambda 16 from PNG label maps (decoding included)", {map + ",weight=16"}, vpr::cues::Mode::append, false},
+      {"label:12 lambda 16 from PNG label maps (decoding included)",
+       {map + ",weight=16"},
+       vpr::cues::Mode::append,
+       false},
       {"label:12 lambda 16 from a value channel", {"label:12,weight=16"}, vpr::cues::Mode::append, true},
       {"kc:9x9 + label:12 + depth:8, lambda 16, from channels",
-       {"kc:9x9,weight=16", "label:12,weight=16", "depth:8,min=0.5,max=20,weight=16"}, vpr::cues::Mode::append, true},
+       {"kc:9x9,weight=16", "label:12,weight=16", "depth:8,min=0.5,max=20,weight=16"},
+       vpr::cues::Mode::append,
+       true},
   };
   double worst_embedding = 0, label_maps = 0;
   for (const auto& c : configs) {
@@ -251,8 +259,9 @@ int main(int argc, char** argv) {
     std::printf("| augment_stream kc:9x9 lambda 16, -t %u (wall) | %.3g | %.1f | %.4f |\n", threads, n_desc / t,
                 1e6 * t / n_images, t / t_extract);
   }
-  std::printf("\nembedding (apply, no map decoding): at most %.4f of the extraction time (%s); with label maps "
-              "%.4f, most of it OpenCV's PNG decoding\n",
-              worst_embedding, worst_embedding < 0.05 ? "negligible" : "NOT negligible: more than 5%", label_maps);
+  std::printf(
+      "\nembedding (apply, no map decoding): at most %.4f of the extraction time (%s); with label maps "
+      "%.4f, most of it OpenCV's PNG decoding\n",
+      worst_embedding, worst_embedding < 0.05 ? "negligible" : "NOT negligible: more than 5%", label_maps);
   return 0;
 }

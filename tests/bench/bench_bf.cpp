@@ -34,8 +34,8 @@ using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
 
 struct Run {
-  double ms_per_frame = 0;    // all frames
-  double ms_sampled = 0;      // mean over the sampled frames only
+  double ms_per_frame = 0;                                  // all frames
+  double ms_sampled = 0;                                    // mean over the sampled frames only
   std::vector<std::vector<vpr::search::Hit>> sampled_hits;  // per sampled frame
   std::uint64_t bytes = 0, descriptors = 0;
 };
@@ -92,7 +92,8 @@ double opencv_sampled(const vpr::bench::Sequence& seq, std::size_t sample, std::
       for (const auto& m : matches)
         if (m.distance <= static_cast<float>(threshold)) ++count;
       if (count > 0)
-        hits.push_back({static_cast<std::uint32_t>(p), static_cast<double>(count) / static_cast<double>(mats[k].rows), count});
+        hits.push_back(
+            {static_cast<std::uint32_t>(p), static_cast<double>(count) / static_cast<double>(mats[k].rows), count});
     }
     total += ms_since(t0);
     ++n;
@@ -144,17 +145,22 @@ int main(int argc, char** argv) {
         if (r == 0 || run.ms_per_frame < best.ms_per_frame) best = std::move(run);
       }
       if (best.sampled_hits != cv_hits) {
-        std::printf("MISMATCH: bf (%s, %u threads) and OpenCV disagree on the matches of a sampled frame\n", k->name, threads);
+        std::printf("MISMATCH: bf (%s, %u threads) and OpenCV disagree on the matches of a sampled frame\n", k->name,
+                    threads);
         status = 1;
       }
       const std::string label = std::string("bf ") + k->name + ", " + std::to_string(threads) + " thr";
-      std::printf("%-34s %12.2f %14.2f %10.1f\n", label.c_str(), best.ms_per_frame, best.ms_sampled, cv_ms / best.ms_sampled);
+      std::printf("%-34s %12.2f %14.2f %10.1f\n", label.c_str(), best.ms_per_frame, best.ms_sampled,
+                  cv_ms / best.ms_sampled);
       if (threads == 1 && std::string(k->name) == before)
-        std::printf("  bytes per stored descriptor: %.1f\n", static_cast<double>(best.bytes) / static_cast<double>(best.descriptors));
+        std::printf("  bytes per stored descriptor: %.1f\n",
+                    static_cast<double>(best.bytes) / static_cast<double>(best.descriptors));
     }
   }
   vpr::hamming::select(before);
-  std::printf("\ntargets (docs/performance.md): bf <= 25 ms/frame on 1 thread and <= 15 on 2 (AVX-512), >= 8x OpenCV with avx2\n");
+  std::printf(
+      "\ntargets (docs/performance.md): bf <= 25 ms/frame on 1 thread and <= 15 on 2 (AVX-512), >= 8x OpenCV with "
+      "avx2\n");
   if (status == 0) std::printf("match counts per image identical to OpenCV on every sampled frame\n");
   return status;
 }

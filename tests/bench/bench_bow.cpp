@@ -10,12 +10,12 @@
 //     pair, bench_data.hpp `source`) whose best hit is such a frame.
 // Against DBoW2 measured on this machine kind: 3.4 ms per frame, 43 s training. Targets: <= 1.5 ms
 // per frame, training <= 10 s on two threads.
+#include <unistd.h>
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <random>
-#include <unistd.h>
 #include <string>
 #include <vector>
 
@@ -42,7 +42,8 @@ struct Result {
   std::string stats;
 };
 
-Result run(const vpr::bench::Sequence& seq, const std::string& spec, const std::string& score, std::uint32_t threshold) {
+Result run(const vpr::bench::Sequence& seq, const std::string& spec, const std::string& score,
+           std::uint32_t threshold) {
   auto index = vpr::search::create_index(spec, seq.header);
   vpr::search::QueryOptions o;
   o.score = score;
@@ -131,8 +132,9 @@ int main(int argc, char** argv) {
   const std::uint32_t threshold = vpr::search::threshold_from_ratio(0.1, seq.header.augmented_bits());
   const vpr::search::Metric metric(seq.header);
   const std::string layout = seq.header.layout_string();
-  std::printf("bench_bow: %zu frames x 1000 %s-%u descriptors, kernel %s, association threshold %u\n\n", seq.images.size(),
-              seq.header.descriptor.c_str(), seq.header.descriptor_bits, vpr::hamming::active().name, threshold);
+  std::printf("bench_bow: %zu frames x 1000 %s-%u descriptors, kernel %s, association threshold %u\n\n",
+              seq.images.size(), seq.header.descriptor.c_str(), seq.header.descriptor_bits, vpr::hamming::active().name,
+              threshold);
 
   // Vocabulary training on every descriptor.
   vpr::BitMatrix rows(metric.row_words() * 64);
@@ -152,9 +154,10 @@ int main(int argc, char** argv) {
     std::printf("training k=10 L=6 on %zu descriptors, %u thread%s: %.2f s (%zu nodes, %zu words)\n", rows.rows(), t,
                 t == 1 ? "" : "s", train_s[t - 1], voc[t - 1].nodes(), voc[t - 1].words());
   }
-  std::printf("  identical trees for 1 and 2 threads: %s; vs DBoW2's %.0f s: %.1fx faster on 2 threads; target <= %.0f s: %s\n",
-              voc[0] == voc[1] ? "yes" : "NO", kPeerTrainS, kPeerTrainS / train_s[1], kTargetTrainS,
-              train_s[1] <= kTargetTrainS ? "met" : "NOT met");
+  std::printf(
+      "  identical trees for 1 and 2 threads: %s; vs DBoW2's %.0f s: %.1fx faster on 2 threads; target <= %.0f s: %s\n",
+      voc[0] == voc[1] ? "yes" : "NO", kPeerTrainS, kPeerTrainS / train_s[1], kTargetTrainS,
+      train_s[1] <= kTargetTrainS ? "met" : "NOT met");
   const std::string path = "/tmp/bench_bow." + std::to_string(::getpid()) + ".voc";
   voc[1].save(path);
   double t0 = now();
@@ -175,12 +178,13 @@ int main(int argc, char** argv) {
            {file_spec, "vocabulary"}, {file_spec, "associations"}, {"bow", "vocabulary"}}) {
     const Result r = run(seq, spec, score, threshold);
     const double ms = r.query_ms + r.add_ms + r.train_ms;
-    std::printf("%-40s %-13s %9.3f %8.3f %8.3f %8.3f %5zu of %zu (%.3f)\n", spec == file_spec ? "bow:vocabulary=<trained above>" : spec.c_str(),
-                score.c_str(), ms, r.query_ms, r.add_ms, r.train_ms, r.found, r.easy,
+    std::printf("%-40s %-13s %9.3f %8.3f %8.3f %8.3f %5zu of %zu (%.3f)\n",
+                spec == file_spec ? "bow:vocabulary=<trained above>" : spec.c_str(), score.c_str(), ms, r.query_ms,
+                r.add_ms, r.train_ms, r.found, r.easy,
                 static_cast<double>(r.found) / static_cast<double>(std::max<std::size_t>(1, r.easy)));
     if (spec == file_spec && score == "vocabulary") {
-      std::printf("  vs DBoW2's %.1f ms/frame: %.2fx faster; target <= %.1f ms: %s\n", kPeerMsPerFrame, kPeerMsPerFrame / ms,
-                  kTargetMs, ms <= kTargetMs ? "met" : "NOT met");
+      std::printf("  vs DBoW2's %.1f ms/frame: %.2fx faster; target <= %.1f ms: %s\n", kPeerMsPerFrame,
+                  kPeerMsPerFrame / ms, kTargetMs, ms <= kTargetMs ? "met" : "NOT met");
       met = met && ms <= kTargetMs;
     }
     std::printf("  %s\n", r.stats.c_str());

@@ -39,7 +39,8 @@ std::vector<std::string> real_image_paths() {
     if (e.path().extension() == ".jpg") ukbench.push_back(e.path().string());
   std::sort(ukbench.begin(), ukbench.end());
   paths.insert(paths.end(), ukbench.begin(), ukbench.end());
-  for (const char* name : {"graf1.png", "graf3.png"}) paths.push_back((data / "opencv_graf_homography" / name).string());
+  for (const char* name : {"graf1.png", "graf3.png"})
+    paths.push_back((data / "opencv_graf_homography" / name).string());
   return paths;
 }
 
@@ -111,7 +112,9 @@ Sequence kitti_scale_sequence(std::size_t images, std::size_t per_image, std::ui
 std::vector<vpr::search::Hit> incremental_step(vpr::search::Index& index, const vpr::ImageRecord& frame,
                                                const vpr::search::QueryOptions& options, StepTimes& times) {
   using Clock = std::chrono::steady_clock;
-  const auto seconds = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
+  const auto seconds = [](Clock::time_point a, Clock::time_point b) {
+    return std::chrono::duration<double>(b - a).count();
+  };
   const auto t0 = Clock::now();
   std::vector<vpr::search::Hit> hits = index.query(frame, options);
   const auto t1 = Clock::now();

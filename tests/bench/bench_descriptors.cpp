@@ -201,11 +201,12 @@ int main(int argc, char** argv) {
     };
 
     std::printf("# bench_descriptors\n\n");
-    std::printf("ukbench images %s (%zu, %dx%d) against synthetic warps, plus graf1 -> graf3 (%dx%d, real "
-                "homography H13); at most %u keypoints per image, nearest neighbour by exact Hamming distance "
-                "(kernel %s), correct within 3 px of the projection. Counts pooled over the images. %.1f s.\n",
-                image_list.c_str(), images.size(), images.front().cols, images.front().rows, graf.first.cols,
-                graf.first.rows, opt.max_features, vpr::hamming::active().name, seconds);
+    std::printf(
+        "ukbench images %s (%zu, %dx%d) against synthetic warps, plus graf1 -> graf3 (%dx%d, real "
+        "homography H13); at most %u keypoints per image, nearest neighbour by exact Hamming distance "
+        "(kernel %s), correct within 3 px of the projection. Counts pooled over the images. %.1f s.\n",
+        image_list.c_str(), images.size(), images.front().cols, images.front().rows, graf.first.cols, graf.first.rows,
+        opt.max_features, vpr::hamming::active().name, seconds);
     table("Precision (correct / counted keypoints):",
           [](const MatchingResult& r, const std::string&) { return fmt(r.precision(), 3); });
     table("Random bit strings on the same keypoints (chance level):",
@@ -213,9 +214,13 @@ int main(int argc, char** argv) {
     table("Detector repeatability (counted keypoints with any second-image keypoint within 3 px; the ceiling):",
           [](const MatchingResult& r, const std::string&) { return fmt(r.repeatability(), 3); });
     table("Precision / repeatability (how often the descriptor finds a match the detector made possible):",
-          [](const MatchingResult& r, const std::string&) { return r.repeatable ? fmt(static_cast<double>(r.correct) / static_cast<double>(r.repeatable), 3) : std::string("-"); });
+          [](const MatchingResult& r, const std::string&) {
+            return r.repeatable ? fmt(static_cast<double>(r.correct) / static_cast<double>(r.repeatable), 3)
+                                : std::string("-");
+          });
     table("Precision / random baseline:", [](const MatchingResult& r, const std::string&) {
-      return r.random_correct ? fmt(r.precision() / r.random_precision(), 0) + "x" : std::string(r.correct ? "inf" : "-");
+      return r.random_correct ? fmt(r.precision() / r.random_precision(), 0) + "x"
+                              : std::string(r.correct ? "inf" : "-");
     });
     table("Counted keypoints per image pair (mean):", [&](const MatchingResult& r, const std::string& c) {
       const std::size_t pairs = c == "graf1->3" ? 1 : images.size();

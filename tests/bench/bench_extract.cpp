@@ -185,8 +185,9 @@ int main(int argc, char** argv) {
     } else if (a == "--data" && i + 1 < argc) {
       data = argv[++i];
     } else if (a == "-h" || a == "--help") {
-      std::printf("usage: bench_extract [--runs R] [--binary-runs R] [--mallopt] [--skip-binary | --binary-only] [--wall]\n"
-                  "                     [--descriptors orb,brisk,akaze,brief,freak,ldahash,binboost] [--data DIR]\n");
+      std::printf(
+          "usage: bench_extract [--runs R] [--binary-runs R] [--mallopt] [--skip-binary | --binary-only] [--wall]\n"
+          "                     [--descriptors orb,brisk,akaze,brief,freak,ldahash,binboost] [--data DIR]\n");
       return 0;
     } else {
       fail("unknown option or missing value: '" + a + "'");
@@ -216,14 +217,17 @@ int main(int argc, char** argv) {
       for (const auto& p : s.paths) s.gray.push_back(vpr::features::load_gray(p));
 
     std::printf("# bench_extract\n\n");
-    std::printf("Single thread, %s time, best of %d interleaved runs; OpenCV %s with cv::setNumThreads(1); malloc %s.\n",
-                g_wall ? "wall-clock" : "thread CPU", runs, CV_VERSION,
-                tuned_malloc ? "tuned (mmap threshold 64 MiB, trim threshold 256 MiB)" : "glibc default");
+    std::printf(
+        "Single thread, %s time, best of %d interleaved runs; OpenCV %s with cv::setNumThreads(1); malloc %s.\n",
+        g_wall ? "wall-clock" : "thread CPU", runs, CV_VERSION,
+        tuned_malloc ? "tuned (mmap threshold 64 MiB, trim threshold 256 MiB)" : "glibc default");
 
     // 1. images/s per descriptor on decoded images.
     if (!binary_only) {
       std::printf("\n## Extractor::extract on decoded images (1000 keypoints)\n\n");
-      std::printf("| dataset | descriptor | keypoints/image | images/s | ms/image | OpenCV direct images/s | ours / direct time |\n");
+      std::printf(
+          "| dataset | descriptor | keypoints/image | images/s | ms/image | OpenCV direct images/s | ours / direct "
+          "time |\n");
       std::printf("|---|---|---:|---:|---:|---:|---:|\n");
       for (const auto& s : sets) {
         for (const auto& d : descriptors) {
@@ -266,9 +270,11 @@ int main(int argc, char** argv) {
       }
 
       // 2. ORB overhead with decoding.
-      std::printf("\n## ORB: vpr (load_gray + Extractor::extract) against OpenCV direct (imread + ORB(1250) + best 1000)\n\n");
-      std::printf("| dataset | OpenCV direct images/s | ours images/s | ours / direct time | overhead | imread images/s | "
-                  "load_gray images/s | load_gray - imread us/image |\n");
+      std::printf(
+          "\n## ORB: vpr (load_gray + Extractor::extract) against OpenCV direct (imread + ORB(1250) + best 1000)\n\n");
+      std::printf(
+          "| dataset | OpenCV direct images/s | ours images/s | ours / direct time | overhead | imread images/s | "
+          "load_gray images/s | load_gray - imread us/image |\n");
       std::printf("|---|---:|---:|---:|---:|---:|---:|---:|\n");
       double worst = 0;
       for (const auto& s : sets) {
@@ -331,10 +337,13 @@ int main(int argc, char** argv) {
       getloadavg(load_before, 3);
       std::printf("\n## vpr-extract over corridor + ukbench (%zu images), -t 2 against -t 1 (best of %d)\n\n", images,
                   binary_runs);
-      std::printf("Wall-clock and the child's CPU time (user + sys). malloc: `default` is glibc's; `tuned` runs with\n"
-                  "GLIBC_TUNABLES=%s. Load average before: %.2f.\n\n",
-                  kTunables, load_before[0]);
-      std::printf("| descriptor | malloc | -t 1 wall s | -t 2 wall s | speed-up | -t 1 CPU s | -t 2 CPU s | CPU -t 2 / -t 1 | -t 2 CPU / wall |\n");
+      std::printf(
+          "Wall-clock and the child's CPU time (user + sys). malloc: `default` is glibc's; `tuned` runs with\n"
+          "GLIBC_TUNABLES=%s. Load average before: %.2f.\n\n",
+          kTunables, load_before[0]);
+      std::printf(
+          "| descriptor | malloc | -t 1 wall s | -t 2 wall s | speed-up | -t 1 CPU s | -t 2 CPU s | CPU -t 2 / -t 1 | "
+          "-t 2 CPU / wall |\n");
       std::printf("|---|---|---:|---:|---:|---:|---:|---:|---:|\n");
       for (const auto& d : descriptors) {
         for (const bool tuned : {false, true}) {
@@ -361,9 +370,10 @@ int main(int argc, char** argv) {
       }
       double load_after[3] = {0, 0, 0};
       getloadavg(load_after, 3);
-      std::printf("\nLoad average after: %.2f on %u hardware threads. With other work running, -t 2 cannot get two\n"
-                  "free cores: the last column (CPU / wall of the -t 2 run) says how many it got.\n",
-                  load_after[0], std::thread::hardware_concurrency());
+      std::printf(
+          "\nLoad average after: %.2f on %u hardware threads. With other work running, -t 2 cannot get two\n"
+          "free cores: the last column (CPU / wall of the -t 2 run) says how many it got.\n",
+          load_after[0], std::thread::hardware_concurrency());
       std::error_code ec;
       fs::remove_all(dir, ec);
     }

@@ -101,8 +101,9 @@ Options parse(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--help" || a == "-h") {
-      std::printf("usage: bench_hamming [--rows N] [--queries 1,8,32,64] [--bits 256,512] [--images M] [--max-runs R] "
-                  "[--wall]\n");
+      std::printf(
+          "usage: bench_hamming [--rows N] [--queries 1,8,32,64] [--bits 256,512] [--images M] [--max-runs R] "
+          "[--wall]\n");
       std::exit(0);
     }
     if (a == "--wall") {
@@ -210,8 +211,8 @@ struct Best {
 };
 
 // All distances, chunk by chunk; with `best`, also the nearest row of every query.
-void run_kernel(const hm::Kernel& k, const Words& q, std::size_t nq, const Words& db, std::size_t n,
-                std::size_t words, std::vector<std::uint32_t>& buf, Best* best) {
+void run_kernel(const hm::Kernel& k, const Words& q, std::size_t nq, const Words& db, std::size_t n, std::size_t words,
+                std::vector<std::uint32_t>& buf, Best* best) {
   if (best != nullptr) {
     best->distance.assign(nq, std::numeric_limits<std::uint32_t>::max());
     best->row.assign(nq, 0);
@@ -286,7 +287,8 @@ Mutual cut_at(Mutual m, std::uint32_t limit) {
 }
 
 // Random images of kImageRows rows with near duplicates of the queries planted (see the top of the file).
-Words planted_images(const Words& q, std::size_t images, std::size_t words, std::uint32_t max_flips, std::uint64_t seed) {
+Words planted_images(const Words& q, std::size_t images, std::size_t words, std::uint32_t max_flips,
+                     std::uint64_t seed) {
   Words db = random_strings(images * kImageRows, words, seed);
   std::mt19937_64 rng(seed + 1);
   std::vector<std::size_t> query(kImageQueries), row(kImageRows);
@@ -319,11 +321,12 @@ bool same_pairs(std::vector<cv::DMatch> a, std::vector<cv::DMatch> b) {
 
 // The nearest section (see the top of the file).
 void bench_nearest(const Options& opt, const std::vector<const hm::Kernel*>& kernels) {
-  std::printf("\nnearest: %zu queries x %zu rows per call (one database image), %zu images, %zu rows per image near "
-              "copies of queries; pairs/s = (queries x rows x images) / time;\nmatrix = many_to_many (whole matrix per "
-              "image), blocked = nearest_by_blocks(many_to_many, portable fold), nearest = limit UINT32_MAX, limited = "
-              "limit bits/10 - 2,\nratio(cv) = nearest / BFMatcher(NORM_HAMMING, crossCheck)::match\n\n",
-              kImageQueries, kImageRows, opt.images, kPlantedRows);
+  std::printf(
+      "\nnearest: %zu queries x %zu rows per call (one database image), %zu images, %zu rows per image near "
+      "copies of queries; pairs/s = (queries x rows x images) / time;\nmatrix = many_to_many (whole matrix per "
+      "image), blocked = nearest_by_blocks(many_to_many, portable fold), nearest = limit UINT32_MAX, limited = "
+      "limit bits/10 - 2,\nratio(cv) = nearest / BFMatcher(NORM_HAMMING, crossCheck)::match\n\n",
+      kImageQueries, kImageRows, opt.images, kPlantedRows);
   std::printf("%5s %5s  %-18s %12s %12s %12s %12s %14s %15s %9s\n", "bits", "limit", "kernel", "matrix/s", "blocked/s",
               "nearest/s", "limited/s", "nearest/matrix", "limited/nearest", "ratio(cv)");
   std::uint64_t seed = 1000;
@@ -339,11 +342,11 @@ void bench_nearest(const Options& opt, const std::vector<const hm::Kernel*>& ker
     cv::BFMatcher matcher(cv::NORM_HAMMING, true);
     std::vector<cv::DMatch> matches;
     const double cv_rate = pairs / time_best(opt.max_runs, [&] {
-      for (std::size_t m = 0; m < opt.images; ++m) {
-        matches.clear();
-        matcher.match(qmat, as_mat(db, m * kImageRows, kImageRows, words), matches);
-      }
-    });
+                             for (std::size_t m = 0; m < opt.images; ++m) {
+                               matches.clear();
+                               matcher.match(qmat, as_mat(db, m * kImageRows, kImageRows, words), matches);
+                             }
+                           });
     std::vector<std::vector<cv::DMatch>> cv_pairs;
     for (std::size_t m = 0; m < std::min(opt.images, kCheckedImages); ++m) {
       matches.clear();
@@ -359,46 +362,49 @@ void bench_nearest(const Options& opt, const std::vector<const hm::Kernel*>& ker
     };
     const auto blocked = [&](const hm::Kernel& k, std::size_t m, Mutual& o) {
       hm::detail::nearest_by_blocks(k.many_to_many, &hm::detail::fold_distances, q.data(), kImageQueries, words,
-                                    image(m), kImageRows, words, words, o.q_best.data(), o.q_arg.data(), o.r_best.data(),
-                                    o.r_arg.data(), std::numeric_limits<std::uint32_t>::max());
+                                    image(m), kImageRows, words, words, o.q_best.data(), o.q_arg.data(),
+                                    o.r_best.data(), o.r_arg.data(), std::numeric_limits<std::uint32_t>::max());
     };
     constexpr std::uint32_t kUnlimited = std::numeric_limits<std::uint32_t>::max();
     for (const hm::Kernel* k : kernels) {
-      const double matrix_rate = pairs / time_best(opt.max_runs, [&] {
-        for (std::size_t m = 0; m < opt.images; ++m)
-          k->many_to_many(q.data(), kImageQueries, words, image(m), kImageRows, words, words, matrix.data());
-      });
+      const double matrix_rate =
+          pairs / time_best(opt.max_runs, [&] {
+            for (std::size_t m = 0; m < opt.images; ++m)
+              k->many_to_many(q.data(), kImageQueries, words, image(m), kImageRows, words, words, matrix.data());
+          });
       const double blocked_rate = pairs / time_best(opt.max_runs, [&] {
-        for (std::size_t m = 0; m < opt.images; ++m) blocked(*k, m, out);
-      });
+                                    for (std::size_t m = 0; m < opt.images; ++m) blocked(*k, m, out);
+                                  });
       const double nearest_rate = pairs / time_best(opt.max_runs, [&] {
-        for (std::size_t m = 0; m < opt.images; ++m) nearest(*k, m, out, kUnlimited);
-      });
+                                    for (std::size_t m = 0; m < opt.images; ++m) nearest(*k, m, out, kUnlimited);
+                                  });
       const double limited_rate = pairs / time_best(opt.max_runs, [&] {
-        for (std::size_t m = 0; m < opt.images; ++m) nearest(*k, m, out, limit);
-      });
+                                    for (std::size_t m = 0; m < opt.images; ++m) nearest(*k, m, out, limit);
+                                  });
 
       for (std::size_t m = 0; m < cv_pairs.size(); ++m) {
         Mutual by_blocks, limited;
         nearest(*k, m, out, kUnlimited);
         blocked(*k, m, by_blocks);
         nearest(*k, m, limited, limit);
-        const std::string where = std::string("kernel ") + k->name + ", " + std::to_string(bits) + " bits, image " +
-                                  std::to_string(m) + ": ";
+        const std::string where =
+            std::string("kernel ") + k->name + ", " + std::to_string(bits) + " bits, image " + std::to_string(m) + ": ";
         if (!(out == by_blocks)) fail(where + "nearest and nearest_by_blocks differ");
         const std::vector<cv::DMatch> ours = mutual_pairs(out);
         if (!same_pairs(ours, cv_pairs[m]))
           fail(where + std::to_string(ours.size()) + " mutual pairs differ from OpenCV's " +
                std::to_string(cv_pairs[m].size()) + " cross-checked matches");
-        if (!(limited == cut_at(out, limit))) fail(where + "nearest with limit " + std::to_string(limit) +
-                                                   " differs from the unlimited outputs cut at the limit");
+        if (!(limited == cut_at(out, limit)))
+          fail(where + "nearest with limit " + std::to_string(limit) +
+               " differs from the unlimited outputs cut at the limit");
         const std::vector<cv::DMatch> ours_within = mutual_pairs(limited);
         const std::vector<cv::DMatch> cv_within = within(cv_pairs[m], limit);
         if (!same_pairs(ours_within, cv_within))
           fail(where + std::to_string(ours_within.size()) + " mutual pairs within " + std::to_string(limit) +
                " differ from OpenCV's " + std::to_string(cv_within.size()));
         if (m == 0 && k == kernels.front())
-          std::printf("(image 0: %zu cross-checked matches, %zu within the limit)\n", cv_pairs[m].size(), cv_within.size());
+          std::printf("(image 0: %zu cross-checked matches, %zu within the limit)\n", cv_pairs[m].size(),
+                      cv_within.size());
       }
       std::printf("%5zu %5u  %-18s %10.3f G %10.3f G %10.3f G %10.3f G %13.2fx %14.2fx %8.1fx\n", bits, limit, k->name,
                   matrix_rate / 1e9, blocked_rate / 1e9, nearest_rate / 1e9, limited_rate / 1e9,
@@ -419,11 +425,12 @@ int main(int argc, char** argv) {
   std::printf("bench_hamming: %zu database rows, single thread, OpenCV %s (cv::setNumThreads(1))\n", opt.rows,
               CV_VERSION);
   std::printf("cpu features: %s; best kernel: %s\n", hm::cpu_features().c_str(), hm::best().name);
-  std::printf("pairs/s = (queries x rows) / %s of the fastest of up to %d runs; chunks of %zu rows; ratio = kernel / "
-              "BFMatcher::match\n\n",
-              g_wall ? "wall time" : "thread CPU time", opt.max_runs, kChunkRows);
-  std::printf("%5s %7s  %-18s %12s %12s %9s %9s\n", "bits", "queries", "kernel", "distances/s", "bestmatch/s",
-              "ratio", "ratio(bm)");
+  std::printf(
+      "pairs/s = (queries x rows) / %s of the fastest of up to %d runs; chunks of %zu rows; ratio = kernel / "
+      "BFMatcher::match\n\n",
+      g_wall ? "wall time" : "thread CPU time", opt.max_runs, kChunkRows);
+  std::printf("%5s %7s  %-18s %12s %12s %9s %9s\n", "bits", "queries", "kernel", "distances/s", "bestmatch/s", "ratio",
+              "ratio(bm)");
 
   std::vector<const hm::Kernel*> kernels;
   for (const hm::Kernel* k : hm::compiled()) {
@@ -463,7 +470,8 @@ int main(int argc, char** argv) {
       for (const hm::Kernel* k : kernels) {
         Row r;
         r.name = k->name;
-        r.distances = pairs / time_best(opt.max_runs, [&] { run_kernel(*k, q, nq, db, opt.rows, words, buf, nullptr); });
+        r.distances =
+            pairs / time_best(opt.max_runs, [&] { run_kernel(*k, q, nq, db, opt.rows, words, buf, nullptr); });
         Best best;
         r.best = pairs / time_best(opt.max_runs, [&] { run_kernel(*k, q, nq, db, opt.rows, words, buf, &best); });
         table.push_back(r);
@@ -471,7 +479,8 @@ int main(int argc, char** argv) {
         // Same answers as OpenCV: the nearest distances, OpenCV's row numbering, and a sample of pairs.
         for (std::size_t i = 0; i < nq; ++i) {
           const cv::DMatch& m = matches[i];
-          const std::size_t cv_row = static_cast<std::size_t>(m.imgIdx) * kCvTrainRows + static_cast<std::size_t>(m.trainIdx);
+          const std::size_t cv_row =
+              static_cast<std::size_t>(m.imgIdx) * kCvTrainRows + static_cast<std::size_t>(m.trainIdx);
           const auto cv_dist = static_cast<std::uint32_t>(m.distance);
           const std::uint32_t at_cv_row = hm::naive_distance(q.data() + i * words, db.data() + cv_row * words, words);
           if (best.distance[i] != cv_dist || at_cv_row != cv_dist)
@@ -495,15 +504,17 @@ int main(int argc, char** argv) {
       for (const Row& r : table)
         std::printf("%5zu %7zu  %-18s %10.3f G %10.3f G %8.1fx %8.1fx\n", bits, nq, r.name.c_str(), r.distances / 1e9,
                     r.best / 1e9, r.distances / cv_rate, r.best / cv_rate);
-      std::printf("%5zu %7zu  %-18s %12s %10.3f G %9s %8.1fx\n", bits, nq, "opencv-bfmatcher", "-", cv_rate / 1e9, "-", 1.0);
+      std::printf("%5zu %7zu  %-18s %12s %10.3f G %9s %8.1fx\n", bits, nq, "opencv-bfmatcher", "-", cv_rate / 1e9, "-",
+                  1.0);
       std::fflush(stdout);
     }
   }
   bench_nearest(opt, kernels);
-  std::printf("\nall kernels agree with OpenCV: BFMatcher's nearest distance of every query, cv::norm on the first "
-              "%zu rows x all queries of every configuration, and BFMatcher's cross-checked matches of the first %zu "
-              "images (all, and those within the limit with the limited nearest, whose outputs equal the unlimited "
-              "ones cut at the limit)\n",
-              std::min(opt.rows, kChunkRows), std::min(opt.images, kCheckedImages));
+  std::printf(
+      "\nall kernels agree with OpenCV: BFMatcher's nearest distance of every query, cv::norm on the first "
+      "%zu rows x all queries of every configuration, and BFMatcher's cross-checked matches of the first %zu "
+      "images (all, and those within the limit with the limited nearest, whose outputs equal the unlimited "
+      "ones cut at the limit)\n",
+      std::min(opt.rows, kChunkRows), std::min(opt.images, kCheckedImages));
   return 0;
 }

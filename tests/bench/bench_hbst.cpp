@@ -40,8 +40,9 @@ double now() { return std::chrono::duration<double>(std::chrono::steady_clock::n
 
 // exact[s][p]: for sampled frame s, the number of its descriptors with a descriptor of image p < s
 // within the threshold.
-std::vector<std::vector<std::uint32_t>> exact_matches(const vpr::bench::Sequence& seq, const std::vector<std::size_t>& sampled,
-                                                      std::uint32_t threshold, double& seconds, std::uint64_t& pairs) {
+std::vector<std::vector<std::uint32_t>> exact_matches(const vpr::bench::Sequence& seq,
+                                                      const std::vector<std::size_t>& sampled, std::uint32_t threshold,
+                                                      double& seconds, std::uint64_t& pairs) {
   const vpr::hamming::Kernel& k = vpr::hamming::active();
   std::vector<std::vector<std::uint32_t>> exact;
   std::vector<std::uint32_t> qb, qa, rb, ra;
@@ -57,8 +58,8 @@ std::vector<std::vector<std::uint32_t>> exact_matches(const vpr::bench::Sequence
       const vpr::BitMatrix& r = seq.images[p].descriptors;
       rb.resize(r.rows());
       ra.resize(r.rows());
-      k.nearest(q.data(), nq, q.stride_words(), r.data(), r.rows(), r.stride_words(), q.stride_words(), qb.data(), qa.data(),
-                rb.data(), ra.data(), threshold);
+      k.nearest(q.data(), nq, q.stride_words(), r.data(), r.rows(), r.stride_words(), q.stride_words(), qb.data(),
+                qa.data(), rb.data(), ra.data(), threshold);
       std::uint32_t c = 0;
       for (std::size_t i = 0; i < nq; ++i) c += qb[i] <= threshold ? 1U : 0U;
       per[p] = c;
@@ -125,22 +126,28 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (i + 1 >= argc) usage();
-    if (a == "--runs") runs = std::max(1, std::atoi(argv[++i]));
-    else if (a == "--every") every = static_cast<std::size_t>(std::max<long>(1, std::atol(argv[++i])));
-    else if (a == "--frames") frames = static_cast<std::size_t>(std::max<long>(2, std::atol(argv[++i])));
-    else usage();
+    if (a == "--runs")
+      runs = std::max(1, std::atoi(argv[++i]));
+    else if (a == "--every")
+      every = static_cast<std::size_t>(std::max<long>(1, std::atol(argv[++i])));
+    else if (a == "--frames")
+      frames = static_cast<std::size_t>(std::max<long>(2, std::atol(argv[++i])));
+    else
+      usage();
   }
 
   double t0 = now();
   const vpr::bench::Sequence seq = vpr::bench::kitti_scale_sequence(frames, 1000, 1);
   const double build_s = now() - t0;
   const std::uint32_t threshold = vpr::search::threshold_from_ratio(0.1, seq.header.augmented_bits());
-  std::printf("bench_hbst: incremental protocol (query, add, train per frame), %zu frames x 1000 %s-%u descriptors, "
-              "threshold %u (distance <= %u), one thread, kernel %s\n",
-              seq.images.size(), seq.header.descriptor.c_str(), seq.header.descriptor_bits, threshold, threshold,
-              vpr::hamming::active().name);
-  std::printf("sequence: real ORB of tests/data (corridor, ukbench_first56, graffiti) with jittered copies, built in %.2f s\n",
-              build_s);
+  std::printf(
+      "bench_hbst: incremental protocol (query, add, train per frame), %zu frames x 1000 %s-%u descriptors, "
+      "threshold %u (distance <= %u), one thread, kernel %s\n",
+      seq.images.size(), seq.header.descriptor.c_str(), seq.header.descriptor_bits, threshold, threshold,
+      vpr::hamming::active().name);
+  std::printf(
+      "sequence: real ORB of tests/data (corridor, ukbench_first56, graffiti) with jittered copies, built in %.2f s\n",
+      build_s);
 
   std::vector<std::size_t> sampled;
   for (std::size_t f = every; f < seq.images.size(); f += every) sampled.push_back(f);
@@ -152,12 +159,13 @@ int main(int argc, char** argv) {
   for (std::size_t f = 0; f < seq.images.size(); ++f) all_pairs += 1000ULL * 1000ULL * f;
   const double bf_ms = 1e3 * bf_s / static_cast<double>(bf_pairs) * static_cast<double>(all_pairs) /
                        static_cast<double>(seq.images.size());
-  std::printf("exact peer: brute force over %zu sampled frames (every %zu-th), %.2f G pairs/s, %.1f ms per frame "
-              "on the whole protocol\n\n",
-              sampled.size(), every, static_cast<double>(bf_pairs) / bf_s * 1e-9, bf_ms);
+  std::printf(
+      "exact peer: brute force over %zu sampled frames (every %zu-th), %.2f G pairs/s, %.1f ms per frame "
+      "on the whole protocol\n\n",
+      sampled.size(), every, static_cast<double>(bf_pairs) / bf_s * 1e-9, bf_ms);
 
-  std::printf("%-22s %9s %8s %8s %8s %13s %11s %10s %12s\n", "method", "ms/frame", "query", "add", "train", "completeness",
-              "bytes/desc", "speed-up", "vs brute");
+  std::printf("%-22s %9s %8s %8s %8s %13s %11s %10s %12s\n", "method", "ms/frame", "query", "add", "train",
+              "completeness", "bytes/desc", "speed-up", "vs brute");
   bool met = true;
   for (const int leaf : {50, 100}) {
     const std::string spec = "hbst:leaf=" + std::to_string(leaf) + ",delta=0.1";
@@ -166,26 +174,29 @@ int main(int argc, char** argv) {
     std::sort(results.begin(), results.end(), [](const Result& a, const Result& b) { return a.ms < b.ms; });
     const Result& m = results[results.size() / 2];
     const double completeness = static_cast<double>(m.found) / static_cast<double>(m.exact);
-    std::printf("%-22s %9.3f %8.3f %8.3f %8.3f %13.4f %11.1f %9.2fx %11.0fx\n", spec.c_str(), m.ms, m.query_ms, m.add_ms,
-                m.train_ms, completeness, static_cast<double>(m.bytes) / static_cast<double>(m.descriptors),
+    std::printf("%-22s %9.3f %8.3f %8.3f %8.3f %13.4f %11.1f %9.2fx %11.0fx\n", spec.c_str(), m.ms, m.query_ms,
+                m.add_ms, m.train_ms, completeness, static_cast<double>(m.bytes) / static_cast<double>(m.descriptors),
                 kPeerMsPerFrame / m.ms, bf_ms / m.ms);
-    std::printf("  runs (ms/frame): min %.3f max %.3f; found %llu of %llu exact matches; between frames of different "
-                "real images: %llu of %llu (completeness %.4f)\n  tree %s\n",
-                results.front().ms, results.back().ms, static_cast<unsigned long long>(m.found),
-                static_cast<unsigned long long>(m.exact), static_cast<unsigned long long>(m.found_cross),
-                static_cast<unsigned long long>(m.exact_cross),
-                static_cast<double>(m.found_cross) / static_cast<double>(std::max<std::uint64_t>(1, m.exact_cross)),
-                m.stats.c_str());
+    std::printf(
+        "  runs (ms/frame): min %.3f max %.3f; found %llu of %llu exact matches; between frames of different "
+        "real images: %llu of %llu (completeness %.4f)\n  tree %s\n",
+        results.front().ms, results.back().ms, static_cast<unsigned long long>(m.found),
+        static_cast<unsigned long long>(m.exact), static_cast<unsigned long long>(m.found_cross),
+        static_cast<unsigned long long>(m.exact_cross),
+        static_cast<double>(m.found_cross) / static_cast<double>(std::max<std::uint64_t>(1, m.exact_cross)),
+        m.stats.c_str());
     if (leaf == 50) {
-      std::printf("  vs the HBST library at leaf 50 (%.1f ms/frame, completeness %.2f): %.2fx faster, completeness "
-                  "ratio %.2f; target <= %.1f ms at >= %.2f: %s\n",
-                  kPeerMsPerFrame, kPeerCompleteness, kPeerMsPerFrame / m.ms, completeness / kPeerCompleteness, kTargetMs,
-                  kPeerCompleteness, m.ms <= kTargetMs && completeness >= kPeerCompleteness ? "met" : "NOT met");
+      std::printf(
+          "  vs the HBST library at leaf 50 (%.1f ms/frame, completeness %.2f): %.2fx faster, completeness "
+          "ratio %.2f; target <= %.1f ms at >= %.2f: %s\n",
+          kPeerMsPerFrame, kPeerCompleteness, kPeerMsPerFrame / m.ms, completeness / kPeerCompleteness, kTargetMs,
+          kPeerCompleteness, m.ms <= kTargetMs && completeness >= kPeerCompleteness ? "met" : "NOT met");
       met = met && m.ms <= kTargetMs && completeness >= kPeerCompleteness;
     }
   }
-  std::printf("\n(speed-up: the HBST library's %.1f ms/frame at leaf 50 / ours; vs brute: the exact peer's ms/frame / ours)\n",
-              kPeerMsPerFrame);
+  std::printf(
+      "\n(speed-up: the HBST library's %.1f ms/frame at leaf 50 / ours; vs brute: the exact peer's ms/frame / ours)\n",
+      kPeerMsPerFrame);
   std::printf("target %s\n", met ? "met" : "NOT met");
   return 0;
 }

@@ -41,7 +41,8 @@ constexpr double kTargetMs = 100.0;
 double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
 [[noreturn]] void usage() {
-  std::fprintf(stderr, "usage: bench_lsh [--runs R] [--every N] [--flann-every M] [--k K] [--frames F] [--spec SPEC]\n");
+  std::fprintf(stderr,
+               "usage: bench_lsh [--runs R] [--every N] [--flann-every M] [--k K] [--frames F] [--spec SPEC]\n");
   std::exit(2);
 }
 
@@ -53,7 +54,7 @@ cv::Mat to_mat(const vpr::BitMatrix& d) {
 
 struct Result {
   double ms = 0, query_ms = 0, add_ms = 0, train_ms = 0;
-  std::uint64_t found = 0, exact = 0;            // over the sampled frames
+  std::uint64_t found = 0, exact = 0;              // over the sampled frames
   std::uint64_t found_flann = 0, exact_flann = 0;  // over FLANN's frames
   std::uint64_t bytes = 0, descriptors = 0;
   std::string stats;
@@ -76,8 +77,8 @@ Result run_protocol(const vpr::bench::Sequence& seq, const std::string& spec, st
       std::uint64_t found = 0, all = 0;
       for (const auto& h : hits) {
         if (h.matches > e[h.image]) {
-          std::fprintf(stderr, "bench_lsh: frame %zu image %u: %u matches reported, only %u exist\n", f, h.image, h.matches,
-                       e[h.image]);
+          std::fprintf(stderr, "bench_lsh: frame %zu image %u: %u matches reported, only %u exist\n", f, h.image,
+                       h.matches, e[h.image]);
           std::exit(1);
         }
         found += h.matches;
@@ -113,13 +114,20 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (i + 1 >= argc) usage();
-    if (a == "--runs") runs = std::max(1, std::atoi(argv[++i]));
-    else if (a == "--every") every = static_cast<std::size_t>(std::max<long>(1, std::atol(argv[++i])));
-    else if (a == "--flann-every") flann_every = static_cast<std::size_t>(std::max<long>(1, std::atol(argv[++i])));
-    else if (a == "--k") k = std::max(1, std::atoi(argv[++i]));
-    else if (a == "--frames") frames = static_cast<std::size_t>(std::max<long>(2, std::atol(argv[++i])));
-    else if (a == "--spec") spec = argv[++i];
-    else usage();
+    if (a == "--runs")
+      runs = std::max(1, std::atoi(argv[++i]));
+    else if (a == "--every")
+      every = static_cast<std::size_t>(std::max<long>(1, std::atol(argv[++i])));
+    else if (a == "--flann-every")
+      flann_every = static_cast<std::size_t>(std::max<long>(1, std::atol(argv[++i])));
+    else if (a == "--k")
+      k = std::max(1, std::atoi(argv[++i]));
+    else if (a == "--frames")
+      frames = static_cast<std::size_t>(std::max<long>(2, std::atol(argv[++i])));
+    else if (a == "--spec")
+      spec = argv[++i];
+    else
+      usage();
   }
   if (flann_every % every != 0) {
     std::fprintf(stderr, "bench_lsh: --flann-every must be a multiple of --every\n");
@@ -130,10 +138,11 @@ int main(int argc, char** argv) {
   const vpr::bench::Sequence seq = vpr::bench::kitti_scale_sequence(frames, 1000, 1);
   const double build_s = now() - t0;
   const std::uint32_t threshold = vpr::search::threshold_from_ratio(0.1, seq.header.augmented_bits());
-  std::printf("bench_lsh: incremental protocol (query, add, train per frame), %zu frames x 1000 %s-%u descriptors, "
-              "threshold %u (distance <= %u), one thread, kernel %s\n",
-              seq.images.size(), seq.header.descriptor.c_str(), seq.header.descriptor_bits, threshold, threshold,
-              vpr::hamming::active().name);
+  std::printf(
+      "bench_lsh: incremental protocol (query, add, train per frame), %zu frames x 1000 %s-%u descriptors, "
+      "threshold %u (distance <= %u), one thread, kernel %s\n",
+      seq.images.size(), seq.header.descriptor.c_str(), seq.header.descriptor_bits, threshold, threshold,
+      vpr::hamming::active().name);
   std::printf("sequence: real ORB of tests/data with jittered copies, built in %.2f s\n", build_s);
 
   // Exact matches of the sampled frames: bf "nearest" (a query descriptor counts for an image when its
@@ -183,7 +192,8 @@ int main(int argc, char** argv) {
       std::vector<std::size_t> last(f, SIZE_MAX);
       for (std::size_t i = 0; i < matches.size(); ++i) {
         ++flann_queries;
-        if (matches[i].size() == static_cast<std::size_t>(k) && matches[i].back().distance <= static_cast<float>(threshold))
+        if (matches[i].size() == static_cast<std::size_t>(k) &&
+            matches[i].back().distance <= static_cast<float>(threshold))
           ++flann_full;  // k neighbours all within the threshold: k may have cut some off
         for (const cv::DMatch& m : matches[i]) {
           if (m.distance > static_cast<float>(threshold)) continue;
@@ -195,7 +205,8 @@ int main(int argc, char** argv) {
       }
       for (std::size_t p = 0; p < f; ++p) {
         if (votes[p] > exact[s][p]) {
-          std::fprintf(stderr, "bench_lsh: FLANN frame %zu image %zu: %u votes, only %u exist\n", f, p, votes[p], exact[s][p]);
+          std::fprintf(stderr, "bench_lsh: FLANN frame %zu image %zu: %u votes, only %u exist\n", f, p, votes[p],
+                       exact[s][p]);
           return 1;
         }
         flann_found += votes[p];
@@ -206,32 +217,37 @@ int main(int argc, char** argv) {
     }
   }
   const double flann_ms = 1e3 * flann_s / static_cast<double>(std::max<std::size_t>(1, flann_frames));
-  const double flann_c = static_cast<double>(flann_found) / static_cast<double>(std::max<std::uint64_t>(1, flann_exact));
+  const double flann_c =
+      static_cast<double>(flann_found) / static_cast<double>(std::max<std::uint64_t>(1, flann_exact));
 
   std::vector<Result> results;
   for (int r = 0; r < runs; ++r) results.push_back(run_protocol(seq, spec, threshold, sampled, exact, flann_every));
   std::sort(results.begin(), results.end(), [](const Result& a, const Result& b) { return a.ms < b.ms; });
   const Result& m = results[results.size() / 2];
   const double c = static_cast<double>(m.found) / static_cast<double>(m.exact);
-  const double c_f = static_cast<double>(m.found_flann) / static_cast<double>(std::max<std::uint64_t>(1, m.exact_flann));
+  const double c_f =
+      static_cast<double>(m.found_flann) / static_cast<double>(std::max<std::uint64_t>(1, m.exact_flann));
 
   std::printf("\n%-34s %9s %8s %8s %8s %13s %15s %11s\n", "method", "ms/frame", "query", "add", "train", "completeness",
               "on FLANN frames", "bytes/desc");
-  std::printf("%-34s %9.2f %8.2f %8.3f %8.3f %13.4f %15.4f %11.1f\n", spec.c_str(), m.ms, m.query_ms, m.add_ms, m.train_ms, c,
-              c_f, static_cast<double>(m.bytes) / static_cast<double>(m.descriptors));
+  std::printf("%-34s %9.2f %8.2f %8.3f %8.3f %13.4f %15.4f %11.1f\n", spec.c_str(), m.ms, m.query_ms, m.add_ms,
+              m.train_ms, c, c_f, static_cast<double>(m.bytes) / static_cast<double>(m.descriptors));
   const std::string peer = "FLANN LSH 10/20/2, knn k=" + std::to_string(k);
   std::printf("%-34s %9.1f %8s %8s %8s %13s %15.4f\n", peer.c_str(), flann_ms, "", "", "", "", flann_c);
-  std::printf("  runs (ms/frame): min %.2f max %.2f; found %llu of %llu exact matches\n  index %s\n", results.front().ms,
-              results.back().ms, static_cast<unsigned long long>(m.found), static_cast<unsigned long long>(m.exact),
-              m.stats.c_str());
-  std::printf("  FLANN: %zu frames (every %zu-th, rebuilt per frame), found %llu of %llu; %llu of %llu query descriptors "
-              "had all k neighbours within the threshold\n",
-              flann_frames, flann_every, static_cast<unsigned long long>(flann_found),
-              static_cast<unsigned long long>(flann_exact), static_cast<unsigned long long>(flann_full),
-              static_cast<unsigned long long>(flann_queries));
+  std::printf("  runs (ms/frame): min %.2f max %.2f; found %llu of %llu exact matches\n  index %s\n",
+              results.front().ms, results.back().ms, static_cast<unsigned long long>(m.found),
+              static_cast<unsigned long long>(m.exact), m.stats.c_str());
+  std::printf(
+      "  FLANN: %zu frames (every %zu-th, rebuilt per frame), found %llu of %llu; %llu of %llu query descriptors "
+      "had all k neighbours within the threshold\n",
+      flann_frames, flann_every, static_cast<unsigned long long>(flann_found),
+      static_cast<unsigned long long>(flann_exact), static_cast<unsigned long long>(flann_full),
+      static_cast<unsigned long long>(flann_queries));
   const bool met = m.ms <= kTargetMs && c_f >= flann_c;
-  std::printf("\nspeed-up vs FLANN LSH: %.1fx (%.1f / %.2f ms per frame); completeness ratio on FLANN's frames %.3f "
-              "(%.4f / %.4f)\ntarget <= %.0f ms per frame at completeness >= FLANN's: %s\n",
-              flann_ms / m.ms, flann_ms, m.ms, c_f / std::max(1e-12, flann_c), c_f, flann_c, kTargetMs, met ? "met" : "NOT met");
+  std::printf(
+      "\nspeed-up vs FLANN LSH: %.1fx (%.1f / %.2f ms per frame); completeness ratio on FLANN's frames %.3f "
+      "(%.4f / %.4f)\ntarget <= %.0f ms per frame at completeness >= FLANN's: %s\n",
+      flann_ms / m.ms, flann_ms, m.ms, c_f / std::max(1e-12, flann_c), c_f, flann_c, kTargetMs,
+      met ? "met" : "NOT met");
   return 0;
 }

@@ -100,7 +100,8 @@ int main(int argc, char** argv) {
       {"vpr-query (peer)", {bin + "/vpr-query", "-q", "--index", w + "db.idx", w + "db.vprs", "-o", "/dev/null"}},
       {"vpr-augment --cue kc:9x9", {bin + "/vpr-augment", "-q", "--cue", "kc:9x9", w + "db.vprs", "-o", "/dev/null"}},
       {"vpr-evaluate (no PNG)", {bin + "/vpr-evaluate", "-q", "-g", w + "gt.tsv", w + "r.tsv", "-o", "/dev/null"}},
-      {"vpr-extract (1 image)", {bin + "/vpr-extract", "-q", "--no-history", corridor + "0000000.jpg", "-o", "/dev/null"}},
+      {"vpr-extract (1 image)",
+       {bin + "/vpr-extract", "-q", "--no-history", corridor + "0000000.jpg", "-o", "/dev/null"}},
   };
   std::vector<double> cpu;
   for (const auto& t : tools) cpu.push_back(per_start(t.argv, runs));

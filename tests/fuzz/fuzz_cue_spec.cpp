@@ -16,6 +16,7 @@ VPR_FUZZ_TARGET(cue_spec) {
     vpr::fuzz::fail(std::string("target cue_spec: the canonical form of an accepted spec is refused: ") + e.what());
   }
   vpr::fuzz::check(back.kind == spec.kind && back.name == spec.name && back.bits() == spec.bits() &&
-                       back.params() == spec.params() && back.weight == weight && back.mode.value_or(Mode::append) == mode,
+                       back.params() == spec.params() && back.weight == weight &&
+                       back.mode.value_or(Mode::append) == mode,
                    "target cue_spec: the canonical form parses to another cue");
 }

@@ -13,10 +13,14 @@ vpr::eval::GroundTruth read(vpr::fuzz::Bytes data) {
   if (data.empty()) return read_pairs(vpr::fuzz::MemFile(data).path());
   const vpr::fuzz::MemFile file(data.subspan(1));
   switch (data[0] % 5) {
-    case 0: return read_pairs(file.path(), {"p/", ".jpg"});
-    case 1: return read_groups(file.path());
-    case 2: return read_holidays(file.path());
-    case 3: return read_zubud(file.path(), 1 + data[0] / 5 % 5);
+    case 0:
+      return read_pairs(file.path(), {"p/", ".jpg"});
+    case 1:
+      return read_groups(file.path());
+    case 2:
+      return read_holidays(file.path());
+    case 3:
+      return read_zubud(file.path(), 1 + data[0] / 5 % 5);
     default: {
       KittiOptions o;
       o.every = 1 + data[0] / 5 % 3;

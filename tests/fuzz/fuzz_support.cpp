@@ -48,7 +48,6 @@ void check_refuses_long_line(Bytes data, void (*read)(Bytes), const char* target
   fail(std::string("target ") + target + ": an input with a line past the 1 MiB limit was accepted");
 }
 
-
 std::vector<Target>& targets() {
   static std::vector<Target> all;
   return all;

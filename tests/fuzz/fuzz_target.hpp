@@ -89,8 +89,8 @@ void check_refuses_long_line(Bytes data, void (*read)(Bytes), const char* target
 
 }  // namespace vpr::fuzz
 
-#define VPR_FUZZ_TARGET(NAME)                                                                 \
-  static void vpr_fuzz_entry_##NAME(::vpr::fuzz::Bytes data);                                 \
-  [[maybe_unused]] static const bool vpr_fuzz_registered_##NAME =                             \
-      ::vpr::fuzz::add_target(#NAME, &vpr_fuzz_entry_##NAME);                                 \
+#define VPR_FUZZ_TARGET(NAME)                                     \
+  static void vpr_fuzz_entry_##NAME(::vpr::fuzz::Bytes data);     \
+  [[maybe_unused]] static const bool vpr_fuzz_registered_##NAME = \
+      ::vpr::fuzz::add_target(#NAME, &vpr_fuzz_entry_##NAME);     \
   static void vpr_fuzz_entry_##NAME(::vpr::fuzz::Bytes data)

@@ -49,6 +49,7 @@ VPR_FUZZ_TARGET(vocabulary) {
     const Vocabulary back = Vocabulary::read_text(in, metric, layout_string);
     vpr::fuzz::check(back == v, "target vocabulary: the text round trip changed the vocabulary");
   } catch (const vpr::Error& e) {
-    vpr::fuzz::fail(std::string("target vocabulary: a vocabulary the reader accepted does not round-trip: ") + e.what());
+    vpr::fuzz::fail(std::string("target vocabulary: a vocabulary the reader accepted does not round-trip: ") +
+                    e.what());
   }
 }

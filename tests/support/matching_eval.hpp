@@ -35,10 +35,10 @@ namespace vpr::test {
 // The transformations and the warp live in the library (vpr/features/warp.hpp), shared with the
 // patch pairs the learned descriptors are trained on.
 using features::Photometric;
-using features::Transformation;
+using features::read_homography;
 using features::rotation_about_centre;
 using features::scale_about_centre;
-using features::read_homography;
+using features::Transformation;
 
 // Named transformations for an image of `size`: "identity", "rot15", "rot30", "rot45",
 // "scale0.7", "scale1.4", "blur2" (identity warp, sigma 2), "bright+40" (offset +40) and
@@ -48,11 +48,11 @@ std::vector<Transformation> standard_transformations(cv::Size size);
 Transformation standard_transformation(cv::Size size, const std::string& name);
 
 struct MatchingResult {
-  std::size_t keypoints1 = 0;   // described keypoints of the first image
-  std::size_t keypoints2 = 0;   // ... of the second
-  std::size_t matches = 0;      // first-image keypoints whose projection lies inside the second image
-  std::size_t correct = 0;      // of those, nearest neighbour within the tolerance of the projection
-  std::size_t repeatable = 0;   // of those, some second-image keypoint within the tolerance
+  std::size_t keypoints1 = 0;      // described keypoints of the first image
+  std::size_t keypoints2 = 0;      // ... of the second
+  std::size_t matches = 0;         // first-image keypoints whose projection lies inside the second image
+  std::size_t correct = 0;         // of those, nearest neighbour within the tolerance of the projection
+  std::size_t repeatable = 0;      // of those, some second-image keypoint within the tolerance
   std::size_t random_correct = 0;  // correct matches with random bit strings on the same keypoints
   double precision() const { return matches ? static_cast<double>(correct) / static_cast<double>(matches) : 0.0; }
   double random_precision() const {

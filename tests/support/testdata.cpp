@@ -23,16 +23,29 @@ DescriptorSet random_set(const SetShape& s) {
   h.base_bits = s.base_bits;
   h.descriptor_bits = s.base_bits + s.kc_bits * s.kc_weight;
   if (s.kc_bits > 0 && s.kc_weight > 0)
-    h.cues.push_back({"kc", "kc:9x9,weight=" + std::to_string(s.kc_weight), s.kc_bits, s.kc_weight, "append",
-                      s.base_bits, {{"u", 9}, {"v", 9}}});
+    h.cues.push_back({"kc",
+                      "kc:9x9,weight=" + std::to_string(s.kc_weight),
+                      s.kc_bits,
+                      s.kc_weight,
+                      "append",
+                      s.base_bits,
+                      {{"u", 9}, {"v", 9}}});
   if (s.weighted_bits > 0) {
-    h.cues.push_back({"label", "label:" + std::to_string(s.weighted_bits), s.weighted_bits, 4, "weighted", 0,
+    h.cues.push_back({"label",
+                      "label:" + std::to_string(s.weighted_bits),
+                      s.weighted_bits,
+                      4,
+                      "weighted",
+                      0,
                       {{"classes", s.weighted_bits}}});
     h.cue_bits = s.weighted_bits;
   }
   for (std::uint32_t c = 0; c < s.cue_value_channels; ++c) h.cue_values.push_back("value" + std::to_string(c));
   h.extractor = {{"descriptor", "random"}, {"seed", s.seed}};
-  h.history.push_back({"vpr-test", "0.0.0", {"vpr-test", "--seed", std::to_string(s.seed)}, "2026-12-13T00:00:00Z",
+  h.history.push_back({"vpr-test",
+                       "0.0.0",
+                       {"vpr-test", "--seed", std::to_string(s.seed)},
+                       "2026-12-13T00:00:00Z",
                        {{"note", "generated"}}});
   std::uniform_real_distribution<float> coord(0.0f, 640.0f);
   for (std::size_t i = 0; i < s.images; ++i) {
@@ -45,8 +58,9 @@ DescriptorSet random_set(const SetShape& s) {
     r.descriptors.resize(n);
     if (h.cue_bits > 0) r.cue_bits.resize(n);
     for (std::size_t k = 0; k < n; ++k) {
-      r.keypoints.push_back({coord(rng), coord(rng), 31.0f * static_cast<float>(k % 3 + 1), static_cast<float>(rng() % 360),
-                             std::uniform_real_distribution<float>(0, 1)(rng), static_cast<std::int32_t>(rng() % 8)});
+      r.keypoints.push_back({coord(rng), coord(rng), 31.0f * static_cast<float>(k % 3 + 1),
+                             static_cast<float>(rng() % 360), std::uniform_real_distribution<float>(0, 1)(rng),
+                             static_cast<std::int32_t>(rng() % 8)});
       randomize_row(r.descriptors, k, rng);
       if (h.cue_bits > 0) randomize_row(r.cue_bits, k, rng);
       for (std::uint32_t c = 0; c < s.cue_value_channels; ++c)
@@ -60,7 +74,8 @@ DescriptorSet random_set(const SetShape& s) {
 std::uint32_t naive_search_distance(const Header& h, const ImageRecord& a, std::size_t i, const ImageRecord& b,
                                     std::size_t j) {
   std::uint32_t d = 0;
-  for (std::uint32_t k = 0; k < h.descriptor_bits; ++k) d += a.descriptors.get(i, k) != b.descriptors.get(j, k) ? 1U : 0U;
+  for (std::uint32_t k = 0; k < h.descriptor_bits; ++k)
+    d += a.descriptors.get(i, k) != b.descriptors.get(j, k) ? 1U : 0U;
   for (const CueLayout& c : h.cues) {
     if (c.mode != "weighted") continue;
     for (std::uint32_t k = 0; k < c.bits; ++k)

@@ -18,7 +18,7 @@ struct SetShape {
   std::uint32_t weighted_bits = 0;  // a weighted-mode cue stored once in the cue bits
   std::uint32_t cue_value_channels = 0;
   std::size_t images = 3;
-  std::size_t max_keypoints = 20;   // per image, uniformly 0..max (image 0 always has max)
+  std::size_t max_keypoints = 20;  // per image, uniformly 0..max (image 0 always has max)
   std::uint64_t seed = 1;
 };
 

@@ -86,7 +86,7 @@ inline MemoryProbe probe_memory(const std::function<void()>& work) {
   ::waitpid(pid, &status, 0);
   MemoryProbe probe;
   if (report.empty() || !WIFEXITED(status)) return probe;
-  probe.outcome = report[0] == 'r' ? MemoryProbe::Outcome::returned
+  probe.outcome = report[0] == 'r'   ? MemoryProbe::Outcome::returned
                   : report[0] == 'v' ? MemoryProbe::Outcome::vpr_error
                                      : MemoryProbe::Outcome::other_exception;
   const std::size_t nl = report.find('\n');

@@ -57,8 +57,9 @@ int RunAugment(int argc, char** argv) {
     cues::AugmentOptions opt;
     for (const auto& text : o.cues) opt.cues.push_back(cues::parse_cue_spec(text));
     opt.weight = o.weight;
-    if (o.weight > cues::kMaxBits) throw UsageError("--weight " + std::to_string(o.weight) + " is out of range (0.." +
-                                                    std::to_string(cues::kMaxBits) + ")");
+    if (o.weight > cues::kMaxBits)
+      throw UsageError("--weight " + std::to_string(o.weight) + " is out of range (0.." +
+                       std::to_string(cues::kMaxBits) + ")");
     opt.mode = cues::parse_mode(o.mode, "--mode");
     opt.out_of_range = cues::parse_out_of_range(o.out_of_range, "--out-of-range");
     opt.limits = limits;

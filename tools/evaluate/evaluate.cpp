@@ -19,7 +19,8 @@ namespace {
 // The format a plot file asks for by its extension; a usage error for anything but .svg or .png.
 eval::PlotFormat plot_format_of(const std::string& option, const std::string& path) {
   const auto f = eval::plot_format(path);
-  if (!f) throw UsageError(option + ": '" + path + "' must end in .svg or .png (the format is chosen by the extension)");
+  if (!f)
+    throw UsageError(option + ": '" + path + "' must end in .svg or .png (the format is chosen by the extension)");
   return *f;
 }
 
@@ -37,12 +38,17 @@ int RunEvaluate(int argc, char** argv) {
   app.add_option("-g,--ground-truth", gt_path, "the ground-truth TSV (vpr-groundtruth; '-' = stdin)")->required();
   app.add_option("-n,--at", opt.at, "the N of recall@N and precision@N (repeatable)")->capture_default_str();
   app.add_option("--ap-rule", opt.ap_rule, "which AP is 'map': oxford (trapezoids) or step (mean precision at hits)")
-      ->check(CLI::IsMember({"oxford", "step"}))->capture_default_str();
+      ->check(CLI::IsMember({"oxford", "step"}))
+      ->capture_default_str();
   app.add_option("-o,--output", tool.common().output, "metrics output ('-' = stdout)")->capture_default_str();
-  app.add_option("--format", format, "output: json or table")->check(CLI::IsMember({"json", "table"}))->capture_default_str();
+  app.add_option("--format", format, "output: json or table")
+      ->check(CLI::IsMember({"json", "table"}))
+      ->capture_default_str();
   app.add_option("--pr-out", pr_out, "write the PR curves as TSV");
   app.add_option("--plot", plot, "write the PR curves of all rankings as one figure: FILE.svg or FILE.png");
-  app.add_option("--plot-sweep", sweep, "PARAM[:METRIC]: plot METRIC (default map) against provenance PARAM, one line per descriptor; file name from --plot-sweep-out");
+  app.add_option("--plot-sweep", sweep,
+                 "PARAM[:METRIC]: plot METRIC (default map) against provenance PARAM, one line per descriptor; file "
+                 "name from --plot-sweep-out");
   std::string sweep_out;
   app.add_option("--plot-sweep-out", sweep_out, "the figure of --plot-sweep: FILE.svg or FILE.png");
   app.add_option("--title", title, "figure title (default: the ground truth's name)");
@@ -53,7 +59,8 @@ int RunEvaluate(int argc, char** argv) {
     if (!sweep.empty() && sweep_out.empty()) throw UsageError("--plot-sweep needs --plot-sweep-out FILE.svg|FILE.png");
     if (sweep.empty() && !sweep_out.empty()) throw UsageError("--plot-sweep-out needs --plot-sweep PARAM[:METRIC]");
     const auto plot_format = plot.empty() ? eval::PlotFormat::kSvg : plot_format_of("--plot", plot);
-    const auto sweep_format = sweep_out.empty() ? eval::PlotFormat::kSvg : plot_format_of("--plot-sweep-out", sweep_out);
+    const auto sweep_format =
+        sweep_out.empty() ? eval::PlotFormat::kSvg : plot_format_of("--plot-sweep-out", sweep_out);
     const auto from_stdin = static_cast<std::size_t>(std::count(rankings.begin(), rankings.end(), "-"));
     if (from_stdin > 1) throw UsageError("stdin ('-') can be read once: give at most one ranking as '-'");
     if (from_stdin == 1 && io::is_std_stream(gt_path))
@@ -68,14 +75,16 @@ int RunEvaluate(int argc, char** argv) {
       labels.push_back(eval::ranking_label(rk));
       const auto& e = evals.back();
       if (e.unknown_queries > 0)
-        tool.warn(path + ": " + std::to_string(e.unknown_queries) + " queries are not in the ground truth (skipped), e.g. '" +
+        tool.warn(path + ": " + std::to_string(e.unknown_queries) +
+                  " queries are not in the ground truth (skipped), e.g. '" +
                   e.metrics["queries"]["unknown_names"][0].get<std::string>() + "'");
       if (e.unknown_references > 0)
         tool.warn(path + ": " + std::to_string(e.unknown_references) +
                   " references are named nowhere in the ground truth (counted as negatives), e.g. '" +
                   e.metrics["queries"]["unknown_reference_names"][0].get<std::string>() + "'");
       const auto np = e.metrics["queries"]["no_positive"].size();
-      if (np > 0) tool.info(path + ": " + std::to_string(np) + " queries have no positive (AP undefined, left out of mAP)");
+      if (np > 0)
+        tool.info(path + ": " + std::to_string(np) + " queries have no positive (AP undefined, left out of mAP)");
     }
     std::vector<std::pair<std::string, const eval::Evaluation*>> named;
     for (std::size_t i = 0; i < evals.size(); ++i) named.emplace_back(labels[i], &evals[i]);
@@ -92,7 +101,8 @@ int RunEvaluate(int argc, char** argv) {
     if (!pr_out.empty()) outputs.write(pr_out, eval::pr_tsv(named));
     if (!plot.empty())
       outputs.write(plot, eval::render(eval::line_chart(eval::pr_series(named), "Precision-recall: " + title, "recall",
-                                                        "precision", true), plot_format));
+                                                        "precision", true),
+                                       plot_format));
     if (!sweep.empty()) {
       const eval::Sweep sw = eval::parse_sweep(sweep);
       std::vector<const eval::Evaluation*> all;
@@ -101,8 +111,9 @@ int RunEvaluate(int argc, char** argv) {
         all.push_back(&evals[i]);
         names.push_back(io::display_name(rankings[i], false));
       }
-      outputs.write(sweep_out, eval::render(eval::line_chart(eval::sweep_series(all, names, sw), sw.metric + " vs " +
-                                                             sw.param + ": " + title, sw.param, sw.metric, false),
+      outputs.write(sweep_out, eval::render(eval::line_chart(eval::sweep_series(all, names, sw),
+                                                             sw.metric + " vs " + sw.param + ": " + title, sw.param,
+                                                             sw.metric, false),
                                             sweep_format));
     }
     outputs.commit();

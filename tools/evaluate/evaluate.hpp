@@ -3,4 +3,4 @@
 namespace vpr::tools {
 // vpr-evaluate: docs/vpr-evaluate.md
 int RunEvaluate(int argc, char** argv);
-}
+}  // namespace vpr::tools

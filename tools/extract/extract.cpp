@@ -31,7 +31,8 @@ int RunExtract(int argc, char** argv) {
   ExtractCli cli_opt;
   features::ExtractorOptions ex;
   auto& app = tool.app();
-  app.add_option("images", cli_opt.images, "images to read (PNG, JPEG, PNM, BMP, TIFF, WebP); the names are kept as given");
+  app.add_option("images", cli_opt.images,
+                 "images to read (PNG, JPEG, PNM, BMP, TIFF, WebP); the names are kept as given");
   app.add_option("-l,--list", cli_opt.lists,
                  "file with one image per line, relative to the list's folder unless absolute; '#' comments "
                  "and blank lines are ignored; '-' = stdin (may be repeated)");
@@ -41,7 +42,8 @@ int RunExtract(int argc, char** argv) {
   app.add_option("--detector", ex.detector,
                  "fast, orb, brisk, akaze or sift (default: orb for orb, brisk for brisk, akaze for akaze, fast for "
                  "brief, freak and binboost, sift for ldahash)");
-  app.add_option("-n,--max-features", ex.max_features, "keep the N strongest keypoints by response")->capture_default_str();
+  app.add_option("-n,--max-features", ex.max_features, "keep the N strongest keypoints by response")
+      ->capture_default_str();
   app.add_option("--fast-threshold", ex.fast_threshold, "FAST detector threshold")->capture_default_str();
   app.add_option("--brisk-threshold", ex.brisk_threshold, "BRISK detector threshold")->capture_default_str();
   app.add_option("--akaze-threshold", ex.akaze_threshold, "A-KAZE detector response threshold")->capture_default_str();
@@ -91,14 +93,15 @@ int RunExtract(int argc, char** argv) {
     auto writer = tool.open_output(header);
     auto bar = tool.progress("vpr-extract", "images");
     const auto start = std::chrono::steady_clock::now();
-    const features::ExtractStats stats = features::extract_images(entries, ids, cli_opt.limits, extractor, *writer, threads, bar.callback());
+    const features::ExtractStats stats =
+        features::extract_images(entries, ids, cli_opt.limits, extractor, *writer, threads, bar.callback());
     writer->finish();
     bar.finish();
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     char line[256];
-    std::snprintf(line, sizeof line, "%zu images, %llu descriptors (%s, %u bits) in %.2f s (%.1f images/s)", stats.images,
-                  static_cast<unsigned long long>(stats.descriptors), extractor.type().c_str(), extractor.bits(), seconds,
-                  seconds > 0 ? static_cast<double>(stats.images) / seconds : 0.0);
+    std::snprintf(line, sizeof line, "%zu images, %llu descriptors (%s, %u bits) in %.2f s (%.1f images/s)",
+                  stats.images, static_cast<unsigned long long>(stats.descriptors), extractor.type().c_str(),
+                  extractor.bits(), seconds, seconds > 0 ? static_cast<double>(stats.images) / seconds : 0.0);
     std::string summary = line;
     if (stats.short_images > 0)
       summary += "; " + std::to_string(stats.short_images) + " gave fewer than " + std::to_string(ex.max_features) +

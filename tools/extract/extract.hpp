@@ -3,4 +3,4 @@
 namespace vpr::tools {
 // vpr-extract: docs/vpr-extract.md
 int RunExtract(int argc, char** argv);
-}
+}  // namespace vpr::tools

@@ -21,7 +21,8 @@ int RunGroundtruth(int argc, char** argv) {
   int views = 5;
   bool suffix_given = false;
   auto& app = tool.app();
-  app.add_option("form", form, "oxford, paris, holidays, zubud, groups, pairs, kitti-poses")->required()
+  app.add_option("form", form, "oxford, paris, holidays, zubud, groups, pairs, kitti-poses")
+      ->required()
       ->check(CLI::IsMember({"oxford", "paris", "holidays", "zubud", "groups", "pairs", "kitti-poses"}));
   app.add_option("input", input, "the native file ('-' = stdin; a folder for oxford and paris)")->required();
   app.add_option("--prefix", style.prefix, "put this before every image name (e.g. 'jpg/')");
@@ -30,14 +31,17 @@ int RunGroundtruth(int argc, char** argv) {
   app.add_option("--views", views, "zubud: views per object")->capture_default_str();
   app.add_option("--every", kitti.every, "kitti-poses: process every N-th frame")->capture_default_str();
   app.add_option("--min-gap", kitti.min_gap, "kitti-poses: no pair closer than N frames")->capture_default_str();
-  app.add_option("--max-distance", kitti.max_distance, "kitti-poses: metres between camera centres")->capture_default_str();
+  app.add_option("--max-distance", kitti.max_distance, "kitti-poses: metres between camera centres")
+      ->capture_default_str();
   app.add_option("--max-angle", kitti.max_angle, "kitti-poses: radians of relative rotation")->capture_default_str();
-  app.add_option("--frame-pattern", kitti.frame_pattern, "kitti-poses: frame name from its index (printf %d)")->capture_default_str();
+  app.add_option("--frame-pattern", kitti.frame_pattern, "kitti-poses: frame name from its index (printf %d)")
+      ->capture_default_str();
   app.add_option("--query-names", query_names,
                  "pairs with indices (VPR-Bench): a line's first field is a 0-based index into LIST, an image list as "
                  "vpr-extract reads it ('-' = stdin) or a folder (its files sorted by name, e.g. query/)")
       ->option_text("LIST");
-  app.add_option("--reference-names", reference_names, "pairs with indices: the other fields index LIST (as --query-names, e.g. ref/)")
+  app.add_option("--reference-names", reference_names,
+                 "pairs with indices: the other fields index LIST (as --query-names, e.g. ref/)")
       ->option_text("LIST");
   app.add_flag("--drop-out-of-range", drop_out_of_range,
                "pairs with indices: drop indices beyond the lists (counted, warned) instead of failing");
@@ -52,29 +56,37 @@ int RunGroundtruth(int argc, char** argv) {
       if (query_names.empty() || reference_names.empty())
         throw UsageError("index lists need both --query-names and --reference-names");
       if (!style.prefix.empty() || suffix_given)
-        throw UsageError("--prefix/--suffix do not apply with --query-names/--reference-names (the lists hold the image names)");
+        throw UsageError(
+            "--prefix/--suffix do not apply with --query-names/--reference-names (the lists hold the image names)");
     } else if (drop_out_of_range) {
       throw UsageError("--drop-out-of-range needs --query-names and --reference-names");
     }
     if (io::is_std_stream(input) && (form == "oxford" || form == "paris"))
       throw UsageError(form + " reads a gt_files folder, not stdin");
     if (static_cast<int>(io::is_std_stream(input)) + static_cast<int>(io::is_std_stream(query_names)) +
-            static_cast<int>(io::is_std_stream(reference_names)) > 1)
-      throw UsageError("stdin ('-') can be read once: give at most one of INPUT, --query-names, --reference-names as '-'");
+            static_cast<int>(io::is_std_stream(reference_names)) >
+        1)
+      throw UsageError(
+          "stdin ('-') can be read once: give at most one of INPUT, --query-names, --reference-names as '-'");
     if (!io::is_std_stream(input) && !std::filesystem::exists(input)) throw IoError(input + ": no such file or folder");
     if ((form == "oxford" || form == "paris") && !suffix_given) style.suffix = ".jpg";
     eval::GroundTruth gt;
-    if (form == "oxford" || form == "paris") gt = eval::read_oxford(input, form == "paris", style);
-    else if (form == "holidays") gt = eval::read_holidays(input, style);
-    else if (form == "zubud") gt = eval::read_zubud(input, views, style);
-    else if (form == "groups") gt = eval::read_groups(input, style);
+    if (form == "oxford" || form == "paris")
+      gt = eval::read_oxford(input, form == "paris", style);
+    else if (form == "holidays")
+      gt = eval::read_holidays(input, style);
+    else if (form == "zubud")
+      gt = eval::read_zubud(input, views, style);
+    else if (form == "groups")
+      gt = eval::read_groups(input, style);
     else if (form == "pairs" && indexed) {
       eval::IndexNames lists;
       lists.query_list = query_names;
       lists.reference_list = reference_names;
       lists.drop_out_of_range = drop_out_of_range;
       for (const auto* path : {&query_names, &reference_names})
-        if (!io::is_std_stream(*path) && !std::filesystem::exists(*path)) throw IoError(*path + ": no such file or folder");
+        if (!io::is_std_stream(*path) && !std::filesystem::exists(*path))
+          throw IoError(*path + ": no such file or folder");
       lists.queries = eval::read_index_names(query_names);
       lists.references = eval::read_index_names(reference_names);
       if (lists.queries.empty()) tool.warn(io::display_name(query_names, false) + ": names no images");
@@ -82,11 +94,13 @@ int RunGroundtruth(int argc, char** argv) {
       eval::IndexStats stats;
       gt = eval::read_index_pairs(input, lists, &stats);
       if (stats.dropped_queries + stats.dropped_references > 0)
-        tool.warn(io::display_name(input, false) + ": dropped " + std::to_string(stats.dropped_queries) + " lines whose query index is beyond " +
-                  io::display_name(query_names, false) + " (" + std::to_string(lists.queries.size()) + " names) and " +
-                  std::to_string(stats.dropped_references) + " reference indices beyond " +
-                  io::display_name(reference_names, false) + " (" + std::to_string(lists.references.size()) + " names)");
-    } else if (form == "pairs") gt = eval::read_pairs(input, style);
+        tool.warn(io::display_name(input, false) + ": dropped " + std::to_string(stats.dropped_queries) +
+                  " lines whose query index is beyond " + io::display_name(query_names, false) + " (" +
+                  std::to_string(lists.queries.size()) + " names) and " + std::to_string(stats.dropped_references) +
+                  " reference indices beyond " + io::display_name(reference_names, false) + " (" +
+                  std::to_string(lists.references.size()) + " names)");
+    } else if (form == "pairs")
+      gt = eval::read_pairs(input, style);
     else {
       kitti.frame_pattern = style.prefix + kitti.frame_pattern + style.suffix;
       gt = eval::read_kitti_poses(input, kitti);
@@ -99,8 +113,9 @@ int RunGroundtruth(int argc, char** argv) {
     if (!queries_out.empty()) outputs.write(queries_out, eval::name_lines(gt.queries()));
     outputs.write(tool.common().output, eval::ground_truth_tsv(gt));
     outputs.commit();
-    tool.info(std::to_string(gt.queries().size()) + " queries, " + std::to_string(gt.total_positives()) + " positives, " +
-              std::to_string(gt.pairs()) + " labelled pairs; " + std::to_string(empty) + " queries without a positive");
+    tool.info(std::to_string(gt.queries().size()) + " queries, " + std::to_string(gt.total_positives()) +
+              " positives, " + std::to_string(gt.pairs()) + " labelled pairs; " + std::to_string(empty) +
+              " queries without a positive");
   });
 }
 

@@ -3,4 +3,4 @@
 namespace vpr::tools {
 // vpr-groundtruth: docs/vpr-groundtruth.md
 int RunGroundtruth(int argc, char** argv);
-}
+}  // namespace vpr::tools

@@ -101,7 +101,8 @@ void train_vocabulary_file(cli::Tool& tool, const std::vector<std::string>& inpu
   }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   char line[256];
-  std::snprintf(line, sizeof line, "vocabulary of %zu words (%zu nodes, k=%u, L=%u) from %zu images, %zu descriptors in %.2f s",
+  std::snprintf(line, sizeof line,
+                "vocabulary of %zu words (%zu nodes, k=%u, L=%u) from %zu images, %zu descriptors in %.2f s",
                 voc.words(), voc.nodes(), voc.k(), voc.levels(), offsets.size() - 1, rows.rows(), seconds);
   tool.info(line + std::string(" over ") + header.layout_string());
 }
@@ -164,9 +165,12 @@ int RunIndex(int argc, char** argv) {
                               {"descriptors", index->descriptors()}});
     search::save_index(*index, header, seconds, tool.common().output);
 
-    const double per = index->descriptors() > 0 ? static_cast<double>(index->memory_bytes()) / static_cast<double>(index->descriptors()) : 0.0;
+    const double per = index->descriptors() > 0
+                           ? static_cast<double>(index->memory_bytes()) / static_cast<double>(index->descriptors())
+                           : 0.0;
     char line[256];
-    std::snprintf(line, sizeof line, "%zu images, %llu descriptors in %.2f s; %.1f MB in memory (%.1f bytes per descriptor): ",
+    std::snprintf(line, sizeof line,
+                  "%zu images, %llu descriptors in %.2f s; %.1f MB in memory (%.1f bytes per descriptor): ",
                   index->images().size(), static_cast<unsigned long long>(index->descriptors()), seconds,
                   static_cast<double>(index->memory_bytes()) / 1e6, per);
     tool.info(line + index->spec() + " over " + header.layout_string());

@@ -3,4 +3,4 @@
 namespace vpr::tools {
 // vpr-index: docs/vpr-index.md
 int RunIndex(int argc, char** argv);
-}
+}  // namespace vpr::tools

@@ -86,13 +86,15 @@ void print_summary(const io::DescriptorReader& reader, const SetSummary& s, bool
 }
 
 void print_index_summary(const nlohmann::json& j, const Header& h) {
-  std::cout << "file:                " << j["file"].get<std::string>() << " (index, version " << j["version"].get<std::string>() << ")\n";
+  std::cout << "file:                " << j["file"].get<std::string>() << " (index, version "
+            << j["version"].get<std::string>() << ")\n";
   std::cout << "method:              " << j["spec"].get<std::string>() << "\n";
-  std::cout << "layout:              " << j["layout"].get<std::string>() << ", " << j["augmented_bits"] << " augmented bits\n";
+  std::cout << "layout:              " << j["layout"].get<std::string>() << ", " << j["augmented_bits"]
+            << " augmented bits\n";
   std::cout << "images:              " << j["images"] << "\n";
   std::cout << "descriptors:         " << j["descriptors"] << "\n";
-  std::cout << "memory:              " << j["memory_bytes"] << " bytes (" << fmt(j["bytes_per_descriptor"].get<double>(), 1)
-            << " per descriptor)\n";
+  std::cout << "memory:              " << j["memory_bytes"] << " bytes ("
+            << fmt(j["bytes_per_descriptor"].get<double>(), 1) << " per descriptor)\n";
   for (const auto& [key, value] : j["stats"].items()) {
     std::string label = key + ":";
     label.resize(std::max<std::size_t>(label.size() + 1, 21), ' ');
@@ -120,8 +122,8 @@ int RunInspect(int argc, char** argv) {
   app.add_flag("--json", opt.json, "with --summary: print the summary as JSON")->needs(summary);
   auto* dump = app.add_flag("--dump", opt.dump, "print the text form (JSON Lines; same as -O text)");
   app.add_flag("--from-text", opt.from_text, "the input must be the text form (fails otherwise); convert with -o");
-  auto* check = app.add_flag("--check", opt.check,
-                             "read and validate everything; exit 0 if valid, 1 naming the first problem");
+  auto* check =
+      app.add_flag("--check", opt.check, "read and validate everything; exit 0 if valid, 1 naming the first problem");
   tool.add_output_options("write the set re-encoded to this file ('-' = stdout); see -O");
   auto* output = app.get_option("--output");
   summary->excludes(dump)->excludes(check)->excludes(output);

@@ -39,6 +39,7 @@
 #include <utility>
 #include <vector>
 
+#include "learner.hpp"
 #include "vpr/cli/tool.hpp"
 #include "vpr/core/error.hpp"
 #include "vpr/core/parallel.hpp"
@@ -49,7 +50,6 @@
 #include "vpr/features/patch_pairs.hpp"
 #include "vpr/features/warp.hpp"
 #include "vpr/io/byte_io.hpp"
-#include "learner.hpp"
 
 namespace {
 
@@ -106,8 +106,8 @@ std::vector<std::size_t> subset(std::size_t n, std::size_t keep, std::mt19937_64
 // The training pairs as indices into the unique patches.
 struct Training {
   std::vector<std::pair<std::uint32_t, std::uint32_t>> keys;  // (view, key) of every unique patch
-  std::vector<std::uint32_t> a, b;                             // patches of pair i
-  std::vector<double> label;                                   // +1 match, -1 non-match
+  std::vector<std::uint32_t> a, b;                            // patches of pair i
+  std::vector<double> label;                                  // +1 match, -1 non-match
 };
 
 Training select_pairs(const vf::PatchPairs& data, std::size_t max_pairs, std::mt19937_64& rng) {
@@ -138,7 +138,8 @@ Training select_pairs(const vf::PatchPairs& data, std::size_t max_pairs, std::mt
 // smooth_exact image.
 vf::BinBoostPatch patch_of(const vf::PatchPairs::View& view, const cv::Mat& smoothed, std::uint32_t key) {
   int cx = 0, cy = 0;
-  if (!vf::keypoint_pixel(view.keypoints[key].pt, view.image.size(), vf::kBinBoostBorder, vf::kBinBoostBorder - 1, cx, cy))
+  if (!vf::keypoint_pixel(view.keypoints[key].pt, view.image.size(), vf::kBinBoostBorder, vf::kBinBoostBorder - 1, cx,
+                          cy))
     throw vpr::Error("a training keypoint has no whole patch");
   vf::BinBoostPatch p;
   p.compute(smoothed, cx, cy);
@@ -208,12 +209,15 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
   std::vector<float> phi(nf * np);
   {
     vpr::cli::ProgressBar progress = tool.progress("features", "patches");
-    for_each_patch(data, t.keys, threads, [&](std::size_t p, const vf::BinBoostPatch& patch) {
-      for (std::size_t f = 0; f < nf; ++f) {
-        const Feature& q = pool[f];
-        phi[f * np + p] = patch.phi(q.x0, q.y0, q.x1, q.y1, q.orientation);
-      }
-    }, &progress);
+    for_each_patch(
+        data, t.keys, threads,
+        [&](std::size_t p, const vf::BinBoostPatch& patch) {
+          for (std::size_t f = 0; f < nf; ++f) {
+            const Feature& q = pool[f];
+            phi[f * np + p] = patch.phi(q.x0, q.y0, q.x1, q.y1, q.orientation);
+          }
+        },
+        &progress);
     progress.finish();
   }
   std::vector<std::uint32_t> events(nf * 2 * n);
@@ -250,8 +254,9 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
     double value = -1e300;
     std::size_t code_at = 0;
   };
-  auto best_threshold = [&](const std::vector<std::size_t>& drawn, const std::vector<std::uint32_t>& codes, std::size_t per,
-                            double start, const std::function<double(std::uint32_t)>& step, bool both_signs) {
+  auto best_threshold = [&](const std::vector<std::size_t>& drawn, const std::vector<std::uint32_t>& codes,
+                            std::size_t per, double start, const std::function<double(std::uint32_t)>& step,
+                            bool both_signs) {
     std::vector<Best> best(drawn.size());
     vpr::parallel_for(drawn.size(), threads, [&](std::size_t c, unsigned) {
       const std::uint32_t* e = codes.data() + drawn[c] * per;
@@ -316,7 +321,9 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
       // J with the float bias (the bits the descriptor computes).
       double j = 0;
       for (std::size_t i = 0; i < n; ++i)
-        j += wl[i] * ((sums[t.a[i]] > static_cast<double>(bias_out)) == (sums[t.b[i]] > static_cast<double>(bias_out)) ? 1 : -1);
+        j +=
+            wl[i] *
+            ((sums[t.a[i]] > static_cast<double>(bias_out)) == (sums[t.b[i]] > static_cast<double>(bias_out)) ? 1 : -1);
       return j;
     };
 
@@ -324,10 +331,13 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
     //    different sides of T exactly when min phi <= T < max phi).
     {
       const std::vector<std::size_t> drawn = draw();
-      const auto [pick, b] = best_threshold(drawn, events, 2 * n, total, [&](std::uint32_t code) {
-        const double v = 2 * wl[code >> 2];
-        return (code & 2U) != 0 ? v : -v;
-      }, false);
+      const auto [pick, b] = best_threshold(
+          drawn, events, 2 * n, total,
+          [&](std::uint32_t code) {
+            const double v = 2 * wl[code >> 2];
+            return (code & 2U) != 0 ? v : -v;
+          },
+          false);
       const std::size_t f = drawn[pick];
       const std::uint32_t code = events[f * 2 * n + b.code_at];
       const std::size_t i = code >> 2;
@@ -353,7 +363,8 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
       for (double v : u) utotal += v;
       const std::vector<std::size_t> drawn = draw();
       // h = +1 where phi <= T: sum_p h u_p = -utotal + 2 sum_{phi_p <= T} u_p.
-      const auto [pick, b] = best_threshold(drawn, order, np, -utotal, [&](std::uint32_t code) { return 2 * u[code >> 1]; }, true);
+      const auto [pick, b] = best_threshold(
+          drawn, order, np, -utotal, [&](std::uint32_t code) { return 2 * u[code >> 1]; }, true);
       const std::size_t f = drawn[pick];
       const float threshold = value_of(f, order[f * np + b.code_at] >> 1);
       // The sign of the criterion at T.
@@ -366,7 +377,8 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
       for (int k = 0; k < 4; ++k) {
         const float w = static_cast<float>((g < 0 ? -1.0 : 1.0) / static_cast<double>(1 << k));
         for (std::size_t p = 0; p < np; ++p)
-          trial[p] = F[p] + (value_of(f, static_cast<std::uint32_t>(p)) <= threshold ? static_cast<double>(w) : -static_cast<double>(w));
+          trial[p] = F[p] + (value_of(f, static_cast<std::uint32_t>(p)) <= threshold ? static_cast<double>(w)
+                                                                                     : -static_cast<double>(w));
         float tb = 0;
         const double j = with_bias(trial, tb);
         if (j > best_j) {
@@ -379,7 +391,8 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
       const Feature& q = pool[f];
       learners.push_back({q.x0, q.y0, q.x1, q.y1, q.orientation, threshold, best_w});
       for (std::size_t p = 0; p < np; ++p)
-        F[p] += value_of(f, static_cast<std::uint32_t>(p)) <= threshold ? static_cast<double>(best_w) : -static_cast<double>(best_w);
+        F[p] += value_of(f, static_cast<std::uint32_t>(p)) <= threshold ? static_cast<double>(best_w)
+                                                                        : -static_cast<double>(best_w);
       j_bit = best_j;
       bit_bias = best_bias;
     }
@@ -417,7 +430,8 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
     (t.label[i] > 0 ? dm : dn).push_back(dist);
   }
   const double train_fpr95 = vf::fpr_at_recall(dm, dn);
-  std::cerr << "binboost-064: training FPR95 " << fixed(train_fpr95, 4) << ", fnv1a64 " << vf::hash_hex(learned.hash) << "\n";
+  std::cerr << "binboost-064: training FPR95 " << fixed(train_fpr95, 4) << ", fnv1a64 " << vf::hash_hex(learned.hash)
+            << "\n";
 
   // 5: write.
   std::ostringstream out;
@@ -436,7 +450,8 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
   for (int k = 0; k < kBits; k += 8) {
     out << "//  ";
     for (int j = k; j < k + 8; ++j)
-      out << " " << j << ":" << fixed(report[static_cast<std::size_t>(j)].j, 3) << "/" << report[static_cast<std::size_t>(j)].learners;
+      out << " " << j << ":" << fixed(report[static_cast<std::size_t>(j)].j, 3) << "/"
+          << report[static_cast<std::size_t>(j)].learners;
     out << "\n";
   }
   out << "constexpr std::uint64_t kBinBoostHash = 0x" << vf::hash_hex(learned.hash) << "ULL;\n"
@@ -444,12 +459,13 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
       << "constexpr BinBoostWeak kBinBoostWeak[] = {\n";
   for (std::size_t i = 0; i < model.size(); ++i) {
     const vf::BinBoostWeak& q = model[i];
-    out << "  {" << int{q.x0} << ", " << int{q.y0} << ", " << int{q.x1} << ", " << int{q.y1} << ", " << int{q.orientation}
-        << ", " << hex_float(q.threshold) << ", " << hex_float(q.weight) << "},";
+    out << "  {" << int{q.x0} << ", " << int{q.y0} << ", " << int{q.x1} << ", " << int{q.y1} << ", "
+        << int{q.orientation} << ", " << hex_float(q.threshold) << ", " << hex_float(q.weight) << "},";
     out << (i % d == 0 ? "  // bit " + std::to_string(i / d) : std::string()) << "\n";
   }
   out << "};\n// bit k = 1 iff sum_j b_kj h_kj > bias[k].\nconstexpr float kBinBoostBias[] = {\n ";
-  for (std::size_t k = 0; k < bias.size(); ++k) out << " " << hex_float(bias[k]) << (k + 1 < bias.size() ? "," : "") << ((k + 1) % 8 == 0 ? "\n " : "");
+  for (std::size_t k = 0; k < bias.size(); ++k)
+    out << " " << hex_float(bias[k]) << (k + 1 < bias.size() ? "," : "") << ((k + 1) % 8 == 0 ? "\n " : "");
   out << "};\n";
 
   vpr::learn::write_table(opt.output, out.str());
@@ -458,16 +474,19 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  vpr::cli::Tool tool("vpr-learn-binboost", "Learns the BinBoost-064 model and writes it as a C++ table (lib/vpr/features/models/README.md)");
+  vpr::cli::Tool tool("vpr-learn-binboost",
+                      "Learns the BinBoost-064 model and writes it as a C++ table (lib/vpr/features/models/README.md)");
   Options o;
   CLI::App& app = tool.app();
   vpr::learn::add_learner_options(tool, o, 1, 2);
   vpr::learn::add_bounded(app, "--views", o.views, "random views of every image", 1, 10000000);
-  vpr::learn::add_bounded(app, "--max-keypoints", o.max_keypoints, "keypoints per image (vpr-extract's, strongest first)", 1, 10000000);
+  vpr::learn::add_bounded(app, "--max-keypoints", o.max_keypoints,
+                          "keypoints per image (vpr-extract's, strongest first)", 1, 10000000);
   vpr::learn::add_bounded(app, "--max-pairs", o.max_pairs, "matches kept (and as many non-matches)", 1, 10000000);
   vpr::learn::add_bounded(app, "--learners", o.learners, "weak learners per bit at most", 1, 255);
   vpr::learn::add_bounded(app, "--pool", o.pool, "weak-learner features in the pool", 1, 10000000);
-  vpr::learn::add_bounded(app, "--candidates", o.candidates, "features drawn from the pool per boosting step", 1, 10000000);
+  vpr::learn::add_bounded(app, "--candidates", o.candidates, "features drawn from the pool per boosting step", 1,
+                          10000000);
   app.add_option("--shrinkage", o.shrinkage, "gamma = shrinkage x atanh(J) in the weight update")
       ->capture_default_str();
   vpr::learn::add_pair_option(app, o.pair_words);

@@ -32,10 +32,10 @@
 #include <string>
 #include <vector>
 
+#include "learner.hpp"
 #include "vpr/core/error.hpp"
 #include "vpr/features/freak.hpp"
 #include "vpr/features/image.hpp"
-#include "learner.hpp"
 
 namespace {
 
@@ -76,7 +76,6 @@ struct Selection {
   int rounds = 0;
 };
 
-
 void learn(const vpr::cli::Tool& tool, const Options& opt) {
   const std::uint64_t seed = tool.common().seed;
   if (opt.images.empty()) throw vpr::UsageError("no training images given");
@@ -116,8 +115,8 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
     std::sort(order.begin(), order.end());
   }
   const std::size_t n = order.size();
-  std::cerr << "training on " << n << " keypoints (" << detected << " detected in " << opt.images.size()
-            << " images, " << rows.size() << " inside the border)\n";
+  std::cerr << "training on " << n << " keypoints (" << detected << " detected in " << opt.images.size() << " images, "
+            << rows.size() << " inside the border)\n";
 
   // 4: columns as bit vectors.
   const std::size_t words = (n + 63) / 64;
@@ -139,9 +138,8 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
   for (std::size_t c = 0; c < columns.size(); ++c) {
     if (columns[c].ones != 0 && columns[c].ones != n) candidates.push_back(c);
   }
-  std::stable_sort(candidates.begin(), candidates.end(), [&](std::size_t a, std::size_t b) {
-    return std::abs(mean(a) - 0.5) < std::abs(mean(b) - 0.5);
-  });
+  std::stable_sort(candidates.begin(), candidates.end(),
+                   [&](std::size_t a, std::size_t b) { return std::abs(mean(a) - 0.5) < std::abs(mean(b) - 0.5); });
   std::cerr << candidates.size() << " non-constant columns of " << columns.size() << "\n";
   if (candidates.size() < static_cast<std::size_t>(vf::kFreakBits)) {
     throw vpr::Error("fewer than 512 non-constant comparisons: not enough training data");
@@ -156,7 +154,8 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
     for (std::size_t j = 0; j < i; ++j) {
       const Column& b = columns[candidates[j]];
       std::uint64_t both = 0;
-      for (std::size_t w = 0; w < words; ++w) both += static_cast<std::uint64_t>(std::popcount(a.words[w] & b.words[w]));
+      for (std::size_t w = 0; w < words; ++w)
+        both += static_cast<std::uint64_t>(std::popcount(a.words[w] & b.words[w]));
       const double nb = static_cast<double>(b.ones);
       const double phi = (dn * static_cast<double>(both) - na * nb) / std::sqrt(na * (dn - na) * nb * (dn - nb));
       corr[i * m + j] = corr[j * m + i] = std::abs(phi);
@@ -222,10 +221,9 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
   out << "// FREAK pairs (Alahi et al., CVPR 2012, sec. 4.2), LEARNED. GENERATED - do not edit; remake it\n"
       << "// with the command below (see lib/vpr/features/patterns/README.md).\n"
       << "// Made by " << program << " (tools/learn/learn_freak_pairs.cpp):\n"
-      << "//   " << program << " -o " << opt.output << " --fast-threshold " << opt.fast_threshold
-      << " --max-keypoints " << opt.max_keypoints << " --max-train " << opt.max_train << " --seed " << seed
-      << " --threshold-start " << fixed(opt.threshold_start, 2) << " --threshold-step "
-      << fixed(opt.threshold_step, 2) << " IMAGE...\n";
+      << "//   " << program << " -o " << opt.output << " --fast-threshold " << opt.fast_threshold << " --max-keypoints "
+      << opt.max_keypoints << " --max-train " << opt.max_train << " --seed " << seed << " --threshold-start "
+      << fixed(opt.threshold_start, 2) << " --threshold-step " << fixed(opt.threshold_step, 2) << " IMAGE...\n";
   vpr::learn::write_image_list(out, opt.images);
   out << "// Keypoints: FAST threshold " << opt.fast_threshold << ", strongest " << opt.max_keypoints
       << " per image: " << detected << " detected, " << rows.size() << " inside the pattern border, " << n
@@ -253,14 +251,19 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  vpr::cli::Tool tool("vpr-learn-freak-pairs", "Learns the 512 FREAK pairs and writes them as a C++ table (lib/vpr/features/patterns/README.md)");
+  vpr::cli::Tool tool(
+      "vpr-learn-freak-pairs",
+      "Learns the 512 FREAK pairs and writes them as a C++ table (lib/vpr/features/patterns/README.md)");
   Options o;
   CLI::App& app = tool.app();
   vpr::learn::add_learner_options(tool, o, 1, 1);
-  vpr::learn::add_bounded(app, "--fast-threshold", o.fast_threshold, "FAST threshold of the training keypoints", 1, 255);
+  vpr::learn::add_bounded(app, "--fast-threshold", o.fast_threshold, "FAST threshold of the training keypoints", 1,
+                          255);
   vpr::learn::add_bounded(app, "--max-keypoints", o.max_keypoints, "strongest keypoints per image", 1, 10000000);
-  vpr::learn::add_bounded(app, "--max-train", o.max_train, "training keypoints at most (a seeded subset)", std::size_t{1}, std::size_t{100000000});
-  app.add_option("--threshold-start", o.threshold_start, "first correlation threshold of the greedy selection")->capture_default_str();
+  vpr::learn::add_bounded(app, "--max-train", o.max_train, "training keypoints at most (a seeded subset)",
+                          std::size_t{1}, std::size_t{100000000});
+  app.add_option("--threshold-start", o.threshold_start, "first correlation threshold of the greedy selection")
+      ->capture_default_str();
   app.add_option("--threshold-step", o.threshold_step, "raise of the threshold per round")->capture_default_str();
   return tool.run(argc, argv, [&] { learn(tool, o); });
 }

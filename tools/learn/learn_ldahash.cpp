@@ -45,16 +45,16 @@
 #include <string>
 #include <vector>
 
+#include "learner.hpp"
 #include "vpr/cli/tool.hpp"
 #include "vpr/core/error.hpp"
 #include "vpr/core/parallel.hpp"
-#include "vpr/io/byte_io.hpp"
 #include "vpr/features/extractor.hpp"
 #include "vpr/features/image.hpp"
 #include "vpr/features/ldahash.hpp"
 #include "vpr/features/patch_pairs.hpp"
 #include "vpr/features/warp.hpp"
-#include "learner.hpp"
+#include "vpr/io/byte_io.hpp"
 
 namespace {
 
@@ -91,7 +91,8 @@ std::vector<float> rows_of(const cv::Mat& p) {
     for (int j = 1; j < kD; ++j)
       if (std::abs(p.at<double>(i, j)) > std::abs(p.at<double>(i, at))) at = j;
     const double sign = p.at<double>(i, at) < 0 ? -1.0 : 1.0;
-    for (int j = 0; j < kD; ++j) out[static_cast<std::size_t>(i * kD + j)] = static_cast<float>(sign * p.at<double>(i, j));
+    for (int j = 0; j < kD; ++j)
+      out[static_cast<std::size_t>(i * kD + j)] = static_cast<float>(sign * p.at<double>(i, j));
   }
   return out;
 }
@@ -101,14 +102,14 @@ struct Model {
   std::vector<float> projection, threshold;
   std::uint64_t hash = 0;
   double train_fpr95 = 0;
-  int subspace = kD;                          // directions used (kD = the paper's projection)
-  bool median = false;                        // thresholds at the median instead of the paper's rule
-  std::vector<std::string> trials;            // "k/rule: training FPR95" of every candidate
+  int subspace = kD;                // directions used (kD = the paper's projection)
+  bool median = false;              // thresholds at the median instead of the paper's rule
+  std::vector<std::string> trials;  // "k/rule: training FPR95" of every candidate
 };
 
 // Candidates: (directions, median thresholds); the first is the paper's LDAHash.
-constexpr std::pair<int, bool> kCandidates[] = {{kD, false}, {64, false}, {64, true}, {48, false}, {48, true},
-                                                 {32, false}, {32, true}};
+constexpr std::pair<int, bool> kCandidates[] = {{kD, false}, {64, false}, {64, true}, {48, false},
+                                                {48, true},  {32, false}, {32, true}};
 
 // SIFT vectors of every view's keypoints (the descriptor's own cv::SIFT), views in parallel.
 std::vector<cv::Mat> sift_vectors(const vpr::cli::Tool& tool, const vf::PatchPairs& data, unsigned threads) {
@@ -157,7 +158,8 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
   const unsigned threads = tool.threads();
   const std::vector<vpr::learn::PairFiles> pairs = vpr::learn::pair_files(opt.pair_words);
   if (opt.images.empty() && pairs.empty()) throw vpr::UsageError("no training images given");
-  if (!(opt.alpha > 0) || !(opt.regularization >= 0)) throw vpr::UsageError("--alpha must be positive, --regularization >= 0");
+  if (!(opt.alpha > 0) || !(opt.regularization >= 0))
+    throw vpr::UsageError("--alpha must be positive, --regularization >= 0");
 
   vf::ExtractorOptions eo;
   eo.descriptor = "ldahash";
@@ -170,7 +172,8 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
       vpr::learn::training_pairs(tool, opt.images, pairs, opt.views, vf::ldahash_sampling(), extractor);
   const std::size_t matches = data.matches();
   const std::size_t non_matches = data.pairs.size() - matches;
-  if (matches < 1000 || non_matches < 1000) throw vpr::Error("too few training pairs (" + std::to_string(matches) + " matches)");
+  if (matches < 1000 || non_matches < 1000)
+    throw vpr::Error("too few training pairs (" + std::to_string(matches) + " matches)");
   std::cerr << data.pairs.size() << " pairs (" << matches << " matches) from " << data.views.size() << " views\n";
 
   // 2: SIFT vectors of every view's keypoints.
@@ -182,7 +185,8 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
   if (!opt.evaluate.empty()) {
     std::vector<cv::Mat> eval_images;
     for (const std::string& path : opt.evaluate) eval_images.push_back(vf::load_gray(path));
-    eval_data = vf::make_patch_pairs(eval_images, 2, vf::ldahash_sampling(), {}, detect, vf::PairOptions{}, 2026, threads);
+    eval_data =
+        vf::make_patch_pairs(eval_images, 2, vf::ldahash_sampling(), {}, detect, vf::PairOptions{}, 2026, threads);
     eval_sift = sift_vectors(tool, eval_data, threads);
   }
   auto vec = [&](std::uint32_t view, std::uint32_t key) { return sift[view].ptr<float>(static_cast<int>(key)); };
@@ -193,7 +197,8 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
   for (const auto& p : data.pairs) {
     const float* a = vec(p.view_a, p.key_a);
     const float* b = vec(p.view_b, p.key_b);
-    for (int j = 0; j < kD; ++j) diff[static_cast<std::size_t>(j)] = static_cast<double>(a[j]) - static_cast<double>(b[j]);
+    for (int j = 0; j < kD; ++j)
+      diff[static_cast<std::size_t>(j)] = static_cast<double>(a[j]) - static_cast<double>(b[j]);
     cv::Mat& s = p.match ? sp : sn;
     for (int r = 0; r < kD; ++r) {
       double* row = s.ptr<double>(r);
@@ -249,7 +254,9 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
       }
       for (auto* v : {&mlo, &mhi, &nlo, &nhi, &pooled}) std::sort(v->begin(), v->end());
       // The threshold is stored as a float: choose among float candidates so that it is exact.
-      auto candidate = [&](std::size_t k) { return static_cast<double>(static_cast<float>(pooled[pooled.size() * k / 1024])); };
+      auto candidate = [&](std::size_t k) {
+        return static_cast<double>(static_cast<float>(pooled[pooled.size() * k / 1024]));
+      };
       double best_t = candidate(512);  // the median
       if (!m.median) {
         // A pair's bit differs at threshold t iff lo <= t < hi: #(lo <= t) - #(hi <= t).
@@ -289,7 +296,8 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
       fit(m);
       trials.push_back(describe(m) + ": " + fixed(m.train_fpr95, 4));
       std::cerr << "ldahash-" << variant << "-128, " << trials.back();
-      if (!eval_data.pairs.empty()) std::cerr << " (evaluation images: " << fixed(model_fpr95(m, eval_data, eval_sift), 4) << ")";
+      if (!eval_data.pairs.empty())
+        std::cerr << " (evaluation images: " << fixed(model_fpr95(m, eval_data, eval_sift), 4) << ")";
       std::cerr << "\n";
       if (best.projection.empty() || m.train_fpr95 < best.train_fpr95) best = m;
     }
@@ -349,15 +357,20 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  vpr::cli::Tool tool("vpr-learn-ldahash", "Learns the LDAHash-128 models (LDA and DIF) and writes them as a C++ table (lib/vpr/features/models/README.md)");
+  vpr::cli::Tool tool(
+      "vpr-learn-ldahash",
+      "Learns the LDAHash-128 models (LDA and DIF) and writes them as a C++ table (lib/vpr/features/models/README.md)");
   Options o;
   CLI::App& app = tool.app();
   vpr::learn::add_learner_options(tool, o, 1, 2);
   vpr::learn::add_bounded(app, "--views", o.views, "random views of every image", 1, 10000000);
-  vpr::learn::add_bounded(app, "--max-keypoints", o.max_keypoints, "keypoints per image (vpr-extract's, strongest first)", 1, 10000000);
+  vpr::learn::add_bounded(app, "--max-keypoints", o.max_keypoints,
+                          "keypoints per image (vpr-extract's, strongest first)", 1, 10000000);
   app.add_option("--alpha", o.alpha, "DIF: B = eigenvectors of Sigma_N - alpha Sigma_P")->capture_default_str();
-  app.add_option("--regularization", o.regularization, "added to Sigma_P's diagonal, times trace / 128")->capture_default_str();
-  app.add_option("--evaluate", o.evaluate, "diagnostic: also print each candidate's FPR95 on these images (repeatable)");
+  app.add_option("--regularization", o.regularization, "added to Sigma_P's diagonal, times trace / 128")
+      ->capture_default_str();
+  app.add_option("--evaluate", o.evaluate,
+                 "diagnostic: also print each candidate's FPR95 on these images (repeatable)");
   vpr::learn::add_pair_option(app, o.pair_words);
   return tool.run(argc, argv, [&] { learn(tool, o); });
 }

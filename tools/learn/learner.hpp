@@ -51,7 +51,9 @@ struct PairFiles {
 
 // --pair FIRST SECOND HOMOGRAPHY NODE, repeatable: the four words of each use, in order.
 inline CLI::Option* add_pair_option(CLI::App& app, std::vector<std::string>& words) {
-  return app.add_option("--pair", words, "a real image pair: FIRST SECOND HOMOGRAPHY NODE (OpenCV XML/YAML matrix node); repeatable")
+  return app
+      .add_option("--pair", words,
+                  "a real image pair: FIRST SECOND HOMOGRAPHY NODE (OpenCV XML/YAML matrix node); repeatable")
       ->expected(4)
       ->allow_extra_args(false)  // exactly four words per --pair: the images follow
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll)
@@ -60,7 +62,8 @@ inline CLI::Option* add_pair_option(CLI::App& app, std::vector<std::string>& wor
 inline std::vector<PairFiles> pair_files(const std::vector<std::string>& words) {
   if (words.size() % 4 != 0) throw UsageError("--pair takes four values: FIRST SECOND HOMOGRAPHY NODE");
   std::vector<PairFiles> pairs;
-  for (std::size_t i = 0; i < words.size(); i += 4) pairs.push_back({words[i], words[i + 1], words[i + 2], words[i + 3]});
+  for (std::size_t i = 0; i < words.size(); i += 4)
+    pairs.push_back({words[i], words[i + 1], words[i + 2], words[i + 3]});
   return pairs;
 }
 
@@ -68,14 +71,16 @@ inline std::vector<PairFiles> pair_files(const std::vector<std::string>& words) 
 // `extractor` (vpr-extract's), with the tool's progress bar. OpenCV's own threads are set to 1.
 inline features::PatchPairs training_pairs(const cli::Tool& tool, const std::vector<std::string>& image_paths,
                                            const std::vector<PairFiles>& pairs, int views,
-                                           const features::WarpSampling& sampling, const features::Extractor& extractor) {
+                                           const features::WarpSampling& sampling,
+                                           const features::Extractor& extractor) {
   const features::KeypointFn detect = [&](const cv::Mat& gray) { return extractor.keypoints(gray); };
   features::set_opencv_threads(1);
   std::vector<cv::Mat> images;
   for (const std::string& path : image_paths) images.push_back(features::load_gray(path));
   std::vector<features::RealPair> real;
   for (const PairFiles& p : pairs)
-    real.push_back({features::load_gray(p.first), features::load_gray(p.second), features::read_homography(p.homography, p.node)});
+    real.push_back(
+        {features::load_gray(p.first), features::load_gray(p.second), features::read_homography(p.homography, p.node)});
   cli::ProgressBar progress = tool.progress("patch pairs", "view pairs");
   features::PatchPairs data = features::make_patch_pairs(images, views, sampling, real, detect, features::PairOptions{},
                                                          tool.common().seed, tool.threads(), progress.callback());
@@ -111,8 +116,10 @@ inline void write_image_list(std::ostream& out, const std::vector<std::string>& 
 
 // The table header's end of the command line (every --pair, then " IMAGE...") and its list of
 // training images.
-inline void write_training_data(std::ostream& out, const std::vector<PairFiles>& pairs, const std::vector<std::string>& images) {
-  for (const PairFiles& p : pairs) out << " --pair " << p.first << " " << p.second << " " << p.homography << " " << p.node;
+inline void write_training_data(std::ostream& out, const std::vector<PairFiles>& pairs,
+                                const std::vector<std::string>& images) {
+  for (const PairFiles& p : pairs)
+    out << " --pair " << p.first << " " << p.second << " " << p.homography << " " << p.node;
   out << " IMAGE...\n";
   write_image_list(out, images);
 }

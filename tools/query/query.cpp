@@ -56,18 +56,23 @@ int RunQuery(int argc, char** argv) {
   tool.add_input_option(o.input);
   app.add_option("-i,--index", o.index, "index file written by vpr-index ('-' = stdin)");
   app.add_flag("--incremental", o.incremental, "the incremental protocol on the input sequence (needs --method)");
-  app.add_option("-m,--method", o.method, "with --incremental: search method and parameters: " + search::methods_help());
+  app.add_option("-m,--method", o.method,
+                 "with --incremental: search method and parameters: " + search::methods_help());
   app.footer(search::methods_details());
-  app.add_option("--every", o.every, "with --incremental: process every N-th image of the sequence")->capture_default_str();
+  app.add_option("--every", o.every, "with --incremental: process every N-th image of the sequence")
+      ->capture_default_str();
   app.add_option("--min-gap", o.min_gap,
                  "with --incremental: report no pair of images fewer than G sequence positions apart")
       ->capture_default_str();
-  CLI::Option* threshold = app.add_option("--threshold", o.threshold, "descriptors match when their distance is <= T (overrides --threshold-ratio)");
+  CLI::Option* threshold = app.add_option(
+      "--threshold", o.threshold, "descriptors match when their distance is <= T (overrides --threshold-ratio)");
   app.add_option("--threshold-ratio", o.ratio,
                  "match threshold as a fraction R of the augmented descriptor length D: distance < floor(R * D), "
                  "the paper's tau")
       ->capture_default_str();
-  app.add_option("--score", o.score, "image score, where a method offers several (bf: mutual, nearest; hbst: matches; lsh: votes; bow: vocabulary, associations)");
+  app.add_option("--score", o.score,
+                 "image score, where a method offers several (bf: mutual, nearest; hbst: matches; lsh: votes; bow: "
+                 "vocabulary, associations)");
   app.add_option("-k,--top", o.top, "write only the K best references per query (0 = every reference that scored)")
       ->capture_default_str();
   app.add_option("--label", o.label, "name of this run in legends and tables (metadata key 'label')");
@@ -103,7 +108,8 @@ int RunQuery(int argc, char** argv) {
     }
 
     search::RankOptions opt;
-    opt.query.threshold = threshold->count() > 0 ? o.threshold : search::threshold_from_ratio(o.ratio, qh.augmented_bits());
+    opt.query.threshold =
+        threshold->count() > 0 ? o.threshold : search::threshold_from_ratio(o.ratio, qh.augmented_bits());
     opt.query.score = index->resolve_score(o.score);
     opt.query.threads = tool.threads();
     opt.threads = tool.threads();
@@ -142,7 +148,8 @@ int RunQuery(int argc, char** argv) {
     char line[200];
     std::snprintf(line, sizeof line, "%llu queries, %llu pairs in %.2f s (%.2f ms per query); threshold %u, score %s, ",
                   static_cast<unsigned long long>(queries), static_cast<unsigned long long>(pairs), seconds,
-                  queries > 0 ? 1e3 * seconds / static_cast<double>(queries) : 0.0, opt.query.threshold, opt.query.score.c_str());
+                  queries > 0 ? 1e3 * seconds / static_cast<double>(queries) : 0.0, opt.query.threshold,
+                  opt.query.score.c_str());
     tool.info(line + index->spec());
   });
 }

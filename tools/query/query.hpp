@@ -3,4 +3,4 @@
 namespace vpr::tools {
 // vpr-query: docs/vpr-query.md
 int RunQuery(int argc, char** argv);
-}
+}  // namespace vpr::tools

@@ -10,8 +10,8 @@
 #include <vpr/cli/tool.hpp>
 #include <vpr/core/error.hpp>
 #include <vpr/core/number.hpp>
-#include <vpr/core/params.hpp>
 #include <vpr/core/parallel.hpp>
+#include <vpr/core/params.hpp>
 #include <vpr/features/image.hpp>
 #include <vpr/io/byte_io.hpp>
 #include <vpr/segment/label_maps.hpp>
@@ -50,7 +50,6 @@ double option_number(const std::string& text, const std::string& what) {
   if (!v) throw UsageError(what + ": '" + text + "' " + number_problem<double>(text));
   return *v;
 }
-
 
 // The labeller the options ask for: the ONNX network of --model, else the built-in one.
 std::unique_ptr<segment::Labeller> make_labeller(const SegmentCli& o, const CLI::App& app) {

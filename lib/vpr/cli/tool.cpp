@@ -13,7 +13,6 @@
 #include <type_traits>
 
 #include <vpr/core/error.hpp>
-#include <vpr/core/number.hpp>
 #include <vpr/core/hamming.hpp>
 #include <vpr/core/number.hpp>
 #include <vpr/core/version.hpp>
@@ -125,7 +124,10 @@ std::optional<std::string> numeric_range_error(CLI::App& app, const CLI::Convers
 // ProgressBar
 
 ProgressBar::ProgressBar(bool enabled, std::string label, std::string unit)
-    : enabled_(enabled), label_(std::move(label)), unit_(std::move(unit)), start_(std::chrono::steady_clock::now()),
+    : enabled_(enabled),
+      label_(std::move(label)),
+      unit_(std::move(unit)),
+      start_(std::chrono::steady_clock::now()),
       last_(start_) {}
 
 ProgressBar::~ProgressBar() {
@@ -177,27 +179,35 @@ void ProgressBar::draw(std::uint64_t done, std::optional<std::uint64_t> total, b
 // Tool
 
 Tool::Tool(std::string name, std::string description) : name_(std::move(name)), app_(std::move(description), name_) {
-  app_.set_version_flag("--version", [n = name_] { return version_text(n); }, "print the version and the Hamming kernel in use, then exit");
+  app_.set_version_flag(
+      "--version", [n = name_] { return version_text(n); },
+      "print the version and the Hamming kernel in use, then exit");
   app_.set_help_flag("-h,--help", "print this help, then exit");
 }
 
 void Tool::add_common_options() {
   // Added last, so that --help lists the tool's own options first.
   const std::string group = "Common options";
-  app_.add_option("-t,--threads", common_.threads, "worker threads (0 = all cores)")->capture_default_str()->group(group);
-  app_.add_option("--seed", common_.seed, "seed of every random choice (same seed, same output)")->capture_default_str()->group(group);
+  app_.add_option("-t,--threads", common_.threads, "worker threads (0 = all cores)")
+      ->capture_default_str()
+      ->group(group);
+  app_.add_option("--seed", common_.seed, "seed of every random choice (same seed, same output)")
+      ->capture_default_str()
+      ->group(group);
   app_.add_flag("-q,--quiet", common_.quiet, "print no information messages")->group(group);
   app_.add_flag("-v,--verbose", common_.verbose, "print more (repeat for even more)")->group(group);
   app_.add_option("--progress", common_.progress, "progress bar on stderr: auto (when a terminal), always, never")
       ->check(CLI::IsMember({"auto", "always", "never"}))
       ->capture_default_str()
       ->group(group);
-  app_.add_flag("--no-history", common_.no_history, "add no provenance entry to the output (byte-identical reruns)")->group(group);
+  app_.add_flag("--no-history", common_.no_history, "add no provenance entry to the output (byte-identical reruns)")
+      ->group(group);
   app_.add_flag("-f,--force", common_.force, "write binary output to a terminal")->group(group);
 }
 
 void Tool::add_input_option(std::string& input) {
-  app_.add_option("input", input, "descriptor set to read ('-' = stdin; the encoding is detected)")->capture_default_str();
+  app_.add_option("input", input, "descriptor set to read ('-' = stdin; the encoding is detected)")
+      ->capture_default_str();
 }
 
 void Tool::add_output_options(const std::string& what) {
@@ -213,7 +223,8 @@ void Tool::add_max_pixels_option(std::uint64_t& max_pixels) {
           "--max-pixels",
           [&max_pixels](const std::string& text) {
             const auto value = parse_number<std::uint64_t>(text);
-            if (!value) throw CLI::ValidationError("--max-pixels", "'" + text + "' " + number_problem<std::uint64_t>(text));
+            if (!value)
+              throw CLI::ValidationError("--max-pixels", "'" + text + "' " + number_problem<std::uint64_t>(text));
             max_pixels = *value;
           },
           "refuse an image of more than N pixels (width x height), checked from its header before decoding; 0 = no "
@@ -312,8 +323,8 @@ unsigned Tool::cores() { return std::max(1U, std::thread::hardware_concurrency()
 void Tool::cap_threads() {
   const unsigned cap = kThreadsPerCore * cores();
   if (common_.threads <= cap) return;
-  warn("-t " + std::to_string(common_.threads) + " is more than " + std::to_string(kThreadsPerCore) + " threads per core (" +
-       std::to_string(cores()) + " cores); using " + std::to_string(cap));
+  warn("-t " + std::to_string(common_.threads) + " is more than " + std::to_string(kThreadsPerCore) +
+       " threads per core (" + std::to_string(cores()) + " cores); using " + std::to_string(cap));
   common_.threads = cap;
 }
 
@@ -323,8 +334,8 @@ unsigned Tool::threads() const {
 }
 
 ProgressBar Tool::progress(std::string label, std::string unit) const {
-  const bool enabled = common_.progress == "always" ||
-                       (common_.progress == "auto" && !common_.quiet && ::isatty(STDERR_FILENO));
+  const bool enabled =
+      common_.progress == "always" || (common_.progress == "auto" && !common_.quiet && ::isatty(STDERR_FILENO));
   return ProgressBar(enabled, std::move(label), std::move(unit));
 }
 

@@ -29,17 +29,15 @@ static_assert(std::endian::native == std::endian::little, "vpr-cues assumes a li
 
 void BitMatrix::push_back_bytes(std::span<const std::uint8_t> bytes) {
   const std::size_t nbytes = row_bytes();
-  if (bytes.size() != nbytes) throw FormatError("bit string has " + std::to_string(bytes.size()) +
-                                                " bytes, expected " + std::to_string(nbytes));
+  if (bytes.size() != nbytes)
+    throw FormatError("bit string has " + std::to_string(bytes.size()) + " bytes, expected " + std::to_string(nbytes));
   if (nbytes > 0 && (bytes[nbytes - 1] & ~last_byte_mask(bits_)) != 0)
     throw FormatError("padding bits past bit " + std::to_string(bits_) + " are set");
   resize(rows_ + 1);
   std::memcpy(row(rows_ - 1), bytes.data(), nbytes);
 }
 
-void BitMatrix::copy_row_bytes(std::size_t r, std::uint8_t* out) const {
-  std::memcpy(out, row(r), row_bytes());
-}
+void BitMatrix::copy_row_bytes(std::size_t r, std::uint8_t* out) const { std::memcpy(out, row(r), row_bytes()); }
 
 void BitMatrix::assign_bytes(std::size_t rows, std::span<const std::uint8_t> bytes) {
   const std::size_t nbytes = row_bytes();
@@ -53,8 +51,7 @@ void BitMatrix::assign_bytes(std::size_t rows, std::span<const std::uint8_t> byt
   for (std::size_t r = 0; r < rows; ++r) {
     const std::uint8_t* src = bytes.data() + r * nbytes;
     if (nbytes > 0 && (src[nbytes - 1] & ~mask) != 0)
-      throw FormatError("row " + std::to_string(r) + ": padding bits past bit " + std::to_string(bits_) +
-                        " are set");
+      throw FormatError("row " + std::to_string(r) + ": padding bits past bit " + std::to_string(bits_) + " are set");
     std::memcpy(row(r), src, nbytes);
   }
 }

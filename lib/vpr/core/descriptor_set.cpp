@@ -47,8 +47,8 @@ std::uint64_t Header::augmented_bits() const {
 }
 
 bool Header::same_layout(const Header& other) const {
-  return descriptor == other.descriptor && descriptor_bits == other.descriptor_bits &&
-         base_bits == other.base_bits && cue_bits == other.cue_bits && cues == other.cues;
+  return descriptor == other.descriptor && descriptor_bits == other.descriptor_bits && base_bits == other.base_bits &&
+         cue_bits == other.cue_bits && cues == other.cues;
 }
 
 std::string Header::layout_string() const {
@@ -65,12 +65,14 @@ void validate(const Header& h, const std::string& what) {
   if (h.descriptor.empty()) fail(what, "descriptor.type", "empty");
   if (h.descriptor_bits == 0) fail(what, "descriptor.bits", "must be at least 1");
   if (h.descriptor_bits > kMaxBits)
-    fail(what, "descriptor.bits", std::to_string(h.descriptor_bits) + " exceeds the limit of " + std::to_string(kMaxBits));
+    fail(what, "descriptor.bits",
+         std::to_string(h.descriptor_bits) + " exceeds the limit of " + std::to_string(kMaxBits));
   if (h.cue_bits > kMaxBits)
     fail(what, "cue_bits", std::to_string(h.cue_bits) + " exceeds the limit of " + std::to_string(kMaxBits));
   if (h.base_bits == 0 || h.base_bits > h.descriptor_bits)
     fail(what, "descriptor.base_bits",
-         std::to_string(h.base_bits) + " must be between 1 and descriptor.bits (" + std::to_string(h.descriptor_bits) + ")");
+         std::to_string(h.base_bits) + " must be between 1 and descriptor.bits (" + std::to_string(h.descriptor_bits) +
+             ")");
 
   // Append-mode cues tile [base_bits, descriptor_bits), weighted-mode cues tile [0, cue_bits).
   std::vector<std::pair<std::uint64_t, std::uint64_t>> appended, weighted;
@@ -93,13 +95,15 @@ void validate(const Header& h, const std::string& what) {
     std::uint64_t at = begin;
     for (const auto& [b, e] : ranges) {
       if (b != at)
-        fail(what, "cues", std::string(region) + ": cue bits at offset " + std::to_string(b) + " do not follow bit " +
-                               std::to_string(at) + " (gap or overlap)");
+        fail(what, "cues",
+             std::string(region) + ": cue bits at offset " + std::to_string(b) + " do not follow bit " +
+                 std::to_string(at) + " (gap or overlap)");
       at = e;
     }
     if (at != end)
-      fail(what, "cues", std::string(region) + ": cues cover bits " + std::to_string(begin) + ".." + std::to_string(at) +
-                             " but the region ends at " + std::to_string(end));
+      fail(what, "cues",
+           std::string(region) + ": cues cover bits " + std::to_string(begin) + ".." + std::to_string(at) +
+               " but the region ends at " + std::to_string(end));
   };
   check_tiling(appended, h.base_bits, h.descriptor_bits, "appended cues");
   check_tiling(weighted, 0, h.cue_bits, "weighted cues");
@@ -212,7 +216,8 @@ void validate(const ImageRecord& r, const Header& h, const std::string& what) {
     bad("cue_values", std::to_string(r.cue_values.size()) + " values, expected " + std::to_string(n) + " keypoints x " +
                           std::to_string(h.cue_values.size()) + " channels");
   if (r.cue_bits.bits() != h.cue_bits)
-    bad("cue_bits", "width " + std::to_string(r.cue_bits.bits()) + " bits, header declares " + std::to_string(h.cue_bits));
+    bad("cue_bits",
+        "width " + std::to_string(r.cue_bits.bits()) + " bits, header declares " + std::to_string(h.cue_bits));
   const std::size_t cue_rows = h.cue_bits > 0 ? n : 0;
   if (r.cue_bits.rows() != cue_rows)
     bad("cue_bits", std::to_string(r.cue_bits.rows()) + " rows, expected " + std::to_string(cue_rows));

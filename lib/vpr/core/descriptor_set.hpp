@@ -41,12 +41,12 @@ struct Keypoint {
 
 // One cue embedded in the descriptors (paper sec. III; formats/cues.md).
 struct CueLayout {
-  std::string name;       // cue kind, e.g. "kc", "label", "depth", "column"
-  std::string spec;       // the spec string that made it, e.g. "kc:9x9,weight=16"
-  std::uint32_t bits = 0;     // length of one copy of the cue string
-  std::uint32_t weight = 1;   // lambda: number of copies (append) or multiplier (weighted)
+  std::string name;             // cue kind, e.g. "kc", "label", "depth", "column"
+  std::string spec;             // the spec string that made it, e.g. "kc:9x9,weight=16"
+  std::uint32_t bits = 0;       // length of one copy of the cue string
+  std::uint32_t weight = 1;     // lambda: number of copies (append) or multiplier (weighted)
   std::string mode = "append";  // "append": copies inside the descriptor; "weighted": once in cue bits
-  std::uint32_t offset = 0;   // bit offset of the first copy in the descriptor (append) or cue bits
+  std::uint32_t offset = 0;     // bit offset of the first copy in the descriptor (append) or cue bits
   nlohmann::json params = nlohmann::json::object();  // cue-specific parameters
   friend bool operator==(const CueLayout&, const CueLayout&) = default;
 };
@@ -56,17 +56,17 @@ struct ProvenanceEntry {
   std::string program;
   std::string version;
   std::vector<std::string> argv;
-  std::string time;  // UTC, ISO 8601 (2026-12-13T09:30:00Z)
+  std::string time;                                   // UTC, ISO 8601 (2026-12-13T09:30:00Z)
   nlohmann::json details = nlohmann::json::object();  // tool-specific facts (skipped images, ...)
   friend bool operator==(const ProvenanceEntry&, const ProvenanceEntry&) = default;
 };
 
 struct Header {
-  std::string descriptor;           // descriptor type, e.g. "orb", "brief", "brisk"
+  std::string descriptor;             // descriptor type, e.g. "orb", "brief", "brisk"
   std::uint32_t descriptor_bits = 0;  // width of the stored descriptor strings (base + appended cues)
   std::uint32_t base_bits = 0;        // width of the descriptor before any cue was appended
   std::vector<CueLayout> cues;
-  std::uint32_t cue_bits = 0;  // width of the separately stored cue strings (weighted mode), 0 if none
+  std::uint32_t cue_bits = 0;           // width of the separately stored cue strings (weighted mode), 0 if none
   std::vector<std::string> cue_values;  // names of the per-keypoint cue value channels
   nlohmann::json extractor = nlohmann::json::object();  // extractor parameters
   std::vector<ProvenanceEntry> history;
@@ -102,9 +102,9 @@ struct ImageRecord {
   std::uint32_t width = 0;
   std::uint32_t height = 0;
   std::vector<Keypoint> keypoints;
-  BitMatrix descriptors;  // keypoints.size() rows of header.descriptor_bits
+  BitMatrix descriptors;          // keypoints.size() rows of header.descriptor_bits
   std::vector<float> cue_values;  // keypoints.size() x header.cue_values.size(), row-major
-  BitMatrix cue_bits;  // keypoints.size() rows of header.cue_bits (0 rows if cue_bits == 0)
+  BitMatrix cue_bits;             // keypoints.size() rows of header.cue_bits (0 rows if cue_bits == 0)
   friend bool operator==(const ImageRecord&, const ImageRecord&) = default;
 
   std::size_t size() const { return keypoints.size(); }

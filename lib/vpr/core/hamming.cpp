@@ -17,12 +17,10 @@ namespace vpr::hamming {
 namespace {
 
 // Lowest level first.
-constexpr std::array<const Kernel*, 1 + 3 * VPR_HAMMING_X86> kCompiled{
-    &detail::generic_kernel,
+constexpr std::array<const Kernel*, 1 + 3 * VPR_HAMMING_X86> kCompiled {
+  &detail::generic_kernel,
 #if VPR_HAMMING_X86
-    &detail::popcnt_kernel,
-    &detail::avx2_kernel,
-    &detail::avx512_vpopcntdq_kernel,
+      &detail::popcnt_kernel, &detail::avx2_kernel, &detail::avx512_vpopcntdq_kernel,
 #endif
 };
 
@@ -101,15 +99,14 @@ const Kernel& best() {
 
 const Kernel& by_name(std::string_view name) {
   if (const Kernel* k = find(name)) return *k;
-  throw UsageError("unknown Hamming kernel '" + std::string(name) + "' (compiled kernels: " + available_names() +
-                   ")");
+  throw UsageError("unknown Hamming kernel '" + std::string(name) + "' (compiled kernels: " + available_names() + ")");
 }
 
 void select(std::string_view name) {
   const Kernel& k = by_name(name);
   if (!supported(k))
-    throw UsageError("Hamming kernel '" + std::string(name) + "' is not supported by this CPU (CPU features: " +
-                     cpu_features() + ")");
+    throw UsageError("Hamming kernel '" + std::string(name) +
+                     "' is not supported by this CPU (CPU features: " + cpu_features() + ")");
   g_selected.store(&k, std::memory_order_release);
 }
 
@@ -236,8 +233,8 @@ const Kernel& kernel_from_env_value(const char* value) {
   const std::string_view name(value);
   const Kernel* k = find(name);
   if (k == nullptr)
-    throw UsageError("VPR_HAMMING_KERNEL=" + std::string(name) + ": unknown Hamming kernel (compiled kernels: " +
-                     available_names() + ")");
+    throw UsageError("VPR_HAMMING_KERNEL=" + std::string(name) +
+                     ": unknown Hamming kernel (compiled kernels: " + available_names() + ")");
   if (!supported(*k))
     throw UsageError("VPR_HAMMING_KERNEL=" + std::string(name) +
                      ": this CPU cannot run that Hamming kernel (CPU features: " + cpu_features() + ")");

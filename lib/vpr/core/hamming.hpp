@@ -29,9 +29,8 @@ struct Kernel {
                       std::size_t words, std::uint32_t* out);
   // out[i * nr + j] = distance(queries + i * q_stride, rows + j * r_stride): the queries are tiled so that
   // one pass over `rows` serves several queries held in registers.
-  void (*many_to_many)(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride,
-                       const std::uint64_t* rows, std::size_t nr, std::size_t r_stride, std::size_t words,
-                       std::uint32_t* out);
+  void (*many_to_many)(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride, const std::uint64_t* rows,
+                       std::size_t nr, std::size_t r_stride, std::size_t words, std::uint32_t* out);
   // Nearest neighbours in both directions, ties to the lowest index. For i < nq:
   // q_best[i] = min over j < nr of distance(queries + i*q_stride, rows + j*r_stride), q_arg[i] = the lowest j
   // attaining it; for j < nr: r_best[j] = min over i, r_arg[j] = the lowest i attaining it.
@@ -40,10 +39,9 @@ struct Kernel {
   // q_arg[i] = UINT32_MAX, and likewise for rows; otherwise the outputs are exactly those of the
   // unlimited search. limit = UINT32_MAX gives the plain mutual nearest neighbours. Kernels may skip
   // work for pairs they can prove to be above the limit.
-  void (*nearest)(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride,
-                  const std::uint64_t* rows, std::size_t nr, std::size_t r_stride, std::size_t words,
-                  std::uint32_t* q_best, std::uint32_t* q_arg, std::uint32_t* r_best, std::uint32_t* r_arg,
-                  std::uint32_t limit);
+  void (*nearest)(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride, const std::uint64_t* rows,
+                  std::size_t nr, std::size_t r_stride, std::size_t words, std::uint32_t* q_best, std::uint32_t* q_arg,
+                  std::uint32_t* r_best, std::uint32_t* r_arg, std::uint32_t limit);
 };
 
 // Every kernel compiled into this binary, lowest level first (whether or not this CPU supports it).

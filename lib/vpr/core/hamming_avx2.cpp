@@ -53,9 +53,9 @@ struct Nibbles {
 };
 
 VPR_INLINE_AVX2 Nibbles nibbles() {
-  return {_mm256_setr_epi8(0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3,
-                           3, 4),
-          _mm256_set1_epi8(0x0F)};
+  return {
+      _mm256_setr_epi8(0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4),
+      _mm256_set1_epi8(0x0F)};
 }
 
 // Per-byte popcount of x.
@@ -68,7 +68,8 @@ VPR_INLINE_AVX2 __m256i byte_counts(const Nibbles& nb, __m256i x) {
 // Words [0, count) of p, count in 1..4, zero above; never touches memory past p + count.
 VPR_INLINE_AVX2 __m256i load_words4(const std::uint64_t* p, std::size_t count) {
   if (count >= 4) return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p));
-  const __m256i mask = _mm256_cmpgt_epi64(_mm256_set1_epi64x(static_cast<long long>(count)), _mm256_setr_epi64x(0, 1, 2, 3));
+  const __m256i mask =
+      _mm256_cmpgt_epi64(_mm256_set1_epi64x(static_cast<long long>(count)), _mm256_setr_epi64x(0, 1, 2, 3));
   return _mm256_maskload_epi64(reinterpret_cast<const long long*>(p), mask);
 }
 
@@ -85,8 +86,9 @@ VPR_TARGET_AVX2 std::uint32_t distance(const std::uint64_t* a, const std::uint64
   while (w + 4 <= words) {
     __m256i bytes = zero;
     for (std::size_t k = 0; k < kFlushWords / 4 && w + 4 <= words; ++k, w += 4)
-      bytes = _mm256_add_epi8(bytes, byte_counts(nb, _mm256_xor_si256(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(a + w)),
-                                                                        _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + w)))));
+      bytes = _mm256_add_epi8(
+          bytes, byte_counts(nb, _mm256_xor_si256(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(a + w)),
+                                                  _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + w)))));
     total = _mm256_add_epi64(total, _mm256_sad_epu8(bytes, zero));
   }
   std::uint64_t s = static_cast<std::uint64_t>(_mm256_extract_epi64(total, 0)) +
@@ -116,8 +118,7 @@ VPR_INLINE_AVX2 void transpose_chunk(const std::uint64_t* base, std::size_t lane
   if (w0 + 3 < words) t[w0 + 3] = _mm256_permute2x128_si256(hi01, hi23, 0x31);
 }
 
-VPR_INLINE_AVX2 void transpose_rows(const std::uint64_t* base, std::size_t lane_stride, std::size_t words,
-                                    __m256i* t) {
+VPR_INLINE_AVX2 void transpose_rows(const std::uint64_t* base, std::size_t lane_stride, std::size_t words, __m256i* t) {
   for (std::size_t w0 = 0; w0 < words; w0 += 4)
     transpose_chunk(base, lane_stride, w0, std::min<std::size_t>(4, words - w0), words, t);
 }
@@ -157,12 +158,14 @@ VPR_INLINE_AVX2 void tile_sums(const Nibbles& nb, const __m256i* t, const __m256
 
 // The 8 distances of tile_sums as consecutive 32-bit values: lane 2k is row 2k (from sa), lane 2k+1
 // row 2k+1 (from sb).
-VPR_INLINE_AVX2 __m256i interleave_sums(__m256i sa, __m256i sb) { return _mm256_or_si256(sa, _mm256_slli_epi64(sb, 32)); }
+VPR_INLINE_AVX2 __m256i interleave_sums(__m256i sa, __m256i sb) {
+  return _mm256_or_si256(sa, _mm256_slli_epi64(sb, 32));
+}
 
 // Distances from one query to the 8 rows of the transposed tile t, as 8 consecutive 32-bit values.
 template <std::size_t kW>
-VPR_INLINE_AVX2 __m256i tile_distances(const Nibbles& nb, const __m256i* t, const __m256i* qv,
-                                       const std::uint64_t* q, std::size_t words) {
+VPR_INLINE_AVX2 __m256i tile_distances(const Nibbles& nb, const __m256i* t, const __m256i* qv, const std::uint64_t* q,
+                                       std::size_t words) {
   const std::size_t n = kW != 0 ? kW : words;
   __m256i sa = _mm256_setzero_si256();
   __m256i sb = _mm256_setzero_si256();
@@ -215,7 +218,7 @@ class SuperTilePrefetch {
 // Queries per pass over the rows: as many as fit in ~16 KiB (L1).
 std::size_t query_block(std::size_t words) { return std::max<std::size_t>(16, 2048 / std::max<std::size_t>(words, 1)); }
 
-constexpr std::size_t kSuperTileRegs = 256;  // 8 KiB of transposed rows per super-tile (L1-resident)
+constexpr std::size_t kSuperTileRegs = 256;            // 8 KiB of transposed rows per super-tile (L1-resident)
 constexpr std::size_t kMaxGroup = kSuperTileRegs / 2;  // most tiles per super-tile (one-word strings)
 
 // The rows go through super-tiles of up to kSuperTileRegs / (2 * words) tiles of 8 rows, transposed
@@ -310,9 +313,11 @@ VPR_TARGET_AVX2 void many_to_many_impl(const std::uint64_t* queries, std::size_t
       const std::size_t rest = here % kTileRows;
       super.load(rows + j * r_stride, here, r_stride);
       const std::size_t next = j + super_rows < nr ? std::min(super_rows, nr - j - super_rows) : 0;
-      const SuperTilePrefetch prefetch(next != 0 ? rows + (j + super_rows) * r_stride : rows, next, r_stride, n, q1 - q0);
+      const SuperTilePrefetch prefetch(next != 0 ? rows + (j + super_rows) * r_stride : rows, next, r_stride, n,
+                                       q1 - q0);
 
-      const __m256i rest_mask = _mm256_cmpgt_epi32(_mm256_set1_epi32(static_cast<int>(rest)), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+      const __m256i rest_mask =
+          _mm256_cmpgt_epi32(_mm256_set1_epi32(static_cast<int>(rest)), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
       for (std::size_t i = q0; i < q1; ++i) {
         const std::uint64_t* q = queries + i * q_stride;
         prefetch.part(i - q0);
@@ -320,9 +325,11 @@ VPR_TARGET_AVX2 void many_to_many_impl(const std::uint64_t* queries, std::size_t
         broadcast_query<kW>(q, qv);
         std::uint32_t* o = out + i * nr + j;
         for (std::size_t g = 0; g < full; ++g)
-          _mm256_storeu_si256(reinterpret_cast<__m256i*>(o + g * kTileRows), tile_distances<kW>(nb, tiles + g * 2 * n, qv, q, n));
+          _mm256_storeu_si256(reinterpret_cast<__m256i*>(o + g * kTileRows),
+                              tile_distances<kW>(nb, tiles + g * 2 * n, qv, q, n));
         if (rest != 0)
-          _mm256_maskstore_epi32(reinterpret_cast<int*>(o + full * kTileRows), rest_mask, tile_distances<kW>(nb, tiles + full * 2 * n, qv, q, n));
+          _mm256_maskstore_epi32(reinterpret_cast<int*>(o + full * kTileRows), rest_mask,
+                                 tile_distances<kW>(nb, tiles + full * 2 * n, qv, q, n));
       }
     }
   }
@@ -332,17 +339,23 @@ VPR_TARGET_AVX2 void many_to_many(const std::uint64_t* queries, std::size_t nq, 
                                   const std::uint64_t* rows, std::size_t nr, std::size_t r_stride, std::size_t words,
                                   std::uint32_t* out) {
   switch (words) {
-    case 1: return many_to_many_impl<1>(queries, nq, q_stride, rows, nr, r_stride, words, out);
-    case 2: return many_to_many_impl<2>(queries, nq, q_stride, rows, nr, r_stride, words, out);
-    case 3: return many_to_many_impl<3>(queries, nq, q_stride, rows, nr, r_stride, words, out);
-    case 4: return many_to_many_impl<4>(queries, nq, q_stride, rows, nr, r_stride, words, out);
-    case 8: return many_to_many_impl<8>(queries, nq, q_stride, rows, nr, r_stride, words, out);
-    default: return many_to_many_impl<0>(queries, nq, q_stride, rows, nr, r_stride, words, out);
+    case 1:
+      return many_to_many_impl<1>(queries, nq, q_stride, rows, nr, r_stride, words, out);
+    case 2:
+      return many_to_many_impl<2>(queries, nq, q_stride, rows, nr, r_stride, words, out);
+    case 3:
+      return many_to_many_impl<3>(queries, nq, q_stride, rows, nr, r_stride, words, out);
+    case 4:
+      return many_to_many_impl<4>(queries, nq, q_stride, rows, nr, r_stride, words, out);
+    case 8:
+      return many_to_many_impl<8>(queries, nq, q_stride, rows, nr, r_stride, words, out);
+    default:
+      return many_to_many_impl<0>(queries, nq, q_stride, rows, nr, r_stride, words, out);
   }
 }
 
-VPR_TARGET_AVX2 void one_to_many(const std::uint64_t* q, const std::uint64_t* rows, std::size_t n,
-                                 std::size_t stride, std::size_t words, std::uint32_t* out) {
+VPR_TARGET_AVX2 void one_to_many(const std::uint64_t* q, const std::uint64_t* rows, std::size_t n, std::size_t stride,
+                                 std::size_t words, std::uint32_t* out) {
   many_to_many(q, 1, words, rows, n, stride, words, out);
 }
 
@@ -440,7 +453,8 @@ VPR_TARGET_AVX2 void nearest_impl(const std::uint64_t* queries, std::size_t nq, 
   const __m256i lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
   // When pruning (then limit < 2^16): limit + 1, and the largest key whose distance is within the limit.
   const __m256i limit1 = _mm256_set1_epi32(static_cast<int>(std::min<std::uint32_t>(limit, 0xFFFFU) + 1));
-  const __m256i within_key = _mm256_set1_epi32(static_cast<int>((std::min<std::uint32_t>(limit, 0xFFFFU) << 16) | 0xFFFFU));
+  const __m256i within_key =
+      _mm256_set1_epi32(static_cast<int>((std::min<std::uint32_t>(limit, 0xFFFFU) << 16) | 0xFFFFU));
   const bool prune = first != 0;
   // Per tile of the super-tile: the valid lanes, the row of each lane (all ones for the padding rows of
   // a partial tile, so that their keys never win), the smallest key over the queries of the block.
@@ -464,7 +478,8 @@ VPR_TARGET_AVX2 void nearest_impl(const std::uint64_t* queries, std::size_t nq, 
       }
 
       const std::size_t next = j + super_rows < nr ? std::min(super_rows, nr - j - super_rows) : 0;
-      const SuperTilePrefetch prefetch(next != 0 ? rows + (j + super_rows) * r_stride : rows, next, r_stride, n, q1 - q0);
+      const SuperTilePrefetch prefetch(next != 0 ? rows + (j + super_rows) * r_stride : rows, next, r_stride, n,
+                                       q1 - q0);
 
       for (std::size_t i = q0; i < q1; ++i) {
         const std::uint64_t* q = queries + i * q_stride;
@@ -533,12 +548,24 @@ VPR_TARGET_AVX2 void nearest(const std::uint64_t* queries, std::size_t nq, std::
   const std::size_t first = prefix_words(limit) < words ? prefix_words(limit) : 0;
   const std::size_t second = first != 0 ? second_prefix_words(first, words) : 0;
   switch (words) {
-    case 1: return nearest_impl<1>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit, first, second);
-    case 2: return nearest_impl<2>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit, first, second);
-    case 3: return nearest_impl<3>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit, first, second);
-    case 4: return nearest_impl<4>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit, first, second);
-    case 8: return nearest_impl<8>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit, first, second);
-    default: return nearest_impl<0>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit, first, second);
+    case 1:
+      return nearest_impl<1>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit,
+                             first, second);
+    case 2:
+      return nearest_impl<2>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit,
+                             first, second);
+    case 3:
+      return nearest_impl<3>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit,
+                             first, second);
+    case 4:
+      return nearest_impl<4>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit,
+                             first, second);
+    case 8:
+      return nearest_impl<8>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit,
+                             first, second);
+    default:
+      return nearest_impl<0>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit,
+                             first, second);
   }
 }
 

@@ -41,7 +41,7 @@ namespace vpr::hamming::detail {
 
 namespace {
 
-constexpr std::size_t kTileRows = 16;   // rows per tile: two groups of 8 lanes
+constexpr std::size_t kTileRows = 16;    // rows per tile: two groups of 8 lanes
 constexpr std::size_t kLocalWords = 32;  // the partial tile of strings up to 2048 bits is copied on the stack
 
 VPR_INLINE_AVX512 __mmask8 low_mask8(std::size_t count) {  // count in 1..8
@@ -73,12 +73,12 @@ VPR_TARGET_AVX512 std::uint32_t distance(const std::uint64_t* a, const std::uint
   __m512i acc = _mm512_setzero_si512();
   std::size_t w = 0;
   for (; w + 8 <= words; w += 8)
-    acc = _mm512_add_epi64(acc, _mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(a + w),
-                                                                       _mm512_loadu_si512(b + w))));
+    acc = _mm512_add_epi64(acc,
+                           _mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(a + w), _mm512_loadu_si512(b + w))));
   if (w < words) {
     const __mmask8 m = low_mask8(words - w);
     acc = _mm512_add_epi64(acc, _mm512_popcnt_epi64(_mm512_xor_si512(_mm512_maskz_loadu_epi64(m, a + w),
-                                                                       _mm512_maskz_loadu_epi64(m, b + w))));
+                                                                     _mm512_maskz_loadu_epi64(m, b + w))));
   }
   return static_cast<std::uint32_t>(_mm512_reduce_add_epi64(acc));
 }
@@ -131,7 +131,8 @@ VPR_INLINE_AVX512 void transpose_chunk(const std::uint64_t* base, std::size_t la
 // Transposes all `words` words of the 8 rows base + l * lane_stride into t[0 .. words).
 VPR_INLINE_AVX512 void transpose_rows(const std::uint64_t* base, std::size_t lane_stride, std::size_t words,
                                       __m512i* t) {
-  for (std::size_t w0 = 0; w0 < words; w0 += 8) transpose_chunk(base, lane_stride, w0, std::min<std::size_t>(8, words - w0), words, t);
+  for (std::size_t w0 = 0; w0 < words; w0 += 8)
+    transpose_chunk(base, lane_stride, w0, std::min<std::size_t>(8, words - w0), words, t);
 }
 
 // Adds the distances over words [w0, w1) from one query to the 16 rows of the transposed tile t (t[0, n):
@@ -153,7 +154,8 @@ VPR_INLINE_AVX512 void tile_sums(const __m512i* t, const __m512i* qv, const std:
 // of the result (row 2k) is the low half of sa's lane k, dword 2k+1 (row 2k+1) the low half of sb's
 // lane k; one VPERMT2D interleaves them.
 VPR_INLINE_AVX512 __m512i interleave_sums(__m512i sa, __m512i sb) {
-  return _mm512_permutex2var_epi32(sa, _mm512_setr_epi32(0, 16, 2, 18, 4, 20, 6, 22, 8, 24, 10, 26, 12, 28, 14, 30), sb);
+  return _mm512_permutex2var_epi32(sa, _mm512_setr_epi32(0, 16, 2, 18, 4, 20, 6, 22, 8, 24, 10, 26, 12, 28, 14, 30),
+                                   sb);
 }
 
 // Distances from one query to the 16 rows of the transposed tile t (see tile_sums).
@@ -320,7 +322,8 @@ VPR_TARGET_AVX512 void many_to_many_impl(const std::uint64_t* queries, std::size
       super.load(rows + j * r_stride, here, r_stride);
 
       const std::size_t next = j + super_rows < nr ? std::min(super_rows, nr - j - super_rows) : 0;
-      const SuperTilePrefetch prefetch(next != 0 ? rows + (j + super_rows) * r_stride : rows, next, r_stride, n, q1 - q0);
+      const SuperTilePrefetch prefetch(next != 0 ? rows + (j + super_rows) * r_stride : rows, next, r_stride, n,
+                                       q1 - q0);
 
       const auto rest_mask = static_cast<__mmask16>((1U << rest) - 1U);
       for (std::size_t i = q0; i < q1; ++i) {
@@ -340,21 +343,28 @@ VPR_TARGET_AVX512 void many_to_many_impl(const std::uint64_t* queries, std::size
 }
 
 VPR_TARGET_AVX512 void many_to_many(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride,
-                                    const std::uint64_t* rows, std::size_t nr, std::size_t r_stride,
-                                    std::size_t words, std::uint32_t* out) {
+                                    const std::uint64_t* rows, std::size_t nr, std::size_t r_stride, std::size_t words,
+                                    std::uint32_t* out) {
   switch (words) {
-    case 1: return many_to_many_impl<1>(queries, nq, q_stride, rows, nr, r_stride, words, out);
-    case 2: return many_to_many_impl<2>(queries, nq, q_stride, rows, nr, r_stride, words, out);
-    case 3: return many_to_many_impl<3>(queries, nq, q_stride, rows, nr, r_stride, words, out);
-    case 4: return many_to_many_impl<4>(queries, nq, q_stride, rows, nr, r_stride, words, out);
-    case 6: return many_to_many_impl<6>(queries, nq, q_stride, rows, nr, r_stride, words, out);
-    case 8: return many_to_many_impl<8>(queries, nq, q_stride, rows, nr, r_stride, words, out);
-    default: return many_to_many_impl<0>(queries, nq, q_stride, rows, nr, r_stride, words, out);
+    case 1:
+      return many_to_many_impl<1>(queries, nq, q_stride, rows, nr, r_stride, words, out);
+    case 2:
+      return many_to_many_impl<2>(queries, nq, q_stride, rows, nr, r_stride, words, out);
+    case 3:
+      return many_to_many_impl<3>(queries, nq, q_stride, rows, nr, r_stride, words, out);
+    case 4:
+      return many_to_many_impl<4>(queries, nq, q_stride, rows, nr, r_stride, words, out);
+    case 6:
+      return many_to_many_impl<6>(queries, nq, q_stride, rows, nr, r_stride, words, out);
+    case 8:
+      return many_to_many_impl<8>(queries, nq, q_stride, rows, nr, r_stride, words, out);
+    default:
+      return many_to_many_impl<0>(queries, nq, q_stride, rows, nr, r_stride, words, out);
   }
 }
 
-VPR_TARGET_AVX512 void one_to_many(const std::uint64_t* q, const std::uint64_t* rows, std::size_t n,
-                                   std::size_t stride, std::size_t words, std::uint32_t* out) {
+VPR_TARGET_AVX512 void one_to_many(const std::uint64_t* q, const std::uint64_t* rows, std::size_t n, std::size_t stride,
+                                   std::size_t words, std::uint32_t* out) {
   many_to_many(q, 1, words, rows, n, stride, words, out);
 }
 
@@ -423,12 +433,14 @@ VPR_TARGET_AVX512 void nearest_impl(const std::uint64_t* queries, std::size_t nq
       super.load(rows + j * r_stride, here, r_stride);
       for (std::size_t g = 0; g < count; ++g) {
         const __mmask16 valid = low_mask16(std::min(kTileRows, here - g * kTileRows));
-        row_index[g] = _mm512_mask_add_epi32(none, valid, _mm512_set1_epi32(static_cast<int>(j + g * kTileRows)), lanes);
+        row_index[g] =
+            _mm512_mask_add_epi32(none, valid, _mm512_set1_epi32(static_cast<int>(j + g * kTileRows)), lanes);
         row_keys[g] = none;
       }
 
       const std::size_t next = j + super_rows < nr ? std::min(super_rows, nr - j - super_rows) : 0;
-      const SuperTilePrefetch prefetch(next != 0 ? rows + (j + super_rows) * r_stride : rows, next, r_stride, n, q1 - q0);
+      const SuperTilePrefetch prefetch(next != 0 ? rows + (j + super_rows) * r_stride : rows, next, r_stride, n,
+                                       q1 - q0);
 
       for (std::size_t i = q0; i < q1; ++i) {
         const std::uint64_t* q = queries + i * q_stride;
@@ -495,9 +507,9 @@ VPR_TARGET_AVX512 void nearest_impl(const std::uint64_t* queries, std::size_t nq
 // prefix_words and second_prefix_words (hamming_kernels.hpp) choose the prefixes.
 template <std::size_t kW, std::size_t kFirst>
 VPR_TARGET_AVX512 void nearest_pruned(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride,
-                                      const std::uint64_t* rows, std::size_t nr, std::size_t r_stride, std::size_t words,
-                                      std::uint32_t* q_best, std::uint32_t* q_arg, std::uint32_t* r_best,
-                                      std::uint32_t* r_arg, std::uint32_t limit) {
+                                      const std::uint64_t* rows, std::size_t nr, std::size_t r_stride,
+                                      std::size_t words, std::uint32_t* q_best, std::uint32_t* q_arg,
+                                      std::uint32_t* r_best, std::uint32_t* r_arg, std::uint32_t limit) {
   constexpr std::size_t kSecond = second_prefix_words(kFirst, kW);
   return nearest_impl<kW, kFirst, kSecond>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best,
                                            r_arg, limit);
@@ -512,18 +524,22 @@ VPR_TARGET_AVX512 void nearest_words(const std::uint64_t* queries, std::size_t n
                                      std::uint32_t* r_arg, std::uint32_t limit) {
   const std::size_t first = prefix_words(limit);
   if (first >= words)
-    return nearest_impl<kW, 0, 0>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
+    return nearest_impl<kW, 0, 0>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg,
+                                  limit);
   if constexpr (kW > 2) {
     if (first == 2)
-      return nearest_pruned<kW, 2>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
+      return nearest_pruned<kW, 2>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg,
+                                   limit);
   }
   if constexpr (kW > 3) {
     if (first == 3)
-      return nearest_pruned<kW, 3>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
+      return nearest_pruned<kW, 3>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg,
+                                   limit);
   }
   if constexpr (kW > 4) {
     if (first == 4)
-      return nearest_pruned<kW, 4>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
+      return nearest_pruned<kW, 4>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg,
+                                   limit);
   }
   return nearest_impl<0, kDynamic, kDynamic>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best,
                                              r_arg, limit, first, second_prefix_words(first, words));
@@ -532,19 +548,26 @@ VPR_TARGET_AVX512 void nearest_words(const std::uint64_t* queries, std::size_t n
 // Where keys do not fit, and for empty inputs or zero-word strings, the portable blocked path.
 VPR_TARGET_AVX512 void nearest(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride,
                                const std::uint64_t* rows, std::size_t nr, std::size_t r_stride, std::size_t words,
-                               std::uint32_t* q_best, std::uint32_t* q_arg, std::uint32_t* r_best,
-                               std::uint32_t* r_arg, std::uint32_t limit) {
+                               std::uint32_t* q_best, std::uint32_t* q_arg, std::uint32_t* r_best, std::uint32_t* r_arg,
+                               std::uint32_t limit) {
   if (nq == 0 || nr == 0 || words == 0 || nq > kKeyed || nr > kKeyed || 64 * words >= kKeyed)
     return nearest_by_blocks(&many_to_many, &fold_distances, queries, nq, q_stride, rows, nr, r_stride, words, q_best,
                              q_arg, r_best, r_arg, limit);
   switch (words) {
-    case 1: return nearest_words<1>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
-    case 2: return nearest_words<2>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
-    case 3: return nearest_words<3>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
-    case 4: return nearest_words<4>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
-    case 6: return nearest_words<6>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
-    case 8: return nearest_words<8>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
-    default: return nearest_words<0>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
+    case 1:
+      return nearest_words<1>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
+    case 2:
+      return nearest_words<2>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
+    case 3:
+      return nearest_words<3>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
+    case 4:
+      return nearest_words<4>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
+    case 6:
+      return nearest_words<6>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
+    case 8:
+      return nearest_words<8>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
+    default:
+      return nearest_words<0>(queries, nq, q_stride, rows, nr, r_stride, words, q_best, q_arg, r_best, r_arg, limit);
   }
 }
 

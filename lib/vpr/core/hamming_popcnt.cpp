@@ -22,8 +22,7 @@ VPR_TARGET_POPCNT inline std::uint64_t pc(std::uint64_t x) {
 
 // kW != 0: the width in words is the compile-time constant kW (loops fully unrolled).
 template <std::size_t kW>
-VPR_TARGET_POPCNT inline std::uint32_t dist_impl(const std::uint64_t* a, const std::uint64_t* b,
-                                                  std::size_t words) {
+VPR_TARGET_POPCNT inline std::uint32_t dist_impl(const std::uint64_t* a, const std::uint64_t* b, std::size_t words) {
   const std::size_t n = kW != 0 ? kW : words;
   // Two accumulators so that long strings are not one long dependency chain.
   std::uint64_t s0 = 0, s1 = 0;
@@ -46,14 +45,19 @@ VPR_TARGET_POPCNT void one_to_many_impl(const std::uint64_t* q, const std::uint6
   for (std::size_t j = 0; j < n; ++j) out[j] = dist_impl<kW>(q, rows + j * stride, words);
 }
 
-VPR_TARGET_POPCNT void one_to_many(const std::uint64_t* q, const std::uint64_t* rows, std::size_t n,
-                                   std::size_t stride, std::size_t words, std::uint32_t* out) {
+VPR_TARGET_POPCNT void one_to_many(const std::uint64_t* q, const std::uint64_t* rows, std::size_t n, std::size_t stride,
+                                   std::size_t words, std::uint32_t* out) {
   switch (words) {
-    case 1: return one_to_many_impl<1>(q, rows, n, stride, words, out);
-    case 2: return one_to_many_impl<2>(q, rows, n, stride, words, out);
-    case 4: return one_to_many_impl<4>(q, rows, n, stride, words, out);
-    case 8: return one_to_many_impl<8>(q, rows, n, stride, words, out);
-    default: return one_to_many_impl<0>(q, rows, n, stride, words, out);
+    case 1:
+      return one_to_many_impl<1>(q, rows, n, stride, words, out);
+    case 2:
+      return one_to_many_impl<2>(q, rows, n, stride, words, out);
+    case 4:
+      return one_to_many_impl<4>(q, rows, n, stride, words, out);
+    case 8:
+      return one_to_many_impl<8>(q, rows, n, stride, words, out);
+    default:
+      return one_to_many_impl<0>(q, rows, n, stride, words, out);
   }
 }
 
@@ -112,14 +116,19 @@ VPR_TARGET_POPCNT void many_to_many_impl(const std::uint64_t* queries, std::size
 }
 
 VPR_TARGET_POPCNT void many_to_many(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride,
-                                    const std::uint64_t* rows, std::size_t nr, std::size_t r_stride,
-                                    std::size_t words, std::uint32_t* out) {
+                                    const std::uint64_t* rows, std::size_t nr, std::size_t r_stride, std::size_t words,
+                                    std::uint32_t* out) {
   switch (words) {
-    case 1: return many_to_many_impl<1>(queries, nq, q_stride, rows, nr, r_stride, words, out);
-    case 2: return many_to_many_impl<2>(queries, nq, q_stride, rows, nr, r_stride, words, out);
-    case 4: return many_to_many_impl<4>(queries, nq, q_stride, rows, nr, r_stride, words, out);
-    case 8: return many_to_many_impl<8>(queries, nq, q_stride, rows, nr, r_stride, words, out);
-    default: return many_to_many_impl<0>(queries, nq, q_stride, rows, nr, r_stride, words, out);
+    case 1:
+      return many_to_many_impl<1>(queries, nq, q_stride, rows, nr, r_stride, words, out);
+    case 2:
+      return many_to_many_impl<2>(queries, nq, q_stride, rows, nr, r_stride, words, out);
+    case 4:
+      return many_to_many_impl<4>(queries, nq, q_stride, rows, nr, r_stride, words, out);
+    case 8:
+      return many_to_many_impl<8>(queries, nq, q_stride, rows, nr, r_stride, words, out);
+    default:
+      return many_to_many_impl<0>(queries, nq, q_stride, rows, nr, r_stride, words, out);
   }
 }
 

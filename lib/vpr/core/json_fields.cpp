@@ -16,8 +16,7 @@ const nlohmann::json& require(const nlohmann::json& j, const char* key, const st
   return *it;
 }
 
-std::string get_string(const nlohmann::json& j, const char* key, const std::string& what,
-                       const std::string& path) {
+std::string get_string(const nlohmann::json& j, const char* key, const std::string& what, const std::string& path) {
   const auto& v = require(j, key, what, path);
   if (!v.is_string()) fail(what, path + key, "expected a string, found " + std::string(v.type_name()));
   return v.get<std::string>();
@@ -32,8 +31,7 @@ std::uint32_t get_u32(const nlohmann::json& j, const char* key, const std::strin
   return static_cast<std::uint32_t>(value);
 }
 
-nlohmann::json get_object(const nlohmann::json& j, const char* key, const std::string& what,
-                          const std::string& path) {
+nlohmann::json get_object(const nlohmann::json& j, const char* key, const std::string& what, const std::string& path) {
   auto it = j.find(key);
   if (it == j.end()) return nlohmann::json::object();
   if (!it->is_object()) fail(what, path + key, "expected an object, found " + std::string(it->type_name()));

@@ -18,8 +18,8 @@ namespace vpr {
 // (`0.5`, `-2`, `1e-3`), finite (no "nan", "inf", nor a value that overflows). No leading or
 // trailing white space and no leading '+', for any T.
 template <class T>
-  requires(std::integral<T> && !std::same_as<T, bool>) || std::floating_point<T>
-std::optional<T> parse_number(std::string_view text) {
+requires(std::integral<T> && !std::same_as<T, bool>) || std::floating_point<T> std::optional<T> parse_number(
+                                                            std::string_view text) {
   if (text.empty() || text.front() == '+') return std::nullopt;
   if constexpr (std::unsigned_integral<T>) {
     if (text.front() == '-') return std::nullopt;
@@ -42,8 +42,8 @@ std::optional<T> parse_number(std::string_view text) {
 // Why parse_number<T>(text) gave nothing, for messages: "is not a number", "is not an integer",
 // "must not be negative", "is out of range" (e.g. `hbst: leaf=-1: must not be negative`).
 template <class T>
-  requires(std::integral<T> && !std::same_as<T, bool>) || std::floating_point<T>
-const char* number_problem(std::string_view text) {
+requires(std::integral<T> && !std::same_as<T, bool>) || std::floating_point<T> const
+    char* number_problem(std::string_view text) {
   if constexpr (std::floating_point<T>) {
     return "is not a finite number";
   } else {

@@ -102,7 +102,8 @@ std::string check_scalar(const Param& p, const std::string& text, nlohmann::json
     }
     case Param::Type::choice:
       value = text;
-      if (std::find(p.choices.begin(), p.choices.end(), text) == p.choices.end()) return "is not one of " + join(p.choices);
+      if (std::find(p.choices.begin(), p.choices.end(), text) == p.choices.end())
+        return "is not one of " + join(p.choices);
       return "";
     case Param::Type::text:
     case Param::Type::path:
@@ -154,17 +155,28 @@ const Param* positional_of(const std::vector<Param>& table) {
 std::string type_text(const Param& p) {
   std::string t;
   switch (p.type) {
-    case Param::Type::integer: t = "integer"; break;
-    case Param::Type::real: t = "number"; break;
-    case Param::Type::choice: t = "one of " + join(p.choices); break;
-    case Param::Type::text: t = "text"; break;
-    case Param::Type::path: t = "path"; break;
+    case Param::Type::integer:
+      t = "integer";
+      break;
+    case Param::Type::real:
+      t = "number";
+      break;
+    case Param::Type::choice:
+      t = "one of " + join(p.choices);
+      break;
+    case Param::Type::text:
+      t = "text";
+      break;
+    case Param::Type::path:
+      t = "path";
+      break;
   }
   if (is_number(p.type)) {
     const std::string range = range_text(p);
     if (!range.empty()) t += " " + range;
   }
-  if (p.list) t = t + ", or " + (p.type == Param::Type::integer ? "integers" : "values") + " separated by '" + p.list + "'";
+  if (p.list)
+    t = t + ", or " + (p.type == Param::Type::integer ? "integers" : "values") + " separated by '" + p.list + "'";
   return t;
 }
 
@@ -172,15 +184,19 @@ std::string type_text(const Param& p) {
 std::string placeholder(const Param& p) {
   if (p.need == Param::Need::fallback) return default_text(p);
   switch (p.type) {
-    case Param::Type::integer: return "N";
-    case Param::Type::real: return "X";
+    case Param::Type::integer:
+      return "N";
+    case Param::Type::real:
+      return "X";
     case Param::Type::choice: {
       std::string all;
       for (const auto& c : p.choices) all += (all.empty() ? "" : "|") + c;
       return all;
     }
-    case Param::Type::text: return "TEXT";
-    case Param::Type::path: return "PATH";
+    case Param::Type::text:
+      return "TEXT";
+    case Param::Type::path:
+      return "PATH";
   }
   return "";
 }
@@ -191,8 +207,7 @@ nlohmann::json parse_params(const Spec& spec, const std::vector<Param>& table, c
   const std::string where = what + ": " + spec.name;
   nlohmann::json out = nlohmann::json::object();
   const Param* pos = positional_of(table);
-  if (spec.arg && !pos)
-    throw UsageError(where + ": '" + *spec.arg + "' is not key=value; " + known_params(table));
+  if (spec.arg && !pos) throw UsageError(where + ": '" + *spec.arg + "' is not key=value; " + known_params(table));
   if (pos) {
     if (!spec.arg || spec.arg->empty()) {
       if (pos->need == Param::Need::required) throw UsageError(where + " needs " + pos->help);
@@ -245,7 +260,8 @@ nlohmann::json check_params(const std::vector<Param>& table, const nlohmann::jso
         if (p.type == Param::Type::integer && d != std::floor(d)) fail("must be an integer");
         const std::string why = range_problem(p, d);
         if (!why.empty()) fail(why);
-        if (p.type == Param::Type::integer) return e.is_number_integer() ? e : nlohmann::json(static_cast<std::int64_t>(d));
+        if (p.type == Param::Type::integer)
+          return e.is_number_integer() ? e : nlohmann::json(static_cast<std::int64_t>(d));
         return d;
       }
       if (!e.is_string()) fail("is not a string");

@@ -20,8 +20,8 @@ struct SetSummary {
   MinMedianMax keypoints_per_image;
   // Fraction of ones of each descriptor bit over all descriptors (descriptor_bits entries).
   std::vector<double> ones_fraction;
-  MinMedianMax ones;           // over all descriptor bits
-  MinMedianMax ones_base;      // over the base descriptor bits only (before appended cues)
+  MinMedianMax ones;                // over all descriptor bits
+  MinMedianMax ones_base;           // over the base descriptor bits only (before appended cues)
   std::uint64_t constant_bits = 0;  // descriptor bits that are 0 or 1 in every descriptor (if any)
 };
 

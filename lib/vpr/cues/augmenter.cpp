@@ -23,7 +23,8 @@ std::string num(double v) {
 }
 
 std::string keypoint_text(std::size_t i, const Keypoint& k) {
-  return "keypoint " + std::to_string(i) + " (x=" + num(static_cast<double>(k.x)) + ", y=" + num(static_cast<double>(k.y)) + ")";
+  return "keypoint " + std::to_string(i) + " (x=" + num(static_cast<double>(k.x)) +
+         ", y=" + num(static_cast<double>(k.y)) + ")";
 }
 
 // The map pixel of a keypoint coordinate in [0, length): the nearest pixel centre (pixel centres
@@ -55,15 +56,16 @@ struct Augmenter::Cue {
   CueSpec spec;
   CueLayout layout;
   Mode mode = Mode::append;
-  std::optional<PathPattern> map;      // label/depth from maps
-  std::optional<PathPattern> key;      // column: row key
-  std::size_t read_channel = 0;        // label/depth without map: input channel
-  std::size_t write_channel = 0;       // label/depth with map: output channel
+  std::optional<PathPattern> map;  // label/depth from maps
+  std::optional<PathPattern> key;  // column: row key
+  std::size_t read_channel = 0;    // label/depth without map: input channel
+  std::size_t write_channel = 0;   // label/depth with map: output channel
   std::unique_ptr<KcTableCache> kc;
   std::shared_ptr<const ColumnTable> table;
 };
 
-Augmenter::Augmenter(const Header& input, AugmentOptions options, const std::string& input_name) : in_(input), out_(input), opt_(std::move(options)) {
+Augmenter::Augmenter(const Header& input, AugmentOptions options, const std::string& input_name)
+    : in_(input), out_(input), opt_(std::move(options)) {
   if (opt_.cues.empty()) throw UsageError("no cue given (--cue SPEC, e.g. --cue kc:9x9)");
   std::set<std::string> given;
   for (const auto& spec : opt_.cues)
@@ -76,7 +78,8 @@ Augmenter::Augmenter(const Header& input, AugmentOptions options, const std::str
       if (existing.name == spec.name)
         throw LayoutError(input_name + ": cue '" + spec.name + "' is already in the set (" + existing.spec + ", " +
                           std::to_string(existing.bits) + " bits, weight " + std::to_string(existing.weight) + ", " +
-                          existing.mode + "); give the new cue another name with name=..., or augment the set it was "
+                          existing.mode +
+                          "); give the new cue another name with name=..., or augment the set it was "
                           "made from");
     auto cue = std::make_unique<Cue>();
     cue->spec = spec;
@@ -107,7 +110,9 @@ Augmenter::Augmenter(const Header& input, AugmentOptions options, const std::str
     scratch_words_ = std::max(scratch_words_, words_for(bits));
 
     switch (spec.kind) {
-      case CueKind::kc: cue->kc = std::make_unique<KcTableCache>(spec.u_intervals, spec.v_intervals); break;
+      case CueKind::kc:
+        cue->kc = std::make_unique<KcTableCache>(spec.u_intervals, spec.v_intervals);
+        break;
       case CueKind::label:
       case CueKind::depth: {
         const auto& values = out_.cue_values;
@@ -349,7 +354,7 @@ AugmentStats augment_stream(io::DescriptorReader& reader, io::DescriptorWriter& 
   // small records.
   struct Batch {
     std::vector<ImageRecord> records;
-    std::uint64_t first = 0;        // the input index of records[0]
+    std::uint64_t first = 0;  // the input index of records[0]
     AugmentStats stats;
     std::exception_ptr read_error;  // after the records: they are written first
   };

@@ -27,7 +27,7 @@ class LayoutError : public Error {
 // What to do with a value outside its cue's range (a keypoint outside the image, a label >= N, a
 // depth or column value outside [min, max)).
 enum class OutOfRange { error, clamp };
-std::string to_string(OutOfRange policy);  // "error", "clamp"
+std::string to_string(OutOfRange policy);                                         // "error", "clamp"
 OutOfRange parse_out_of_range(const std::string& text, const std::string& what);  // UsageError
 
 // The widest descriptor or cue-bit string a set may have (formats/descriptor-set.md sec. 1).
@@ -35,8 +35,8 @@ inline constexpr std::uint64_t kMaxBits = std::uint64_t{1} << 20;
 
 struct AugmentOptions {
   std::vector<CueSpec> cues;
-  std::uint32_t weight = 1;    // for cues without weight=
-  Mode mode = Mode::append;    // for cues without mode=
+  std::uint32_t weight = 1;  // for cues without weight=
+  Mode mode = Mode::append;  // for cues without mode=
   OutOfRange out_of_range = OutOfRange::error;
   image::Limits limits;  // for label and depth maps
 };

@@ -44,10 +44,14 @@ bool valid_name(const std::string& name) {
 
 std::string to_string(CueKind kind) {
   switch (kind) {
-    case CueKind::kc: return "kc";
-    case CueKind::label: return "label";
-    case CueKind::depth: return "depth";
-    case CueKind::column: return "column";
+    case CueKind::kc:
+      return "kc";
+    case CueKind::label:
+      return "label";
+    case CueKind::depth:
+      return "depth";
+    case CueKind::column:
+      return "column";
   }
   return "?";
 }
@@ -64,46 +68,181 @@ const std::vector<CueKindInfo>& cue_kinds() {
   using T = Param::Type;
   using N = Param::Need;
   const auto common = [](std::vector<Param> own) {
-    own.push_back({"weight", T::integer, 0, 0, 1U << 20, false,
-                   "copies appended, or the multiplier of the cue distance in weighted mode (default: --weight)", {}, "",
+    own.push_back({"weight",
+                   T::integer,
+                   0,
+                   0,
+                   1U << 20,
+                   false,
+                   "copies appended, or the multiplier of the cue distance in weighted mode (default: --weight)",
+                   {},
+                   "",
                    N::optional});
-    own.push_back({"mode", T::choice, 0, 0, 0, false, "how the cue is stored (default: --mode)", {"append", "weighted"}, "",
+    own.push_back({"mode",
+                   T::choice,
+                   0,
+                   0,
+                   0,
+                   false,
+                   "how the cue is stored (default: --mode)",
+                   {"append", "weighted"},
+                   "",
                    N::optional});
-    own.push_back({"name", T::text, 0, 0, 0, false, "layout name: 1 to 64 letters, digits, '_', '-' or '.' (default: the kind)",
-                   {}, "", N::optional});
+    own.push_back({"name",
+                   T::text,
+                   0,
+                   0,
+                   0,
+                   false,
+                   "layout name: 1 to 64 letters, digits, '_', '-' or '.' (default: the kind)",
+                   {},
+                   "",
+                   N::optional});
     return own;
   };
   const double intervals = kMaxIntervals, classes = kMaxClasses;
-  const Param map{"map", T::path, 0, 0, 0, false, "label or depth map of each image, a path pattern such as labels/{stem}.png",
-                  {}, "", N::optional};
-  const Param values{"values", T::text, 0, 0, 0, false, "the input's cue value channel (when there is no map=; default: the name)",
-                     {}, "", N::optional};
+  const Param map{"map",
+                  T::path,
+                  0,
+                  0,
+                  0,
+                  false,
+                  "label or depth map of each image, a path pattern such as labels/{stem}.png",
+                  {},
+                  "",
+                  N::optional};
+  const Param values{"values",
+                     T::text,
+                     0,
+                     0,
+                     0,
+                     false,
+                     "the input's cue value channel (when there is no map=; default: the name)",
+                     {},
+                     "",
+                     N::optional};
   static const std::vector<CueKindInfo> all{
       {"kc", CueKind::kc, "keypoint coordinates: U horizontal and V vertical intervals, (U-1)+(V-1) bits",
-       common({{"UxV", T::integer, 0, 1, intervals, false,
-                "the interval counts UxV (horizontal x vertical), e.g. kc:9x9 (the paper's KC-8x8: 8 bits per axis)", {}, "",
-                N::required, true, 'x'}})},
+       common({{"UxV",
+                T::integer,
+                0,
+                1,
+                intervals,
+                false,
+                "the interval counts UxV (horizontal x vertical), e.g. kc:9x9 (the paper's KC-8x8: 8 bits per axis)",
+                {},
+                "",
+                N::required,
+                true,
+                'x'}})},
       {"label", CueKind::label, "a class from a label map (or channel): N bits, one per class",
-       common({{"N", T::integer, 0, 2, classes, false, "the number of classes N, e.g. label:12", {}, "", N::required, true},
-               map, values})},
+       common({{"N",
+                T::integer,
+                0,
+                2,
+                classes,
+                false,
+                "the number of classes N, e.g. label:12",
+                {},
+                "",
+                N::required,
+                true},
+               map,
+               values})},
       {"depth", CueKind::depth, "a value from a depth map (or channel) in [min, max): I intervals, I-1 bits",
-       common({{"I", T::integer, 0, 2, intervals, false, "the number of intervals I, e.g. depth:8,map=...,min=0.5,max=20", {},
-                "", N::required, true},
-               map, values,
-               {"min", T::real, 0, -kUnbounded, kUnbounded, false, "the lower end of the depth range", {}, "", N::required},
-               {"max", T::real, 0, -kUnbounded, kUnbounded, false, "the upper end of the depth range", {}, "", N::required},
+       common({{"I",
+                T::integer,
+                0,
+                2,
+                intervals,
+                false,
+                "the number of intervals I, e.g. depth:8,map=...,min=0.5,max=20",
+                {},
+                "",
+                N::required,
+                true},
+               map,
+               values,
+               {"min",
+                T::real,
+                0,
+                -kUnbounded,
+                kUnbounded,
+                false,
+                "the lower end of the depth range",
+                {},
+                "",
+                N::required},
+               {"max",
+                T::real,
+                0,
+                -kUnbounded,
+                kUnbounded,
+                false,
+                "the upper end of the depth range",
+                {},
+                "",
+                N::required},
                {"scale", T::real, 1, 0, kUnbounded, true, "map value x scale = depth", {}, ""}})},
       {"column", CueKind::column, "per-image values from a table, each column in [min, max) of its intervals",
-       common({{"A+B", T::text, 0, 0, 0, false, "the column names, e.g. column:east+north,table=gps.tsv,...", {}, "",
-                N::required, true, '+'},
+       common({{"A+B",
+                T::text,
+                0,
+                0,
+                0,
+                false,
+                "the column names, e.g. column:east+north,table=gps.tsv,...",
+                {},
+                "",
+                N::required,
+                true,
+                '+'},
                {"table", T::path, 0, 0, 0, false, "a TSV or CSV file keyed by image name", {}, "", N::required},
-               {"intervals", T::integer, 0, 1, intervals, false, "interval count (one, or IxJ... per column)", {}, "",
-                N::required, false, 'x'},
-               {"min", T::real, 0, -kUnbounded, kUnbounded, false, "lower end (one value, or AxB... per column)", {}, "",
-                N::required, false, 'x'},
-               {"max", T::real, 0, -kUnbounded, kUnbounded, false, "upper end (one value, or AxB... per column)", {}, "",
-                N::required, false, 'x'},
-               {"key", T::text, 0, 0, 0, false, "the row key derived from the image name, a path pattern", {}, "{path}"}})},
+               {"intervals",
+                T::integer,
+                0,
+                1,
+                intervals,
+                false,
+                "interval count (one, or IxJ... per column)",
+                {},
+                "",
+                N::required,
+                false,
+                'x'},
+               {"min",
+                T::real,
+                0,
+                -kUnbounded,
+                kUnbounded,
+                false,
+                "lower end (one value, or AxB... per column)",
+                {},
+                "",
+                N::required,
+                false,
+                'x'},
+               {"max",
+                T::real,
+                0,
+                -kUnbounded,
+                kUnbounded,
+                false,
+                "upper end (one value, or AxB... per column)",
+                {},
+                "",
+                N::required,
+                false,
+                'x'},
+               {"key",
+                T::text,
+                0,
+                0,
+                0,
+                false,
+                "the row key derived from the image name, a path pattern",
+                {},
+                "{path}"}})},
   };
   return all;
 }
@@ -140,7 +279,8 @@ CueSpec parse_cue_spec(const std::string& text) {
     if (uv.size() != 2) p.fail("kc:" + arg + ": expected UxV (horizontal x vertical intervals), e.g. kc:9x9");
     spec.u_intervals = uv[0];
     spec.v_intervals = uv[1];
-    if (spec.u_intervals + spec.v_intervals < 3) p.fail("kc:1x1 has no bits (U-1 + V-1 = 0); use at least 2 intervals on one axis");
+    if (spec.u_intervals + spec.v_intervals < 3)
+      p.fail("kc:1x1 has no bits (U-1 + V-1 = 0); use at least 2 intervals on one axis");
   } else if (spec.kind == CueKind::label) {
     spec.classes = v.at("N").get<std::uint32_t>();
   } else if (spec.kind == CueKind::depth) {
@@ -177,7 +317,8 @@ CueSpec parse_cue_spec(const std::string& text) {
     if (v.contains("values")) {
       const std::string values = v["values"].get<std::string>();
       if (!spec.map.empty()) p.fail("give map= or values=, not both");
-      if (!valid_name(values)) p.fail("values '" + values + "': a channel name is 1 to 64 letters, digits, '_', '-' or '.'");
+      if (!valid_name(values))
+        p.fail("values '" + values + "': a channel name is 1 to 64 letters, digits, '_', '-' or '.'");
       spec.values = values;
     }
     if (spec.map.empty() && spec.values.empty()) spec.values = spec.name;
@@ -210,8 +351,10 @@ CueSpec parse_cue_spec(const std::string& text) {
 
 std::uint32_t CueSpec::bits() const {
   switch (kind) {
-    case CueKind::kc: return (u_intervals - 1) + (v_intervals - 1);
-    case CueKind::label: return classes;
+    case CueKind::kc:
+      return (u_intervals - 1) + (v_intervals - 1);
+    case CueKind::label:
+      return classes;
     case CueKind::depth:
     case CueKind::column: {
       std::uint32_t total = 0;

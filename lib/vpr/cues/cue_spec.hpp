@@ -32,7 +32,7 @@ inline constexpr std::uint32_t kMaxClasses = 65536;
 struct CueSpec {
   std::string text;  // the spec as given
   CueKind kind = CueKind::kc;
-  std::string name;  // layout name: name=... or the kind
+  std::string name;                     // layout name: name=... or the kind
   std::optional<std::uint32_t> weight;  // weight=..., else the tool's default
   std::optional<Mode> mode;             // mode=..., else the tool's default
 

@@ -14,9 +14,9 @@
 #include <system_error>
 
 #include <vpr/core/error.hpp>
-#include <vpr/image/image.hpp>
 #include <vpr/core/name.hpp>
 #include <vpr/core/number.hpp>
+#include <vpr/image/image.hpp>
 #include <vpr/io/byte_io.hpp>
 
 namespace vpr::cues {
@@ -73,15 +73,23 @@ std::string PathPattern::expand(const std::string& image_name) const {
   std::string out;
   for (const auto& [part, literal] : parts_) {
     switch (part) {
-      case Part::literal: out += literal; break;
-      case Part::path: out += image_name; break;
+      case Part::literal:
+        out += literal;
+        break;
+      case Part::path:
+        out += image_name;
+        break;
       case Part::dir: {
         const std::string dir = p.parent_path().string();
         out += dir.empty() ? "." : dir;
         break;
       }
-      case Part::name: out += p.filename().string(); break;
-      case Part::stem: out += p.stem().string(); break;
+      case Part::name:
+        out += p.filename().string();
+        break;
+      case Part::stem:
+        out += p.stem().string();
+        break;
     }
   }
   return out;
@@ -100,11 +108,21 @@ ImageMap ImageMap::load(const std::string& path, MapKind kind, const image::Limi
   ImageMap m;
   m.depth_ = px.depth;
   switch (m.depth_) {
-    case kDepth8U: m.type_name_ = "8-bit"; break;
-    case kDepth16U: m.type_name_ = "16-bit"; break;
-    case kDepth32F: m.type_name_ = "32-bit float"; break;
-    case kDepth64F: m.type_name_ = "64-bit float"; break;
-    default: m.type_name_ = "of OpenCV depth " + std::to_string(m.depth_); break;
+    case kDepth8U:
+      m.type_name_ = "8-bit";
+      break;
+    case kDepth16U:
+      m.type_name_ = "16-bit";
+      break;
+    case kDepth32F:
+      m.type_name_ = "32-bit float";
+      break;
+    case kDepth64F:
+      m.type_name_ = "64-bit float";
+      break;
+    default:
+      m.type_name_ = "of OpenCV depth " + std::to_string(m.depth_);
+      break;
   }
   const std::string what = kind == MapKind::label ? "label map" : "depth map";
   const std::string accepted = kind == MapKind::label ? "one channel of 8 or 16 bits (class ids)"
@@ -114,8 +132,8 @@ ImageMap ImageMap::load(const std::string& path, MapKind kind, const image::Limi
                                                  m.depth_ == kDepth32F || m.depth_ == kDepth64F);
   if (px.channels != 1 || !type_ok)
     throw FormatError(path + ": a " + what + " must have " + accepted + "; this image has " +
-                      std::to_string(px.channels) + " channel" + (px.channels == 1 ? "" : "s") + " of " +
-                      m.type_name_ + (px.channels > 1 ? " (a colour image: convert it to class ids)" : ""));
+                      std::to_string(px.channels) + " channel" + (px.channels == 1 ? "" : "s") + " of " + m.type_name_ +
+                      (px.channels > 1 ? " (a colour image: convert it to class ids)" : ""));
   m.width_ = px.width;
   m.height_ = px.height;
   m.data_ = px.data;
@@ -127,7 +145,8 @@ ImageMap ImageMap::load(const std::string& path, MapKind kind, const image::Limi
 double ImageMap::at(std::uint32_t x, std::uint32_t y) const {
   const unsigned char* row = data_ + std::size_t{y} * step_;
   switch (depth_) {
-    case kDepth8U: return row[x];
+    case kDepth8U:
+      return row[x];
     case kDepth16U: {
       std::uint16_t v;
       std::memcpy(&v, row + std::size_t{x} * 2, 2);
@@ -254,12 +273,14 @@ ColumnTable ColumnTable::load(const std::string& path, const std::vector<std::st
     for (std::size_t k = 0; k < wanted.size(); ++k) {
       const std::string cell = trim(fields[wanted[k]]);
       const auto v = parse_number<double>(cell);
-      if (!v) throw FormatError(where + ": column '" + columns[k] + "': '" + printable(cell) + "' is not a finite number");
+      if (!v)
+        throw FormatError(where + ": column '" + columns[k] + "': '" + printable(cell) + "' is not a finite number");
       values.push_back(*v);
     }
     auto [it, inserted] = first_line.emplace(key, line_no);
     if (!inserted)
-      throw FormatError(where + ": image '" + printable(key) + "' has a row already (line " + std::to_string(it->second) + ")");
+      throw FormatError(where + ": image '" + printable(key) + "' has a row already (line " +
+                        std::to_string(it->second) + ")");
     t.rows_.emplace(std::move(key), std::move(values));
   }
   if (!have_header) throw FormatError(path + ": empty table (no header line)");

@@ -4,8 +4,8 @@
 #include <algorithm>
 #include <array>
 #include <cctype>
-#include <cstdio>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <functional>
 #include <set>
@@ -29,7 +29,8 @@ int strength(Relevance r) { return r == Relevance::kGood ? 2 : r == Relevance::k
 // native files are taken as they come).
 void for_each_line(const std::string& path, bool complete,
                    const std::function<void(std::string&, const io::LineReader&)>& fn) {
-  if (!io::is_std_stream(path) && std::filesystem::is_directory(path)) throw IoError(path + ": is a folder, expected a file");
+  if (!io::is_std_stream(path) && std::filesystem::is_directory(path))
+    throw IoError(path + ": is a folder, expected a file");
   io::ByteSource src(path);
   io::LineReader in(src, io::kMaxLineBytes, complete);
   std::string line;
@@ -83,9 +84,12 @@ void number_token(const std::string& t, const std::string& path, std::size_t n, 
 
 const char* relevance_name(Relevance r) {
   switch (r) {
-    case Relevance::kGood: return "good";
-    case Relevance::kOk: return "ok";
-    case Relevance::kJunk: return "junk";
+    case Relevance::kGood:
+      return "good";
+    case Relevance::kOk:
+      return "ok";
+    case Relevance::kJunk:
+      return "junk";
   }
   return "good";
 }
@@ -156,7 +160,9 @@ GroundTruth read_ground_truth_tsv(const std::string& path_arg) {
     if (skip_line(line)) return;
     const std::size_t n = in.line_number();
     const auto cols = split(line, '\t');
-    if (cols.size() > 3) bad_line(path, n, "expected query<TAB>reference[<TAB>good|ok|junk], got " + std::to_string(cols.size()) + " columns");
+    if (cols.size() > 3)
+      bad_line(path, n,
+               "expected query<TAB>reference[<TAB>good|ok|junk], got " + std::to_string(cols.size()) + " columns");
     // Names as every format has them (formats/descriptor-set.md sec. 2): a name with a CR would
     // not even survive being written again.
     check_name(cols[0], in.where(), "query name");
@@ -167,10 +173,14 @@ GroundTruth read_ground_truth_tsv(const std::string& path_arg) {
     check_name(cols[1], in.where(), "reference name");
     Relevance r = Relevance::kGood;
     if (cols.size() == 3) {
-      if (cols[2] == "good") r = Relevance::kGood;
-      else if (cols[2] == "ok") r = Relevance::kOk;
-      else if (cols[2] == "junk") r = Relevance::kJunk;
-      else bad_line(path, n, "label '" + printable(cols[2]) + "' is not good, ok or junk");
+      if (cols[2] == "good")
+        r = Relevance::kGood;
+      else if (cols[2] == "ok")
+        r = Relevance::kOk;
+      else if (cols[2] == "junk")
+        r = Relevance::kJunk;
+      else
+        bad_line(path, n, "label '" + printable(cols[2]) + "' is not good, ok or junk");
     }
     gt.add(cols[0], cols[1], r);
   });
@@ -238,15 +248,16 @@ GroundTruth read_index_pairs(const std::string& path_arg, const IndexNames& list
   GroundTruth gt;
   std::set<std::size_t> seen;
   // The name of index token `t` in `names`; nullptr if it is out of range and dropping is allowed.
-  auto lookup = [&](const std::string& t, const std::vector<std::string>& names, const std::string& list, const char* what,
-                    std::size_t n) -> const std::string* {
+  auto lookup = [&](const std::string& t, const std::vector<std::string>& names, const std::string& list,
+                    const char* what, std::size_t n) -> const std::string* {
     const auto index = parse_number<std::size_t>(t);
     if (!index) bad_line(path, n, std::string(what) + " index '" + printable(t) + "' is not a non-negative integer");
     const std::size_t k = *index;
     if (k < names.size()) return &names[k];
     if (lists.drop_out_of_range) return nullptr;
-    bad_line(path, n, std::string(what) + " index " + t + " is outside " + list + " (" + std::to_string(names.size()) +
-                          " names" + (names.empty() ? std::string() : ", 0.." + std::to_string(names.size() - 1)) + ")");
+    bad_line(path, n,
+             std::string(what) + " index " + t + " is outside " + list + " (" + std::to_string(names.size()) +
+                 " names" + (names.empty() ? std::string() : ", 0.." + std::to_string(names.size() - 1)) + ")");
   };
   for_each_record(path_arg, [&](const std::vector<std::string>& t, std::size_t n) {
     const std::string* q = lookup(t[0], lists.queries, shown(lists.query_list), "query", n);
@@ -260,8 +271,10 @@ GroundTruth read_index_pairs(const std::string& path_arg, const IndexNames& list
     gt.add_query(*q);
     for (std::size_t i = 1; i < t.size(); ++i) {
       const std::string* r = lookup(t[i], lists.references, shown(lists.reference_list), "reference", n);
-      if (r == nullptr) ++counts.dropped_references;
-      else gt.add(*q, *r, Relevance::kGood);
+      if (r == nullptr)
+        ++counts.dropped_references;
+      else
+        gt.add(*q, *r, Relevance::kGood);
     }
   });
   if (stats != nullptr) *stats = counts;
@@ -304,7 +317,8 @@ GroundTruth read_oxford(const std::string& folder, bool paris, const NameStyle& 
     if (!paris) return styled(style, base, file, n);
     // paris_<landmark>_NNNNNN: the landmark is between the first and the last '_'.
     const auto a = base.find('_'), b = base.rfind('_');
-    if (a == std::string::npos || b == a) bad_line(file, n, "'" + printable(base) + "' is not a Paris image name (paris_<landmark>_<number>)");
+    if (a == std::string::npos || b == a)
+      bad_line(file, n, "'" + printable(base) + "' is not a Paris image name (paris_<landmark>_<number>)");
     return styled(style, base.substr(a + 1, b - a - 1) + "/" + base, file, n);
   };
   GroundTruth gt;
@@ -313,7 +327,8 @@ GroundTruth read_oxford(const std::string& folder, bool paris, const NameStyle& 
     std::string query;
     for_each_record(qfile, [&](const std::vector<std::string>& t, std::size_t n) {
       if (!query.empty()) bad_line(qfile, n, "a query file names one query");
-      if (t.size() != 5) bad_line(qfile, n, "expected 'image x1 y1 x2 y2', got " + std::to_string(t.size()) + " fields");
+      if (t.size() != 5)
+        bad_line(qfile, n, "expected 'image x1 y1 x2 y2', got " + std::to_string(t.size()) + " fields");
       for (std::size_t i = 1; i < 5; ++i) number_token(t[i], qfile, n);
       std::string base = t[0];
       if (base.rfind("oxc1_", 0) == 0) base = base.substr(5);
@@ -361,7 +376,8 @@ GroundTruth read_zubud(const std::string& path_arg, int views, const NameStyle& 
     std::string object = t[1];
     const auto dot = object.find('.');
     if (dot != std::string::npos) object = object.substr(0, dot);
-    if (object.rfind("object", 0) != 0) bad_line(path, n, "'" + printable(t[1]) + "' is not a ZuBuD object (object####)");
+    if (object.rfind("object", 0) != 0)
+      bad_line(path, n, "'" + printable(t[1]) + "' is not a ZuBuD object (object####)");
     const std::string q = styled(style, t[0], path, n);
     for (int v = 1; v <= views; ++v) {
       char buf[32];
@@ -418,7 +434,8 @@ GroundTruth read_kitti_poses(const std::string& path_arg, const KittiOptions& o)
       // Relative rotation angle: acos((trace(Ra^T Rb) - 1) / 2).
       double trace = 0;
       for (int i = 0; i < 3; ++i)
-        for (int j = 0; j < 3; ++j) trace += a[static_cast<std::size_t>(4 * i + j)] * b[static_cast<std::size_t>(4 * i + j)];
+        for (int j = 0; j < 3; ++j)
+          trace += a[static_cast<std::size_t>(4 * i + j)] * b[static_cast<std::size_t>(4 * i + j)];
       const double c = std::clamp((trace - 1.0) / 2.0, -1.0, 1.0);
       if (std::acos(c) > o.max_angle) continue;
       gt.add(qname, frame_name(o.frame_pattern, r), Relevance::kGood);

@@ -92,10 +92,10 @@ GroundTruth read_holidays(const std::string& path, const NameStyle& style = {});
 GroundTruth read_zubud(const std::string& path, int views, const NameStyle& style = {});
 
 struct KittiOptions {
-  std::size_t every = 10;        // every N-th frame is processed
-  std::size_t min_gap = 500;     // pairs closer than this many frames are not evaluated
-  double max_distance = 10.0;    // metres between camera centres
-  double max_angle = 0.314;      // radians of relative rotation
+  std::size_t every = 10;                  // every N-th frame is processed
+  std::size_t min_gap = 500;               // pairs closer than this many frames are not evaluated
+  double max_distance = 10.0;              // metres between camera centres
+  double max_angle = 0.314;                // radians of relative rotation
   std::string frame_pattern = "%06d.png";  // printf pattern of a frame's name, given its index
 };
 // A KITTI poses file (12 numbers, a row-major 3x4 camera-to-world matrix, per line). Every

@@ -59,7 +59,8 @@ double ap_step(const std::vector<int>& rel, std::size_t positives) {
 namespace {
 
 std::vector<PairLabel> sorted_pairs(std::vector<PairLabel> pairs) {
-  std::stable_sort(pairs.begin(), pairs.end(), [](const PairLabel& a, const PairLabel& b) { return a.score > b.score; });
+  std::stable_sort(pairs.begin(), pairs.end(),
+                   [](const PairLabel& a, const PairLabel& b) { return a.score > b.score; });
   return pairs;
 }
 
@@ -84,7 +85,8 @@ std::vector<PrPoint> pr_schedule(const std::vector<PairLabel>& input, std::size_
   const double n = static_cast<double>(pairs.size());
   for (int k = 0;; ++k) {
     const double fraction = std::min(1.0, std::pow(1.2, k) / 1e4);
-    const auto taken = std::clamp<std::size_t>(static_cast<std::size_t>(std::ceil(fraction * n - 1e-9)), 1, pairs.size());
+    const auto taken =
+        std::clamp<std::size_t>(static_cast<std::size_t>(std::ceil(fraction * n - 1e-9)), 1, pairs.size());
     if (taken != out.back().taken) out.push_back(point(taken, tp[taken], positives, pairs[taken - 1].score, fraction));
     if (fraction >= 1.0 || (positives > 0 && tp[taken] == positives)) break;
   }
@@ -98,7 +100,8 @@ std::vector<PrPoint> pr_by_score(const std::vector<PairLabel>& input, std::size_
   for (std::size_t i = 0; i < pairs.size(); ++i) {
     if (pairs[i].positive) ++tp;
     if (i + 1 == pairs.size() || pairs[i + 1].score != pairs[i].score)
-      out.push_back(point(i + 1, tp, positives, pairs[i].score, static_cast<double>(i + 1) / static_cast<double>(pairs.size())));
+      out.push_back(
+          point(i + 1, tp, positives, pairs[i].score, static_cast<double>(i + 1) / static_cast<double>(pairs.size())));
   }
   return out;
 }
@@ -125,7 +128,8 @@ double recall_at_full_precision(const std::vector<PrPoint>& curve) {
 }
 
 Evaluation evaluate(const GroundTruth& gt, const Ranking& rk, const EvalOptions& opt) {
-  if (opt.ap_rule != "oxford" && opt.ap_rule != "step") throw UsageError("AP rule '" + opt.ap_rule + "' is not oxford or step");
+  if (opt.ap_rule != "oxford" && opt.ap_rule != "step")
+    throw UsageError("AP rule '" + opt.ap_rule + "' is not oxford or step");
   Evaluation ev;
   nlohmann::json per_query = nlohmann::json::object(), per_query_step = nlohmann::json::object();
   nlohmann::json no_positive = nlohmann::json::array(), not_ranked = nlohmann::json::array();
@@ -191,7 +195,9 @@ Evaluation evaluate(const GroundTruth& gt, const Ranking& rk, const EvalOptions&
   ev.schedule = pr_schedule(pairs, positives);
   ev.by_score = pr_by_score(pairs, positives);
   const double ne = static_cast<double>(evaluated);
-  auto mean = [&](double s) -> nlohmann::json { return evaluated == 0 ? nlohmann::json(nullptr) : nlohmann::json(s / ne); };
+  auto mean = [&](double s) -> nlohmann::json {
+    return evaluated == 0 ? nlohmann::json(nullptr) : nlohmann::json(s / ne);
+  };
   nlohmann::json recall_at = nlohmann::json::object(), precision_at = nlohmann::json::object();
   for (std::size_t k = 0; k < opt.at.size(); ++k) {
     recall_at[std::to_string(opt.at[k])] = mean(hits_at[k]);
@@ -210,9 +216,10 @@ Evaluation evaluate(const GroundTruth& gt, const Ranking& rk, const EvalOptions&
   m["max_f1_schedule"] = max_f1(ev.schedule);
   m["pr_auc"] = pr_auc(ev.by_score);
   m["recall_at_100_precision"] = recall_at_full_precision(ev.by_score);
-  m["mean_seconds_per_image"] = rk.queries.empty() || !rk.timed ? nlohmann::json(nullptr)
-                                                   : nlohmann::json((seconds + rk.meta.value("build_seconds", 0.0)) /
-                                                                    static_cast<double>(rk.queries.size()));
+  m["mean_seconds_per_image"] =
+      rk.queries.empty() || !rk.timed
+          ? nlohmann::json(nullptr)
+          : nlohmann::json((seconds + rk.meta.value("build_seconds", 0.0)) / static_cast<double>(rk.queries.size()));
   m["pairs"] = {{"lines", rk.lines}, {"evaluated", pairs.size()}, {"positives", positives}};
   m["queries"] = {{"ground_truth", gt.queries().size()},
                   {"ranked", rk.queries.size()},
@@ -235,7 +242,8 @@ std::string pr_tsv(const std::vector<std::pair<std::string, const Evaluation*>>&
     for (const auto* curve : {&ev->schedule, &ev->by_score}) {
       const char* kind = curve == &ev->schedule ? "schedule" : "score";
       for (const auto& p : *curve) {
-        std::snprintf(buf, sizeof buf, "\t%s\t%.6g\t%zu\t%.9g\t%.6f\t%.6f\n", kind, p.fraction, p.taken, p.score, p.precision, p.recall);
+        std::snprintf(buf, sizeof buf, "\t%s\t%.6g\t%zu\t%.9g\t%.6f\t%.6f\n", kind, p.fraction, p.taken, p.score,
+                      p.precision, p.recall);
         out += name + buf;
       }
     }
@@ -246,7 +254,8 @@ std::string pr_tsv(const std::vector<std::pair<std::string, const Evaluation*>>&
 std::string metrics_table(const std::vector<std::pair<std::string, const Evaluation*>>& evals) {
   std::string out;
   char buf[512];
-  std::snprintf(buf, sizeof buf, "%-28s %7s %7s %7s %7s %7s %7s %9s\n", "ranking", "mAP", "R@1", "P@1", "maxF1", "AUC", "R@P=1", "s/image");
+  std::snprintf(buf, sizeof buf, "%-28s %7s %7s %7s %7s %7s %7s %9s\n", "ranking", "mAP", "R@1", "P@1", "maxF1", "AUC",
+                "R@P=1", "s/image");
   out += buf;
   auto num = [](const nlohmann::json& j) { return j.is_number() ? j.get<double>() : std::nan(""); };
   for (const auto& [name, ev] : evals) {
@@ -261,19 +270,21 @@ std::string metrics_table(const std::vector<std::pair<std::string, const Evaluat
 }
 
 std::string ranking_label(const Ranking& ranking) {
-  if (ranking.meta.contains("label") && ranking.meta["label"].is_string()) return ranking.meta["label"].get<std::string>();
+  if (ranking.meta.contains("label") && ranking.meta["label"].is_string())
+    return ranking.meta["label"].get<std::string>();
   return std::filesystem::path(ranking.path).stem().string();
 }
 
 nlohmann::json metrics_document(const GroundTruth& gt, const std::string& gt_path, const EvalOptions& options,
                                 const nlohmann::json& provenance,
                                 const std::vector<std::pair<std::string, const Evaluation*>>& evals) {
-  nlohmann::json doc = {{"format", "vpr-metrics"},
-                        {"version", "1.0"},
-                        {"ground_truth", {{"path", gt_path}, {"queries", gt.queries().size()}, {"positives", gt.total_positives()}}},
-                        {"settings", {{"at", options.at}, {"ap_rule", options.ap_rule}}},
-                        {"provenance", provenance},
-                        {"rankings", nlohmann::json::array()}};
+  nlohmann::json doc = {
+      {"format", "vpr-metrics"},
+      {"version", "1.0"},
+      {"ground_truth", {{"path", gt_path}, {"queries", gt.queries().size()}, {"positives", gt.total_positives()}}},
+      {"settings", {{"at", options.at}, {"ap_rule", options.ap_rule}}},
+      {"provenance", provenance},
+      {"rankings", nlohmann::json::array()}};
   for (const auto& [label, e] : evals) {
     nlohmann::json m = e->metrics;
     m["label"] = label;
@@ -310,7 +321,8 @@ std::vector<Series> sweep_series(const std::vector<const Evaluation*>& evals, co
       throw UsageError("--plot-sweep: '" + sweep.metric + "' is not a numeric metric");
     const std::string d = prov.contains("descriptor") ? prov["descriptor"].dump() : std::string("\"ranking\"");
     auto& s = by_descriptor[d];
-    s.label = prov.contains("descriptor") && prov["descriptor"].is_string() ? prov["descriptor"].get<std::string>() : "rankings";
+    s.label = prov.contains("descriptor") && prov["descriptor"].is_string() ? prov["descriptor"].get<std::string>()
+                                                                            : "rankings";
     s.points.emplace_back(prov[sweep.param].get<double>(), m[sweep.metric].get<double>());
   }
   std::vector<Series> series;

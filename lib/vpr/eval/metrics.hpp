@@ -24,9 +24,9 @@ double ap_oxford(const std::vector<int>& rel, std::size_t positives);
 double ap_step(const std::vector<int>& rel, std::size_t positives);
 
 struct PrPoint {
-  double fraction = 0;   // of all pairs taken (schedule) or 0 for the score curve
-  std::size_t taken = 0; // pairs taken
-  double score = 0;      // lowest score taken
+  double fraction = 0;    // of all pairs taken (schedule) or 0 for the score curve
+  std::size_t taken = 0;  // pairs taken
+  double score = 0;       // lowest score taken
   double precision = 1, recall = 0;
 };
 

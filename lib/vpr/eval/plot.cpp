@@ -25,11 +25,20 @@ std::string xml(const std::string& s) {
   std::string o;
   for (char c : s) {
     switch (c) {
-      case '&': o += "&amp;"; break;
-      case '<': o += "&lt;"; break;
-      case '>': o += "&gt;"; break;
-      case '"': o += "&quot;"; break;
-      default: o += c;
+      case '&':
+        o += "&amp;";
+        break;
+      case '<':
+        o += "&lt;";
+        break;
+      case '>':
+        o += "&gt;";
+        break;
+      case '"':
+        o += "&quot;";
+        break;
+      default:
+        o += c;
     }
   }
   return o;
@@ -64,13 +73,14 @@ struct SvgWriter {
     o += "/>\n";
   }
   void operator()(const LinePrim& p) const {
-    o += fmt("<line x1=\"%g\" y1=\"%g\" x2=\"%g\" y2=\"%g\"", p.x1, p.y1, p.x2, p.y2) + svg_width(p.width) + " stroke=\"" +
-         svg_colour(p.colour) + "\"/>\n";
+    o += fmt("<line x1=\"%g\" y1=\"%g\" x2=\"%g\" y2=\"%g\"", p.x1, p.y1, p.x2, p.y2) + svg_width(p.width) +
+         " stroke=\"" + svg_colour(p.colour) + "\"/>\n";
   }
   void operator()(const PolylinePrim& p) const {
     std::string pts;
     for (const auto& [x, y] : p.points) pts += fmt("%.2f,%.2f ", x, y);
-    o += "<polyline fill=\"none\"" + svg_width(p.width) + " stroke=\"" + svg_colour(p.colour) + "\" points=\"" + pts + "\"/>\n";
+    o += "<polyline fill=\"none\"" + svg_width(p.width) + " stroke=\"" + svg_colour(p.colour) + "\" points=\"" + pts +
+         "\"/>\n";
   }
   void operator()(const CirclePrim& p) const {
     o += fmt("<circle cx=\"%.2f\" cy=\"%.2f\" r=\"%g\"", p.cx, p.cy, p.r) + " fill=\"" + svg_colour(p.fill) + "\"/>\n";
@@ -105,10 +115,21 @@ Figure line_chart(const std::vector<Series>& series, const std::string& title, c
     x1 = y1 = -std::numeric_limits<double>::infinity();
     for (const auto& s : series)
       for (const auto& [x, y] : s.points) {
-        x0 = std::min(x0, x); x1 = std::max(x1, x); y0 = std::min(y0, y); y1 = std::max(y1, y);
+        x0 = std::min(x0, x);
+        x1 = std::max(x1, x);
+        y0 = std::min(y0, y);
+        y1 = std::max(y1, y);
       }
-    if (!std::isfinite(x0)) { x0 = 0; x1 = 1; y0 = 0; y1 = 1; }
-    if (x1 - x0 < 1e-12) { x0 -= 0.5; x1 += 0.5; }
+    if (!std::isfinite(x0)) {
+      x0 = 0;
+      x1 = 1;
+      y0 = 0;
+      y1 = 1;
+    }
+    if (x1 - x0 < 1e-12) {
+      x0 -= 0.5;
+      x1 += 0.5;
+    }
     y0 = std::min(y0, 0.0);
     if (y1 - y0 < 1e-12) y1 = y0 + 1;
   }
@@ -155,8 +176,10 @@ Figure line_chart(const std::vector<Series>& series, const std::string& title, c
 
 std::string render_svg(const Figure& figure) {
   std::string o = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n";
-  o += fmt("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"%g\" height=\"%g\" viewBox=\"0 0 %g %g\" font-family=\"sans-serif\">\n",
-           figure.width, figure.height, figure.width, figure.height);
+  o +=
+      fmt("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"%g\" height=\"%g\" viewBox=\"0 0 %g %g\" "
+          "font-family=\"sans-serif\">\n",
+          figure.width, figure.height, figure.width, figure.height);
   const SvgWriter w{o};
   for (const auto& p : figure.items) std::visit(w, p);
   o += "</svg>\n";
@@ -179,7 +202,8 @@ std::vector<std::uint8_t> render_png(const Figure& figure, double scale) {
 std::optional<PlotFormat> plot_format(const std::string& path) {
   const auto dot = path.rfind('.');
   const auto slash = path.rfind('/');
-  if (dot == std::string::npos || (slash != std::string::npos && dot < slash) || dot + 1 == path.size()) return std::nullopt;
+  if (dot == std::string::npos || (slash != std::string::npos && dot < slash) || dot + 1 == path.size())
+    return std::nullopt;
   std::string ext = path.substr(dot + 1);
   for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   if (ext == "svg") return PlotFormat::kSvg;

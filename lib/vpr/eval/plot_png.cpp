@@ -23,7 +23,9 @@ namespace {
 constexpr int kShift = 4;  // sub-pixel bits of OpenCV's drawing coordinates
 constexpr double kOne = 1 << kShift;
 
-cv::Scalar bgr(const Colour& c) { return {static_cast<double>(c.b), static_cast<double>(c.g), static_cast<double>(c.r)}; }
+cv::Scalar bgr(const Colour& c) {
+  return {static_cast<double>(c.b), static_cast<double>(c.g), static_cast<double>(c.r)};
+}
 
 struct PngWriter {
   cv::Mat& img;
@@ -51,7 +53,8 @@ struct PngWriter {
     cv::polylines(img, pts, false, bgr(p.colour), thick(p.width), cv::LINE_AA, kShift);
   }
   void operator()(const CirclePrim& p) const {
-    cv::circle(img, at(p.cx, p.cy), static_cast<int>(std::lround(p.r * s * kOne)), bgr(p.fill), cv::FILLED, cv::LINE_AA, kShift);
+    cv::circle(img, at(p.cx, p.cy), static_cast<int>(std::lround(p.r * s * kOne)), bgr(p.fill), cv::FILLED, cv::LINE_AA,
+               kShift);
   }
   void operator()(const TextPrim& p) const {
     std::string text = p.text;
@@ -92,7 +95,7 @@ struct PngWriter {
 }  // namespace vpr::eval
 
 extern "C" __attribute__((visibility("default"))) int vpr_plot_png(const void* figure_ptr, double scale, void* out,
-                                                                 char* err, std::size_t err_size) {
+                                                                   char* err, std::size_t err_size) {
   using namespace vpr::eval;
   try {
     const Figure& figure = *static_cast<const Figure*>(figure_ptr);

@@ -59,9 +59,9 @@ Ranking read_lines(io::ByteSource& src) {
   io::LineReader in(src, io::kMaxLineBytes, true);
   std::string line;
   std::optional<Columns> header;
-  std::unordered_map<std::string, std::size_t> index;  // query -> position in rk.queries
-  std::vector<std::unordered_map<std::size_t, std::size_t>> ranks;   // per query: rank -> line
-  std::vector<std::unordered_map<std::string, std::size_t>> refs;    // per query: reference -> line
+  std::unordered_map<std::string, std::size_t> index;               // query -> position in rk.queries
+  std::vector<std::unordered_map<std::size_t, std::size_t>> ranks;  // per query: rank -> line
+  std::vector<std::unordered_map<std::string, std::size_t>> refs;   // per query: reference -> line
   std::size_t last = static_cast<std::size_t>(-1);
   while (in.next(line)) {
     const std::size_t n = in.line_number();
@@ -83,10 +83,14 @@ Ranking read_lines(io::ByteSource& src) {
       }
       continue;
     }
-    if (!header) in.fail("data before the column header '# query<TAB>rank<TAB>reference<TAB>score' (then optionally matches, seconds)");
+    if (!header)
+      in.fail(
+          "data before the column header '# query<TAB>rank<TAB>reference<TAB>score' (then optionally matches, "
+          "seconds)");
     const auto cols = split(line, '\t');
     if (cols.size() < header->needed)
-      in.fail("expected " + std::to_string(header->needed) + " tab-separated columns, got " + std::to_string(cols.size()));
+      in.fail("expected " + std::to_string(header->needed) + " tab-separated columns, got " +
+              std::to_string(cols.size()));
     check_name(cols[0], in.where(), "query name");
     const auto rank = number_field<std::size_t>(in, cols[1], "rank", "a non-negative integer");
     double seconds = 0;
@@ -100,7 +104,8 @@ Ranking read_lines(io::ByteSource& src) {
     if (!empty_result) {
       check_name(cols[2], in.where(), "reference name");
       score = number_field<double>(in, cols[3], "score", "a finite number");
-      if (header->matches != 0) matches = number_field<std::uint64_t>(in, cols[header->matches], "matches", "a non-negative integer");
+      if (header->matches != 0)
+        matches = number_field<std::uint64_t>(in, cols[header->matches], "matches", "a non-negative integer");
     }
     auto it = index.find(cols[0]);
     std::size_t qi;
@@ -119,7 +124,8 @@ Ranking read_lines(io::ByteSource& src) {
     ++rk.lines;
     if (empty_result) continue;
     if (const auto [r, fresh] = ranks[qi].emplace(rank, n); !fresh)
-      in.fail("rank " + cols[1] + " given twice for query '" + printable(cols[0]) + "' (first at line " + std::to_string(r->second) + ")");
+      in.fail("rank " + cols[1] + " given twice for query '" + printable(cols[0]) + "' (first at line " +
+              std::to_string(r->second) + ")");
     // A reference ranked twice for one query would count its relevance twice: every metric could
     // pass 1 (formats/ranking.md sec. 2).
     if (const auto [r, fresh] = refs[qi].emplace(cols[2], n); !fresh)
@@ -128,7 +134,8 @@ Ranking read_lines(io::ByteSource& src) {
   }
   if (!header) throw FormatError(rk.path + ": no column header (not a ranking, formats/ranking.md)");
   for (auto& q : rk.queries)
-    std::stable_sort(q.items.begin(), q.items.end(), [](const RankedItem& a, const RankedItem& b) { return a.rank < b.rank; });
+    std::stable_sort(q.items.begin(), q.items.end(),
+                     [](const RankedItem& a, const RankedItem& b) { return a.rank < b.rank; });
   return rk;
 }
 
@@ -140,7 +147,8 @@ Ranking parse_ranking(const std::string& text, const std::string& name) {
 }
 
 Ranking read_ranking(const std::string& path) {
-  if (!io::is_std_stream(path) && std::filesystem::is_directory(path)) throw IoError(path + ": cannot open: is a folder");
+  if (!io::is_std_stream(path) && std::filesystem::is_directory(path))
+    throw IoError(path + ": cannot open: is a folder");
   io::ByteSource src(path);  // "-" = stdin, named "stdin" in messages
   return read_lines(src);
 }

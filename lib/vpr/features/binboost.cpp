@@ -81,8 +81,10 @@ void BinBoostPatch::compute_region(const cv::Mat& smoothed, int left, int top, i
       constexpr std::int64_t z = 0;
       const std::int64_t e0 = kAxis * std::max(z, gx - ay), e4 = kAxis * std::max(z, -gx - ay);
       const std::int64_t e2 = kAxis * std::max(z, gy - ax), e6 = kAxis * std::max(z, -gy - ax);
-      const std::int64_t e1 = kDiagonal * std::max(z, std::min(gx, gy)), e3 = kDiagonal * std::max(z, std::min(-gx, gy));
-      const std::int64_t e5 = kDiagonal * std::max(z, std::min(-gx, -gy)), e7 = kDiagonal * std::max(z, std::min(gx, -gy));
+      const std::int64_t e1 = kDiagonal * std::max(z, std::min(gx, gy)),
+                         e3 = kDiagonal * std::max(z, std::min(-gx, gy));
+      const std::int64_t e5 = kDiagonal * std::max(z, std::min(-gx, -gy)),
+                         e7 = kDiagonal * std::max(z, std::min(gx, -gy));
       row[0] += e0;
       row[1] += e1;
       row[2] += e2;
@@ -140,7 +142,8 @@ cv::Ptr<BinBoost> BinBoost::create() { return cv::makePtr<BinBoost>(binboost_mod
 
 void BinBoost::compute(cv::InputArray image, std::vector<cv::KeyPoint>& keypoints, cv::OutputArray descriptors) {
   const cv::Mat gray = checked_gray(image, "BinBoost");
-  const std::vector<cv::Point> pixels = keep_keypoints_inside(keypoints, gray.size(), kBinBoostBorder, kBinBoostBorder - 1);
+  const std::vector<cv::Point> pixels =
+      keep_keypoints_inside(keypoints, gray.size(), kBinBoostBorder, kBinBoostBorder - 1);
   const std::size_t kept = keypoints.size();
   descriptors.create(static_cast<int>(kept), descriptorSize(), CV_8U);
   if (kept == 0) return;

@@ -63,10 +63,10 @@ struct BinBoostWeak {
 };
 
 struct BinBoostModel {
-  std::uint64_t hash;                   // FNV-1a 64 of the data as recorded by the learner (the tests check it)
-  int learners_per_bit;                 // d
-  std::span<const BinBoostWeak> weak;   // bit k's learners at [k d, k d + d)
-  std::span<const float> bias;          // bit k = 1 iff sum_j b_kj h_kj > bias[k]
+  std::uint64_t hash;                  // FNV-1a 64 of the data as recorded by the learner (the tests check it)
+  int learners_per_bit;                // d
+  std::span<const BinBoostWeak> weak;  // bit k's learners at [k d, k d + d)
+  std::span<const float> bias;         // bit k = 1 iff sum_j b_kj h_kj > bias[k]
 };
 
 // The compiled-in model.

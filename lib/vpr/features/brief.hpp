@@ -33,8 +33,8 @@ struct BriefPair {
   std::int8_t x1, y1, x2, y2;
 };
 
-inline constexpr int kBriefPatchSize = 48;   // S
-inline constexpr int kBriefKernelSize = 9;   // smoothing window (Gaussian sigma 2)
+inline constexpr int kBriefPatchSize = 48;  // S
+inline constexpr int kBriefKernelSize = 9;  // smoothing window (Gaussian sigma 2)
 inline constexpr int kBriefMaxPairs = 512;
 // Smallest distance, in pixels, from the keypoint pixel to the image border: S/2 + kernel radius.
 inline constexpr int kBriefBorder = kBriefPatchSize / 2 + kBriefKernelSize / 2;
@@ -49,8 +49,7 @@ class Brief : public cv::Feature2D {
   static cv::Ptr<Brief> create(int bits = 256);
 
   using cv::Feature2D::compute;  // keep the multi-image overload visible
-  void compute(cv::InputArray image, std::vector<cv::KeyPoint>& keypoints,
-               cv::OutputArray descriptors) override;
+  void compute(cv::InputArray image, std::vector<cv::KeyPoint>& keypoints, cv::OutputArray descriptors) override;
   // Only useProvidedKeypoints = true is supported (BRIEF has no detector; the mask is ignored).
   void detectAndCompute(cv::InputArray image, cv::InputArray mask, std::vector<cv::KeyPoint>& keypoints,
                         cv::OutputArray descriptors, bool useProvidedKeypoints = false) override;

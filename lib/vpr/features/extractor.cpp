@@ -41,11 +41,25 @@ const std::vector<DescriptorKind>& descriptor_kinds() {
       {"orb", "orb", 256, "ORB (rotated BRIEF on oriented FAST), 256 bits", {}},
       {"brisk", "brisk", 512, "BRISK, 512 bits", {}},
       {"akaze", "akaze", 486, "A-KAZE (MLDB), 486 bits; only on A-KAZE keypoints", {}},
-      {"brief", "fast", 256, "BRIEF, 128 to 512 bits",
+      {"brief",
+       "fast",
+       256,
+       "BRIEF, 128 to 512 bits",
        {{"bits", T::choice, 0, 0, 0, false, "descriptor length in bits", {"128", "256", "512"}, "256"}}},
       {"freak", "fast", 512, "FREAK, 512 bits", {}},
-      {"ldahash", "sift", 128, "LDAHash, 128 bits learned from SIFT",
-       {{"variant", T::choice, 0, 0, 0, false, "the learned projection: lda (LDAHash) or dif (DIFHash)", {"lda", "dif"}, "lda"}}},
+      {"ldahash",
+       "sift",
+       128,
+       "LDAHash, 128 bits learned from SIFT",
+       {{"variant",
+         T::choice,
+         0,
+         0,
+         0,
+         false,
+         "the learned projection: lda (LDAHash) or dif (DIFHash)",
+         {"lda", "dif"},
+         "lda"}}},
       {"binboost", "fast", 64, "BinBoost, 64 bits learned, gradient-based", {}},
   };
   return all;
@@ -54,7 +68,8 @@ const std::vector<DescriptorKind>& descriptor_kinds() {
 std::string descriptors_help() {
   std::string s = "Descriptors (-d NAME[:key=value,...]):\n";
   for (const DescriptorKind& d : descriptor_kinds()) {
-    s += "  " + params_synopsis(d.name, d.params) + ": " + d.summary + " (default detector: " + d.default_detector + ")\n";
+    s += "  " + params_synopsis(d.name, d.params) + ": " + d.summary + " (default detector: " + d.default_detector +
+         ")\n";
     s += params_help(d.params, "      ");
   }
   return s;
@@ -107,13 +122,15 @@ Extractor::Extractor(ExtractorOptions options) : opt_(std::move(options)) {
   if (std::none_of(std::begin(kDetectors), std::end(kDetectors), [&](const char* d) { return detector_ == d; }))
     throw UsageError("--detector: unknown detector '" + detector_ + "' (expected fast, orb, brisk, akaze or sift)");
   if ((type_ == "akaze") != (detector_ == "akaze"))
-    throw UsageError("--detector: A-KAZE descriptors need A-KAZE keypoints (and the A-KAZE detector only pairs with them)");
+    throw UsageError(
+        "--detector: A-KAZE descriptors need A-KAZE keypoints (and the A-KAZE detector only pairs with them)");
   if (opt_.max_features == 0) throw UsageError("--max-features must be at least 1");
   if (opt_.fast_threshold < 1 || opt_.fast_threshold > 255) throw UsageError("--fast-threshold must be in 1..255");
   if (opt_.brisk_threshold < 1) throw UsageError("--brisk-threshold must be at least 1");
   if (!(opt_.akaze_threshold > 0)) throw UsageError("--akaze-threshold must be positive");
   if (opt_.orb_features < 0) throw UsageError("--orb-features must not be negative");
-  if (opt_.orb_features == 0) opt_.orb_features = static_cast<int>(std::min<std::uint64_t>(opt_.max_features * 5ULL / 4, 1U << 30));
+  if (opt_.orb_features == 0)
+    opt_.orb_features = static_cast<int>(std::min<std::uint64_t>(opt_.max_features * 5ULL / 4, 1U << 30));
 
   pool_ = std::make_shared<EnginePool>();
   if (type_ == "ldahash") {
@@ -129,7 +146,8 @@ Extractor::Extractor(ExtractorOptions options) : opt_(std::move(options)) {
       if (which == "fast") return cv::FastFeatureDetector::create(opt.fast_threshold, true);
       if (which == "orb") return cv::ORB::create(opt.orb_features);
       if (which == "brisk") return cv::BRISK::create(opt.brisk_threshold, 3);
-      if (which == "akaze") return cv::AKAZE::create(cv::AKAZE::DESCRIPTOR_MLDB, 0, 3, static_cast<float>(opt.akaze_threshold));
+      if (which == "akaze")
+        return cv::AKAZE::create(cv::AKAZE::DESCRIPTOR_MLDB, 0, 3, static_cast<float>(opt.akaze_threshold));
       if (which == "sift") return ldahash_sift();
       if (which == "brief") return Brief::create(static_cast<int>(bits));
       if (which == "ldahash") return LdaHash::create(variant);
@@ -160,7 +178,8 @@ nlohmann::json Extractor::parameters() const {
   if (detector_ == "brisk") j["brisk_threshold"] = opt_.brisk_threshold;
   if (detector_ == "akaze") j["akaze_threshold"] = opt_.akaze_threshold;
   if (detector_ == "orb") j["orb_features"] = opt_.orb_features;
-  if (detector_ == "sift") j["sift"] = "cv::SIFT::create() defaults (3 layers per octave, contrast 0.04, edge 10, sigma 1.6)";
+  if (detector_ == "sift")
+    j["sift"] = "cv::SIFT::create() defaults (3 layers per octave, contrast 0.04, edge 10, sigma 1.6)";
   if (!model_.empty()) j["model"] = {{"name", model_}, {"fnv1a64", model_hash_}};
   return j;
 }
@@ -250,8 +269,8 @@ ImageRecord Extractor::extract(const cv::Mat& gray) const {
   r.height = static_cast<std::uint32_t>(gray.rows);
   const std::size_t nbytes = bytes_for(bits_);
   if (!kept.empty() && (kept_desc.type() != CV_8U || static_cast<std::size_t>(kept_desc.cols) < nbytes))
-    throw Error("extract: " + type_ + " produced descriptors of " + std::to_string(kept_desc.cols) + " bytes, expected " +
-                std::to_string(nbytes));
+    throw Error("extract: " + type_ + " produced descriptors of " + std::to_string(kept_desc.cols) +
+                " bytes, expected " + std::to_string(nbytes));
   r.keypoints.reserve(kept.size());
   r.descriptors.reserve(kept.size());
   std::vector<std::uint8_t> row(nbytes);

@@ -32,11 +32,11 @@ struct ExtractorOptions {
   std::string descriptor = "orb";
   // fast, orb, brisk, akaze, sift; empty = the descriptor's default (the paper's benchmark settings).
   std::string detector;
-  std::uint32_t max_features = 1000;   // keep this many strongest keypoints (by response)
-  int fast_threshold = 10;             // FAST detector (BRIEF, FREAK)
-  int brisk_threshold = 20;            // BRISK detector (AGAST score threshold)
-  double akaze_threshold = 1e-4;       // A-KAZE detector response threshold
-  int orb_features = 0;                // ORB detector's own keypoint budget; 0 = 1.25 x max_features
+  std::uint32_t max_features = 1000;  // keep this many strongest keypoints (by response)
+  int fast_threshold = 10;            // FAST detector (BRIEF, FREAK)
+  int brisk_threshold = 20;           // BRISK detector (AGAST score threshold)
+  double akaze_threshold = 1e-4;      // A-KAZE detector response threshold
+  int orb_features = 0;               // ORB detector's own keypoint budget; 0 = 1.25 x max_features
 };
 
 // A validated extractor configuration. extract() is const and thread-safe: concurrent calls each

@@ -35,8 +35,8 @@ constexpr double kRingRatio = 0.72;
 constexpr double kSigmaRatio = 0.6;
 constexpr double kOuterRadius = 1.0 / (1.0 + kSigmaRatio);  // the outer fields reach radius 1
 constexpr int kOrientationRings = 5;
-constexpr double kMinHalfSide = 0.5;     // pixels: a field's box is at least one pixel wide
-constexpr double kTieTolerance = 1e-6;   // intensity levels; see freak.hpp (Bits)
+constexpr double kMinHalfSide = 0.5;    // pixels: a field's box is at least one pixel wide
+constexpr double kTieTolerance = 1e-6;  // intensity levels; see freak.hpp (Bits)
 
 using Fields = std::array<double, kFreakFields>;
 
@@ -48,7 +48,7 @@ std::array<FreakField, kFreakFields> make_pattern() {
     for (int m = 0; m < 6; ++m) {
       const double angle = offset + static_cast<double>(m) * std::numbers::pi / 3.0;
       fields[static_cast<std::size_t>(6 * ring + m)] = {radius * std::cos(angle), radius * std::sin(angle),
-                                                         kSigmaRatio * radius};
+                                                        kSigmaRatio * radius};
     }
     radius *= kRingRatio;
   }

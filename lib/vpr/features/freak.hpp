@@ -50,8 +50,8 @@
 namespace vpr::features {
 
 inline constexpr int kFreakRings = 7;
-inline constexpr int kFreakFields = 43;            // 7 x 6 + centre
-inline constexpr int kFreakAllPairs = 903;         // 43 * 42 / 2
+inline constexpr int kFreakFields = 43;     // 7 x 6 + centre
+inline constexpr int kFreakAllPairs = 903;  // 43 * 42 / 2
 inline constexpr int kFreakBits = 512;
 inline constexpr int kFreakOrientationPairs = 45;
 inline constexpr float kFreakReferenceSize = 7.0f;  // keypoint.size at which one unit = pattern_scale px
@@ -95,8 +95,7 @@ class Freak : public cv::Feature2D {
                                float pattern_scale = 22.0f);
 
   using cv::Feature2D::compute;  // keep the multi-image overload visible
-  void compute(cv::InputArray image, std::vector<cv::KeyPoint>& keypoints,
-               cv::OutputArray descriptors) override;
+  void compute(cv::InputArray image, std::vector<cv::KeyPoint>& keypoints, cv::OutputArray descriptors) override;
   // Only useProvidedKeypoints = true is supported (FREAK has no detector; the mask is ignored).
   void detectAndCompute(cv::InputArray image, cv::InputArray mask, std::vector<cv::KeyPoint>& keypoints,
                         cv::OutputArray descriptors, bool useProvidedKeypoints = false) override;

@@ -8,8 +8,8 @@
 #include <string>
 
 #include <vpr/core/error.hpp>
-#include <vpr/image/mat.hpp>
 #include <vpr/core/name.hpp>
+#include <vpr/image/mat.hpp>
 #include <vpr/io/byte_io.hpp>
 
 namespace vpr::features {
@@ -37,7 +37,8 @@ std::vector<ImageEntry> image_arguments(const std::vector<std::string>& images) 
 std::vector<ImageEntry> read_image_list(const std::string& list_path) {
   const bool from_stdin = io::is_std_stream(list_path);
   std::error_code ec;
-  if (!from_stdin && fs::is_directory(list_path, ec)) throw IoError(list_path + ": is a directory, expected an image list");
+  if (!from_stdin && fs::is_directory(list_path, ec))
+    throw IoError(list_path + ": is a directory, expected an image list");
   std::unique_ptr<io::ByteSource> src;
   try {
     src = std::make_unique<io::ByteSource>(list_path);

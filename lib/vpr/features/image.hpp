@@ -24,10 +24,10 @@ struct ImageEntry {
   std::string path;
 };
 
-// Reads a list file ("-" = stdin, relative to the current folder): one image per line, relative to the list's folder unless absolute; '#' starts a
-// comment, blank lines are ignored, surrounding white space is trimmed. Lines of at most 1 MiB are
-// streamed (io::LineReader). Throws IoError naming the list if it cannot be read and FormatError
-// (list and line) for a line past the limit or a name that is not a valid image name (core/name.hpp).
+// Reads a list file ("-" = stdin, relative to the current folder): one image per line, relative to the list's folder
+// unless absolute; '#' starts a comment, blank lines are ignored, surrounding white space is trimmed. Lines of at most
+// 1 MiB are streamed (io::LineReader). Throws IoError naming the list if it cannot be read and FormatError (list and
+// line) for a line past the limit or a name that is not a valid image name (core/name.hpp).
 std::vector<ImageEntry> read_image_list(const std::string& list_path);
 
 // The images named on the command line, as entries; UsageError for an argument that is not a valid

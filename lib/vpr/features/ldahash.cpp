@@ -52,7 +52,8 @@ void ldahash_bits(const LdaHashModel& model, const float* sift, std::uint8_t* ou
     const float* p = model.projection + i * kSiftDims;
     double sum = 0.0;
     for (int j = 0; j < kSiftDims; ++j) sum += static_cast<double>(p[j]) * static_cast<double>(sift[j]);
-    if (sum > static_cast<double>(model.threshold[i])) out[i / 8] = static_cast<std::uint8_t>(out[i / 8] | (1u << (i % 8)));
+    if (sum > static_cast<double>(model.threshold[i]))
+      out[i / 8] = static_cast<std::uint8_t>(out[i / 8] | (1u << (i % 8)));
   }
 }
 
@@ -64,10 +65,12 @@ WarpSampling ldahash_sampling() {
 
 cv::Ptr<cv::SIFT> ldahash_sift() { return cv::SIFT::create(); }
 
-LdaHash::LdaHash(const LdaHashModel& model) : model_(model), sift_(ldahash_sift()), transposed_(kSiftDims * kLdaHashBits) {
+LdaHash::LdaHash(const LdaHashModel& model)
+    : model_(model), sift_(ldahash_sift()), transposed_(kSiftDims * kLdaHashBits) {
   for (int i = 0; i < kLdaHashBits; ++i)
     for (int j = 0; j < kSiftDims; ++j)
-      transposed_[static_cast<std::size_t>(j * kLdaHashBits + i)] = static_cast<double>(model.projection[i * kSiftDims + j]);
+      transposed_[static_cast<std::size_t>(j * kLdaHashBits + i)] =
+          static_cast<double>(model.projection[i * kSiftDims + j]);
 }
 
 void LdaHash::bits(const float* sift, std::uint8_t* out) const {
@@ -81,13 +84,15 @@ void LdaHash::bits(const float* sift, std::uint8_t* out) const {
   }
   for (int i = 0; i < kLdaHashBits / 8; ++i) out[i] = 0;
   for (int i = 0; i < kLdaHashBits; ++i)
-    if (sum[i] > static_cast<double>(model_.threshold[i])) out[i / 8] = static_cast<std::uint8_t>(out[i / 8] | (1u << (i % 8)));
+    if (sum[i] > static_cast<double>(model_.threshold[i]))
+      out[i / 8] = static_cast<std::uint8_t>(out[i / 8] | (1u << (i % 8)));
 }
 
 cv::Ptr<LdaHash> LdaHash::create(const std::string& variant) { return cv::makePtr<LdaHash>(ldahash_model(variant)); }
 
 void LdaHash::compute(cv::InputArray image, std::vector<cv::KeyPoint>& keypoints, cv::OutputArray descriptors) {
-  if (image.empty() || image.type() != CV_8UC1) throw UsageError("LDAHash: the image must be non-empty 8-bit single-channel");
+  if (image.empty() || image.type() != CV_8UC1)
+    throw UsageError("LDAHash: the image must be non-empty 8-bit single-channel");
   if (keypoints.empty()) {
     descriptors.create(0, descriptorSize(), CV_8U);
     return;
@@ -95,7 +100,8 @@ void LdaHash::compute(cv::InputArray image, std::vector<cv::KeyPoint>& keypoints
   cv::Mat sift;
   const std::size_t given = keypoints.size();
   sift_->compute(image, keypoints, sift);
-  if (keypoints.size() != given || sift.rows != static_cast<int>(given) || sift.cols != kSiftDims || sift.type() != CV_32F)
+  if (keypoints.size() != given || sift.rows != static_cast<int>(given) || sift.cols != kSiftDims ||
+      sift.type() != CV_32F)
     throw Error("LDAHash: SIFT did not describe every keypoint");
   descriptors.create(sift.rows, descriptorSize(), CV_8U);
   cv::Mat out = descriptors.getMat();
@@ -109,10 +115,12 @@ void LdaHash::detectAndCompute(cv::InputArray image, cv::InputArray mask, std::v
     return;
   }
   // SIFT's own keypoints, detected and described in one pass (one scale space instead of two).
-  if (image.empty() || image.type() != CV_8UC1) throw UsageError("LDAHash: the image must be non-empty 8-bit single-channel");
+  if (image.empty() || image.type() != CV_8UC1)
+    throw UsageError("LDAHash: the image must be non-empty 8-bit single-channel");
   cv::Mat sift;
   sift_->detectAndCompute(image, mask, keypoints, sift);
-  if (sift.rows != static_cast<int>(keypoints.size()) || (sift.rows > 0 && (sift.cols != kSiftDims || sift.type() != CV_32F)))
+  if (sift.rows != static_cast<int>(keypoints.size()) ||
+      (sift.rows > 0 && (sift.cols != kSiftDims || sift.type() != CV_32F)))
     throw Error("LDAHash: SIFT did not describe every keypoint");
   if (!descriptors.needed()) return;
   descriptors.create(sift.rows, descriptorSize(), CV_8U);

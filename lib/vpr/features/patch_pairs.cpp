@@ -74,12 +74,12 @@ std::size_t PatchPairs::matches() const {
   return static_cast<std::size_t>(std::count_if(pairs.begin(), pairs.end(), [](const Pair& p) { return p.match; }));
 }
 
-void add_view_pair(PatchPairs& out, const cv::Mat& a, const cv::Mat& b, const cv::Matx33d& H,
-                   const KeypointFn& detect, const PairOptions& o, std::mt19937_64& rng) {
+void add_view_pair(PatchPairs& out, const cv::Mat& a, const cv::Mat& b, const cv::Matx33d& H, const KeypointFn& detect,
+                   const PairOptions& o, std::mt19937_64& rng) {
   if (a.empty() || b.empty() || a.type() != CV_8UC1 || b.type() != CV_8UC1)
     throw UsageError("add_view_pair: expected two 8-bit grayscale images");
-  if (!(o.tolerance_px > 0) || !(o.max_size_ratio >= 1) || !(o.max_angle_deg > 0) || !(o.negative_min_px > o.tolerance_px) ||
-      !(o.negative_max_px > o.negative_min_px))
+  if (!(o.tolerance_px > 0) || !(o.max_size_ratio >= 1) || !(o.max_angle_deg > 0) ||
+      !(o.negative_min_px > o.tolerance_px) || !(o.negative_max_px > o.negative_min_px))
     throw UsageError("add_view_pair: bad pair options");
   const auto view_a = static_cast<std::uint32_t>(out.views.size());
   const auto view_b = view_a + 1;
@@ -116,7 +116,9 @@ void add_view_pair(PatchPairs& out, const cv::Mat& a, const cv::Mat& b, const cv
     if (has_frame(k) && has_frame(m)) {
       const cv::Matx22d J = jacobian(H, k.pt.x, k.pt.y);
       const double s = std::sqrt(std::abs(cv::determinant(J)));
-      if (!(s > 0) || std::abs(std::log(static_cast<double>(m.size) / (s * static_cast<double>(k.size)))) > max_log_size) continue;
+      if (!(s > 0) ||
+          std::abs(std::log(static_cast<double>(m.size) / (s * static_cast<double>(k.size)))) > max_log_size)
+        continue;
       const double r = static_cast<double>(k.angle) * std::numbers::pi / 180.0;
       const cv::Vec2d d = J * cv::Vec2d(std::cos(r), std::sin(r));
       double expected = std::atan2(d[1], d[0]) * 180.0 / std::numbers::pi;
@@ -170,7 +172,7 @@ PatchPairs make_patch_pairs(const std::vector<cv::Mat>& images, int views, const
       add_view_pair(part, *j.image, warp_image(*j.image, j.t), j.t.H, detect, options, local);
     return part;
   };
-  const std::function<void(std::size_t, PatchPairs&&)> consume = [&](std::size_t i, PatchPairs&& part) {
+  const std::function<void(std::size_t, PatchPairs &&)> consume = [&](std::size_t i, PatchPairs&& part) {
     const auto offset = static_cast<std::uint32_t>(out.views.size());
     for (auto& v : part.views) out.views.push_back(std::move(v));
     for (auto p : part.pairs) {
@@ -192,8 +194,8 @@ double fpr_at_recall(std::vector<double> match_distances, const std::vector<doub
   std::sort(match_distances.begin(), match_distances.end());
   const auto need = static_cast<std::size_t>(std::ceil(recall * static_cast<double>(match_distances.size()) - 1e-9));
   const double threshold = match_distances[std::max<std::size_t>(need, 1) - 1];
-  const auto accepted = std::count_if(non_match_distances.begin(), non_match_distances.end(),
-                                      [&](double d) { return d <= threshold; });
+  const auto accepted =
+      std::count_if(non_match_distances.begin(), non_match_distances.end(), [&](double d) { return d <= threshold; });
   return static_cast<double>(accepted) / static_cast<double>(non_match_distances.size());
 }
 

@@ -37,14 +37,14 @@ namespace vpr::features {
 
 // Ranges of the seeded random transformations (uniform unless said otherwise).
 struct WarpSampling {
-  double max_rotation_deg = 20;    // rotation about the centre in [-max, max]
-  double max_scale = 1.5;          // scale about the centre, log-uniform in [1/max, max]
-  double max_perspective = 8e-4;   // H(2,0), H(2,1) in [-max, max] / px (about the centre)
-  double max_shift_px = 20;        // translation in [-max, max] per axis
-  double max_blur_sigma = 3.0;     // Gaussian blur sigma in [0, max]; below 0.3 no blur
-  double max_gain = 1.5;           // gain log-uniform in [1/max, max]
-  double max_offset = 40;          // offset in [-max, max]
-  double max_noise_sigma = 8;      // additive Gaussian noise sigma in [0, max] grey levels
+  double max_rotation_deg = 20;   // rotation about the centre in [-max, max]
+  double max_scale = 1.5;         // scale about the centre, log-uniform in [1/max, max]
+  double max_perspective = 8e-4;  // H(2,0), H(2,1) in [-max, max] / px (about the centre)
+  double max_shift_px = 20;       // translation in [-max, max] per axis
+  double max_blur_sigma = 3.0;    // Gaussian blur sigma in [0, max]; below 0.3 no blur
+  double max_gain = 1.5;          // gain log-uniform in [1/max, max]
+  double max_offset = 40;         // offset in [-max, max]
+  double max_noise_sigma = 8;     // additive Gaussian noise sigma in [0, max] grey levels
 };
 
 // A uniform double in [0, 1) from the top 53 bits of one draw (the same on every platform).
@@ -80,8 +80,8 @@ struct PatchPairs {
 };
 
 // Adds views A and B (with their keypoints) and their pairs to `out`; non-matches drawn from `rng`.
-void add_view_pair(PatchPairs& out, const cv::Mat& a, const cv::Mat& b, const cv::Matx33d& H,
-                   const KeypointFn& detect, const PairOptions& options, std::mt19937_64& rng);
+void add_view_pair(PatchPairs& out, const cv::Mat& a, const cv::Mat& b, const cv::Matx33d& H, const KeypointFn& detect,
+                   const PairOptions& options, std::mt19937_64& rng);
 
 // A real image pair with its ground-truth homography (first -> second).
 struct RealPair {

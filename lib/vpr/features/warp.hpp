@@ -22,8 +22,8 @@ struct Photometric {
   double blur_sigma = 0;  // Gaussian blur sigma in pixels (kernel size from sigma); 0 = none
   double gain = 1;        // I' = gain * I + offset, rounded and saturated to 0..255
   double offset = 0;
-  double noise_sigma = 0;       // then additive Gaussian noise of this sigma (grey levels); 0 = none
-  std::uint64_t noise_seed = 0; // seed of the noise (cv::RNG): the same seed, the same noise
+  double noise_sigma = 0;        // then additive Gaussian noise of this sigma (grey levels); 0 = none
+  std::uint64_t noise_seed = 0;  // seed of the noise (cv::RNG): the same seed, the same noise
 };
 
 // A synthetic transformation: the second image is warp(first, H) then the photometric change.

@@ -23,7 +23,8 @@ void set_message(char* err, std::size_t err_size, const char* text) {
 int warm_up(char* err, std::size_t err_size) {
   try {
     std::vector<unsigned char> png;
-    if (cv::imencode(".png", cv::Mat(1, 1, CV_8UC1, cv::Scalar(0)), png) && !cv::imdecode(png, cv::IMREAD_GRAYSCALE).empty())
+    if (cv::imencode(".png", cv::Mat(1, 1, CV_8UC1, cv::Scalar(0)), png) &&
+        !cv::imdecode(png, cv::IMREAD_GRAYSCALE).empty())
       return 0;
     set_message(err, err_size, "a 1 x 1 PNG round trip failed");
   } catch (const std::exception& e) {
@@ -103,8 +104,9 @@ int check_jpeg(const unsigned char* data, std::size_t size, char* err, std::size
   cinfo.do_fancy_upsampling = FALSE;
   jpeg_start_decompress(&cinfo);
   {
-    JSAMPARRAY row = (*cinfo.mem->alloc_sarray)(reinterpret_cast<j_common_ptr>(&cinfo), JPOOL_IMAGE,
-                                                cinfo.output_width * static_cast<JDIMENSION>(cinfo.output_components), 1);
+    JSAMPARRAY row =
+        (*cinfo.mem->alloc_sarray)(reinterpret_cast<j_common_ptr>(&cinfo), JPOOL_IMAGE,
+                                   cinfo.output_width * static_cast<JDIMENSION>(cinfo.output_components), 1);
     while (cinfo.output_scanline < cinfo.output_height) jpeg_read_scanlines(&cinfo, row, 1);
   }
   jpeg_finish_decompress(&cinfo);

@@ -30,7 +30,8 @@ struct VprCodecs {
   int (*warm_up)(char* err, std::size_t err_size);
   // cv::imdecode(data, IMREAD_GRAYSCALE | IMREAD_COLOR | IMREAD_UNCHANGED for mode VPR_DECODE_*).
   // 0 = decoded into *out; 1 = failed (err says why).
-  int (*decode)(const unsigned char* data, std::size_t size, int mode, VprDecoded* out, char* err, std::size_t err_size);
+  int (*decode)(const unsigned char* data, std::size_t size, int mode, VprDecoded* out, char* err,
+                std::size_t err_size);
   void (*release)(void* handle);
   // Decodes a JPEG with libjpeg (grey, 1/8 scale, pixels discarded) with every warning and error
   // turned into a failure. 0 = intact; 1 = damaged (libjpeg's message in err).

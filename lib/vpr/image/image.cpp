@@ -8,8 +8,8 @@
 #include <zlib.h>
 
 #include <cerrno>
-#include <limits>
 #include <cstring>
+#include <limits>
 #include <string_view>
 
 #include <vpr/core/error.hpp>
@@ -117,8 +117,9 @@ PnmHeader pnm_header(Bytes b, const std::string& name) {
     const auto value = parse_number<std::uint64_t>(text);
     static const char* const kField[3] = {"width", "height", "maxval"};
     if (!value)
-      damaged(name, Format::pnm, std::string("the header's ") + kField[i] + " '" + std::string(text) + "' " +
-                                     (text.empty() ? "is missing" : number_problem<std::uint64_t>(text)));
+      damaged(name, Format::pnm,
+              std::string("the header's ") + kField[i] + " '" + std::string(text) + "' " +
+                  (text.empty() ? "is missing" : number_problem<std::uint64_t>(text)));
     values[i] = *value;
   }
   if (fields == 3 && (values[2] == 0 || values[2] > 65535))
@@ -146,7 +147,8 @@ Header tiff_header(Bytes b, const std::string& name) {
   if (u16(2) == 43) damaged(name, Format::tiff, "BigTIFF is not supported");
   const std::size_t ifd = u32(4);
   if (ifd < 8) damaged(name, Format::tiff, "first IFD offset " + std::to_string(ifd) + " points into the header");
-  if (ifd > b.size() || b.size() - ifd < 2) truncated(name, Format::tiff, "the first IFD lies past the end of the file");
+  if (ifd > b.size() || b.size() - ifd < 2)
+    truncated(name, Format::tiff, "the first IFD lies past the end of the file");
   const std::size_t entries = u16(ifd);
   if ((b.size() - ifd - 2) / 12 < entries) truncated(name, Format::tiff, "the file ends inside the first IFD");
   std::optional<std::uint64_t> width, height;
@@ -160,8 +162,9 @@ Header tiff_header(Bytes b, const std::string& name) {
     else if (type == 4)
       value = u32(e + 8);  // LONG
     else
-      damaged(name, Format::tiff, std::string(tag == 256 ? "ImageWidth" : "ImageLength") + " has type " +
-                                      std::to_string(type) + " (SHORT or LONG expected)");
+      damaged(name, Format::tiff,
+              std::string(tag == 256 ? "ImageWidth" : "ImageLength") + " has type " + std::to_string(type) +
+                  " (SHORT or LONG expected)");
     (tag == 256 ? width : height) = value;
   }
   if (!width || !height) damaged(name, Format::tiff, "the first IFD has no ImageWidth or ImageLength");
@@ -189,11 +192,13 @@ Header webp_header(Bytes b, const std::string& name) {
 void check_png(Bytes b, const std::string& name) {
   std::size_t at = 8;
   for (;;) {
-    if (b.size() - at < 12) truncated(name, Format::png, "the file ends at offset " + std::to_string(b.size()) + " before the IEND chunk");
+    if (b.size() - at < 12)
+      truncated(name, Format::png, "the file ends at offset " + std::to_string(b.size()) + " before the IEND chunk");
     const std::uint32_t length = be32(b, at);
     const std::string type(reinterpret_cast<const char*>(b.data()) + at + 4, 4);
     if (length > 0x7FFFFFFFu || length > b.size() - at - 12)
-      truncated(name, Format::png, "chunk " + type + " at offset " + std::to_string(at) + " runs past the end of the file");
+      truncated(name, Format::png,
+                "chunk " + type + " at offset " + std::to_string(at) + " runs past the end of the file");
     const auto crc = static_cast<std::uint32_t>(crc32(crc32(0L, Z_NULL, 0), b.data() + at + 4, length + 4));
     if (crc != be32(b, at + 8 + length))
       damaged(name, Format::png, "chunk " + type + " at offset " + std::to_string(at) + " fails its CRC");
@@ -206,7 +211,8 @@ void check_png(Bytes b, const std::string& name) {
 void walk_jpeg(Bytes b, const std::string& name) {
   std::size_t at = 2;
   for (;;) {
-    if (at + 2 > b.size()) truncated(name, Format::jpeg, "the file ends at offset " + std::to_string(b.size()) + " before EOI");
+    if (at + 2 > b.size())
+      truncated(name, Format::jpeg, "the file ends at offset " + std::to_string(b.size()) + " before EOI");
     if (b[at] != 0xFF) damaged(name, Format::jpeg, "no marker at offset " + std::to_string(at));
     const std::uint8_t m = b[at + 1];
     if (m == 0xFF) {
@@ -232,7 +238,8 @@ void walk_jpeg(Bytes b, const std::string& name) {
       at = static_cast<std::size_t>(static_cast<const std::uint8_t*>(ff) - b.data());
       std::size_t next = at + 1;
       while (next < b.size() && b[next] == 0xFF) ++next;
-      if (next == b.size()) truncated(name, Format::jpeg, "the entropy-coded data runs to the end of the file (no EOI)");
+      if (next == b.size())
+        truncated(name, Format::jpeg, "the entropy-coded data runs to the end of the file (no EOI)");
       if (b[next] == 0x00 || (b[next] >= 0xD0 && b[next] <= 0xD7)) {
         at = next + 1;
         continue;
@@ -248,8 +255,8 @@ void check_pixel_bytes(Bytes b, const std::string& name, Format f, std::uint64_t
                        std::uint64_t rows) {
   if (offset > b.size() || (b.size() - offset) / (row_bytes == 0 ? 1 : row_bytes) < rows)
     truncated(name, f,
-              std::to_string(b.size()) + " bytes, fewer than the " +
-                  std::to_string(offset + row_bytes * rows) + " its header calls for");
+              std::to_string(b.size()) + " bytes, fewer than the " + std::to_string(offset + row_bytes * rows) +
+                  " its header calls for");
 }
 
 // --- the codec module ------------------------------------------------------------------------------
@@ -276,12 +283,18 @@ using detail::codecs;
 
 const char* format_name(Format f) {
   switch (f) {
-    case Format::png: return "PNG";
-    case Format::jpeg: return "JPEG";
-    case Format::pnm: return "PNM";
-    case Format::bmp: return "BMP";
-    case Format::tiff: return "TIFF";
-    case Format::webp: return "WebP";
+    case Format::png:
+      return "PNG";
+    case Format::jpeg:
+      return "JPEG";
+    case Format::pnm:
+      return "PNM";
+    case Format::bmp:
+      return "BMP";
+    case Format::tiff:
+      return "TIFF";
+    case Format::webp:
+      return "WebP";
   }
   return "?";
 }
@@ -302,19 +315,27 @@ std::optional<Header> read_header(Bytes b, const std::string& name) {
   const auto f = sniff(b);
   if (!f) return std::nullopt;
   switch (*f) {
-    case Format::png: return png_header(b, name);
-    case Format::jpeg: return jpeg_header(b, name);
-    case Format::pnm: return pnm_header(b, name).header;
-    case Format::bmp: return bmp_header(b, name);
-    case Format::tiff: return tiff_header(b, name);
-    case Format::webp: return webp_header(b, name);
+    case Format::png:
+      return png_header(b, name);
+    case Format::jpeg:
+      return jpeg_header(b, name);
+    case Format::pnm:
+      return pnm_header(b, name).header;
+    case Format::bmp:
+      return bmp_header(b, name);
+    case Format::tiff:
+      return tiff_header(b, name);
+    case Format::webp:
+      return webp_header(b, name);
   }
   return std::nullopt;
 }
 
 void check_intact(Bytes b, const Header& h, const std::string& name) {
   switch (h.format) {
-    case Format::png: check_png(b, name); return;
+    case Format::png:
+      check_png(b, name);
+      return;
     case Format::jpeg: {
       walk_jpeg(b, name);
       char err[256];
@@ -340,11 +361,13 @@ void check_intact(Bytes b, const Header& h, const std::string& name) {
     case Format::webp: {
       const std::uint64_t riff = le32(b, 4);
       if (riff + 8 > b.size())
-        truncated(name, Format::webp, std::to_string(b.size()) + " bytes, fewer than the " + std::to_string(riff + 8) +
-                                          " its RIFF header calls for");
+        truncated(name, Format::webp,
+                  std::to_string(b.size()) + " bytes, fewer than the " + std::to_string(riff + 8) +
+                      " its RIFF header calls for");
       return;
     }
-    case Format::tiff: return;  // strips and tiles: the decoder checks their offsets
+    case Format::tiff:
+      return;  // strips and tiles: the decoder checks their offsets
   }
 }
 
@@ -393,8 +416,9 @@ void check(Bytes bytes, const std::string& name, const Limits& limits) {
   const auto header = read_header(bytes, name);
   if (!header) {
     if (limits.max_pixels == 0) return;
-    throw FormatError(name + ": not a readable image: not of a format whose size can be checked before decoding "
-                             "(PNG, JPEG, PNM, BMP, TIFF, WebP); --max-pixels 0 lets OpenCV try any format it reads");
+    throw FormatError(name +
+                      ": not a readable image: not of a format whose size can be checked before decoding "
+                      "(PNG, JPEG, PNM, BMP, TIFF, WebP); --max-pixels 0 lets OpenCV try any format it reads");
   }
   if (header->width == 0 || header->height == 0)
     throw FormatError(name + ": " + format_name(header->format) + " header gives an empty image (" +
@@ -411,7 +435,9 @@ Pixels decode(Bytes bytes, Mode mode, const std::string& name, const Limits& lim
   check(bytes, name, limits);
   if (bytes.size() > static_cast<std::size_t>(std::numeric_limits<int>::max()))
     throw FormatError(name + ": too large for OpenCV's decoder (2 GiB or more)");
-  const int flags = mode == Mode::gray ? VPR_DECODE_GRAY : mode == Mode::color ? VPR_DECODE_COLOR : VPR_DECODE_UNCHANGED;
+  const int flags = mode == Mode::gray    ? VPR_DECODE_GRAY
+                    : mode == Mode::color ? VPR_DECODE_COLOR
+                                          : VPR_DECODE_UNCHANGED;
   const VprCodecs& c = codecs();
   VprDecoded d{};
   char err[512];

@@ -18,7 +18,8 @@
 //   warnings come from) with an error manager of ours that turns every warning ("Corrupt JPEG
 //   data", "Premature end of JPEG file") into a FormatError, so nothing of libjpeg's reaches stderr
 //   when OpenCV decodes it after. The cost: about one more entropy decoding (measured +2.5-3.5 ms
-//   on a 640 x 480 photo whose decode takes 3 ms, +0.08 ms on a 160 x 120 one); binary PNM and uncompressed BMP must hold all their pixel bytes; WebP its RIFF size.
+//   on a 640 x 480 photo whose decode takes 3 ms, +0.08 ms on a 160 x 120 one); binary PNM and uncompressed BMP must
+//   hold all their pixel bytes; WebP its RIFF size.
 // - Codecs on demand: the OpenCV imgcodecs calls live in a loadable module of ours
 //   (libvpr_imgcodecs.so, codec_module.hpp) opened with dlopen on the first decode or encode
 //   (module.hpp says where it is looked for; $VPR_IMGCODECS overrides), so a tool that never touches

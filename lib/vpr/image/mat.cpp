@@ -22,10 +22,11 @@ cv::Mat load_mat(const std::string& path, Mode mode, const Limits& limits) { ret
 
 std::vector<std::uint8_t> encode_png(const cv::Mat& image) {
   const int depth = image.depth(), channels = image.channels();
-  if (image.empty() || !((depth == CV_8U && (channels == 1 || channels == 3 || channels == 4)) ||
-                         (depth == CV_16U && channels == 1)))
-    throw UsageError("encode_png: an 8-bit image of 1, 3 or 4 channels or a 16-bit one of 1 channel is needed, got type " +
-                     std::to_string(image.type()));
+  if (image.empty() ||
+      !((depth == CV_8U && (channels == 1 || channels == 3 || channels == 4)) || (depth == CV_16U && channels == 1)))
+    throw UsageError(
+        "encode_png: an 8-bit image of 1, 3 or 4 channels or a 16-bit one of 1 channel is needed, got type " +
+        std::to_string(image.type()));
   std::vector<std::uint8_t> out;
   char err[512];
   if (detail::codecs().encode_png(&image, &out, err, sizeof err) != 0)

@@ -112,7 +112,8 @@ ByteSource::ByteSource(const std::string& path) : path_(path), name_(display_nam
   buf_.resize(kBufferSize);
 }
 
-ByteSource::ByteSource(InMemory, std::string_view bytes, const std::string& name) : path_(name), name_(name), eof_(true) {
+ByteSource::ByteSource(InMemory, std::string_view bytes, const std::string& name)
+    : path_(name), name_(name), eof_(true) {
   buf_.assign(bytes.begin(), bytes.end());
   end_ = buf_.size();
 }

@@ -41,9 +41,12 @@ std::string hex_preview(std::span<const std::uint8_t> bytes) {
 
 std::string to_string(Encoding e) {
   switch (e) {
-    case Encoding::stream: return "stream";
-    case Encoding::hdf5: return "h5";
-    case Encoding::text: return "text";
+    case Encoding::stream:
+      return "stream";
+    case Encoding::hdf5:
+      return "h5";
+    case Encoding::text:
+      return "text";
   }
   return "?";
 }
@@ -82,13 +85,16 @@ std::unique_ptr<DescriptorReader> open_reader(std::unique_ptr<ByteSource> source
   if (head.empty()) throw TruncatedError(source->name() + ": truncated: empty input, not a descriptor set");
   const auto encoding = detect_encoding(head);
   if (!encoding && head.size() < kStreamMagic.size() &&
-      (std::equal(head.begin(), head.end(), kStreamMagic.begin()) || std::equal(head.begin(), head.end(), kHdf5Magic.begin())))
+      (std::equal(head.begin(), head.end(), kStreamMagic.begin()) ||
+       std::equal(head.begin(), head.end(), kHdf5Magic.begin())))
     throw TruncatedError(source->name() + ": truncated: input ends inside the magic bytes");
   if (!encoding)
     throw FormatError(source->name() + ": not a descriptor set (unrecognised first bytes " + hex_preview(head) + ")");
   switch (*encoding) {
-    case Encoding::stream: return detail::make_stream_reader(std::move(source));
-    case Encoding::text: return detail::make_text_reader(std::move(source));
+    case Encoding::stream:
+      return detail::make_stream_reader(std::move(source));
+    case Encoding::text:
+      return detail::make_text_reader(std::move(source));
     case Encoding::hdf5:
       // HDF5 reads files in place; a pipe (stdin, a FIFO, a process substitution) is read into memory.
       if (is_std_stream(path) || !std::filesystem::is_regular_file(path)) {
@@ -103,9 +109,12 @@ std::unique_ptr<DescriptorReader> open_reader(std::unique_ptr<ByteSource> source
 
 std::unique_ptr<DescriptorWriter> open_writer(const std::string& path, Encoding encoding, const Header& header) {
   switch (encoding) {
-    case Encoding::stream: return detail::make_stream_writer(path, header);
-    case Encoding::text: return detail::make_text_writer(path, header);
-    case Encoding::hdf5: return detail::make_hdf5_writer(path, header);
+    case Encoding::stream:
+      return detail::make_stream_writer(path, header);
+    case Encoding::text:
+      return detail::make_text_writer(path, header);
+    case Encoding::hdf5:
+      return detail::make_hdf5_writer(path, header);
   }
   throw UsageError("unsupported encoding");
 }

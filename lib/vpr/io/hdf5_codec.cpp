@@ -17,8 +17,8 @@
 #include <atomic>
 #include <cerrno>
 #include <csignal>
-#include <cstdlib>
 #include <cstddef>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <limits>
@@ -46,10 +46,10 @@ namespace {
 // Constants of the encoding (formats/descriptor-set-hdf5.md)
 
 constexpr const char* kFormatTag = "vpr-descriptor-set";
-constexpr hsize_t kImageChunkRows = 4096;       // /images/*
-constexpr hsize_t kKeypointChunkRows = 16384;   // per-keypoint datasets, at most kMaxChunkBytes
+constexpr hsize_t kImageChunkRows = 4096;      // /images/*
+constexpr hsize_t kKeypointChunkRows = 16384;  // per-keypoint datasets, at most kMaxChunkBytes
 constexpr std::size_t kMaxChunkBytes = 1U << 20;
-constexpr std::size_t kWriterChunkCache = 4U << 20;   // per dataset: several whole chunks
+constexpr std::size_t kWriterChunkCache = 4U << 20;  // per dataset: several whole chunks
 constexpr std::size_t kReaderMinChunkCache = 4U << 20;
 // What the reader accepts of a dataset's storage (formats/descriptor-set-hdf5.md, "What a reader
 // accepts"): chunks of at most kReaderMaxChunkBytes (HDF5 allocates a whole chunk to read any part
@@ -169,8 +169,7 @@ using PlistId = Handle<H5Pclose>;
 // Memory type of a Keypoint (formats/descriptor-set.md sec. 2), members matched by name.
 TypeId keypoint_memory_type() {
   TypeId t(H5Tcreate(H5T_COMPOUND, sizeof(Keypoint)));
-  if (!t ||
-      H5Tinsert(t.get(), "x", offsetof(Keypoint, x), H5T_NATIVE_FLOAT) < 0 ||
+  if (!t || H5Tinsert(t.get(), "x", offsetof(Keypoint, x), H5T_NATIVE_FLOAT) < 0 ||
       H5Tinsert(t.get(), "y", offsetof(Keypoint, y), H5T_NATIVE_FLOAT) < 0 ||
       H5Tinsert(t.get(), "size", offsetof(Keypoint, size), H5T_NATIVE_FLOAT) < 0 ||
       H5Tinsert(t.get(), "angle", offsetof(Keypoint, angle), H5T_NATIVE_FLOAT) < 0 ||
@@ -183,8 +182,7 @@ TypeId keypoint_memory_type() {
 // File type of a Keypoint: packed little-endian {x, y, size, angle, response: f32; octave: i32}.
 TypeId keypoint_file_type() {
   TypeId t(H5Tcreate(H5T_COMPOUND, 24));
-  if (!t ||
-      H5Tinsert(t.get(), "x", 0, H5T_IEEE_F32LE) < 0 || H5Tinsert(t.get(), "y", 4, H5T_IEEE_F32LE) < 0 ||
+  if (!t || H5Tinsert(t.get(), "x", 0, H5T_IEEE_F32LE) < 0 || H5Tinsert(t.get(), "y", 4, H5T_IEEE_F32LE) < 0 ||
       H5Tinsert(t.get(), "size", 8, H5T_IEEE_F32LE) < 0 || H5Tinsert(t.get(), "angle", 12, H5T_IEEE_F32LE) < 0 ||
       H5Tinsert(t.get(), "response", 16, H5T_IEEE_F32LE) < 0 || H5Tinsert(t.get(), "octave", 20, H5T_STD_I32LE) < 0)
     fail_hdf5<Error>("cannot build the HDF5 keypoint file type");
@@ -244,7 +242,7 @@ std::uint64_t read_le(const std::uint8_t* p, std::size_t n) {
 
 // What the superblock at the start of `head` says about the file's length.
 struct SuperblockEof {
-  bool complete = false;            // head holds the superblock up to its end-of-file address
+  bool complete = false;             // head holds the superblock up to its end-of-file address
   std::optional<std::uint64_t> eof;  // the end-of-file address, where it is known and meaningful
 };
 
@@ -306,9 +304,7 @@ struct CoreImage {
   std::size_t closed_size = 0;
 
   CoreImage() = default;
-  ~CoreImage() {
-    std::free(closed);
-  }
+  ~CoreImage() { std::free(closed); }
   CoreImage(const CoreImage&) = delete;
   CoreImage& operator=(const CoreImage&) = delete;
 
@@ -377,9 +373,12 @@ class Hdf5Writer final : public DescriptorWriter {
       check_status<IoError>(H5Pset_fapl_core(fapl.get(), 16U << 20, false),
                             name_ + ": cannot set up an in-memory HDF5 file");
       core_ = std::make_unique<CoreImage>();
-      H5FD_file_image_callbacks_t callbacks{&CoreImage::on_malloc,     &CoreImage::on_memcpy,
-                                            &CoreImage::on_realloc,    &CoreImage::on_free,
-                                            &CoreImage::on_udata_copy, &CoreImage::on_udata_free,
+      H5FD_file_image_callbacks_t callbacks{&CoreImage::on_malloc,
+                                            &CoreImage::on_memcpy,
+                                            &CoreImage::on_realloc,
+                                            &CoreImage::on_free,
+                                            &CoreImage::on_udata_copy,
+                                            &CoreImage::on_udata_free,
                                             core_.get()};
       check_status<IoError>(H5Pset_file_image_callbacks(fapl.get(), &callbacks),
                             name_ + ": cannot set up an in-memory HDF5 file");
@@ -390,9 +389,8 @@ class Hdf5Writer final : public DescriptorWriter {
     } else {
       atomic_ = std::make_unique<AtomicFile>(path);
       atomic_->close_fd();
-      file_ = FileId(check_id<IoError>(
-          H5Fcreate(atomic_->temp_path().c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get()),
-          name_ + ": cannot create HDF5 file " + atomic_->temp_path()));
+      file_ = FileId(check_id<IoError>(H5Fcreate(atomic_->temp_path().c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get()),
+                                       name_ + ": cannot create HDF5 file " + atomic_->temp_path()));
     }
     write_root_attributes();
     create_datasets();
@@ -449,7 +447,8 @@ class Hdf5Writer final : public DescriptorWriter {
       if (err != 0) detail = std::strerror(err);
       if (detail.empty()) detail = "no reason given";
     };
-    for (DatasetId* ds : {&ds_id_, &ds_name_, &width_, &height_, &offset_, &keypoints_, &descriptors_, &cue_values_, &cue_bits_})
+    for (DatasetId* ds :
+         {&ds_id_, &ds_name_, &width_, &height_, &offset_, &keypoints_, &descriptors_, &cue_values_, &cue_bits_})
       keep(ds->close());
     keep(cues_.close());
     keep(images_group_.close());
@@ -483,7 +482,8 @@ class Hdf5Writer final : public DescriptorWriter {
   void write_attribute(const char* attr, hid_t file_type, hid_t mem_type, const void* value) {
     const std::string context = name_ + ": cannot write attribute " + attr;
     SpaceId space(check_id<IoError>(H5Screate(H5S_SCALAR), context));
-    AttributeId a(check_id<IoError>(H5Acreate2(file_.get(), attr, file_type, space.get(), H5P_DEFAULT, H5P_DEFAULT), context));
+    AttributeId a(
+        check_id<IoError>(H5Acreate2(file_.get(), attr, file_type, space.get(), H5P_DEFAULT, H5P_DEFAULT), context));
     check_status<IoError>(H5Awrite(a.get(), mem_type, value), context);
     check_status<IoError>(a.close(), context);
   }
@@ -515,8 +515,8 @@ class Hdf5Writer final : public DescriptorWriter {
     check_status<IoError>(H5Pset_deflate(dcpl.get(), 1), context);
     PlistId dapl(check_id<IoError>(H5Pcreate(H5P_DATASET_ACCESS), context));
     check_status<IoError>(H5Pset_chunk_cache(dapl.get(), kChunkCacheSlots, kWriterChunkCache, 1.0), context);
-    return DatasetId(check_id<IoError>(
-        H5Dcreate2(loc, path, file_type, space.get(), H5P_DEFAULT, dcpl.get(), dapl.get()), context));
+    return DatasetId(
+        check_id<IoError>(H5Dcreate2(loc, path, file_type, space.get(), H5P_DEFAULT, dcpl.get(), dapl.get()), context));
   }
 
   GroupId create_group(const char* group) {
@@ -543,8 +543,7 @@ class Hdf5Writer final : public DescriptorWriter {
     keypoints_ = create(file_.get(), "keypoints", kp_file.get(), 0, keypoint_chunk_rows(24), true);
     const std::size_t desc_bytes = bytes_for(header_.descriptor_bits);
     descriptors_ = create(file_.get(), "descriptors", H5T_STD_U8LE, desc_bytes, keypoint_chunk_rows(desc_bytes), false);
-    if (!header_.cue_values.empty() || header_.cue_bits > 0)
-      cues_ = create_group("cues");
+    if (!header_.cue_values.empty() || header_.cue_bits > 0) cues_ = create_group("cues");
     if (!header_.cue_values.empty()) {
       const std::size_t c = header_.cue_values.size();
       cue_values_ = create(cues_.get(), "values", H5T_IEEE_F32LE, c, keypoint_chunk_rows(4 * c), true);
@@ -566,12 +565,14 @@ class Hdf5Writer final : public DescriptorWriter {
     SpaceId file_space(check_id<IoError>(H5Dget_space(ds.get()), context));
     const hsize_t start[2] = {at, 0};
     const hsize_t count[2] = {n, cols};
-    check_status<IoError>(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, start, nullptr, count, nullptr), context);
+    check_status<IoError>(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, start, nullptr, count, nullptr),
+                          context);
     const hsize_t mem_dims[2] = {n, mem_cols};
     SpaceId mem_space(check_id<IoError>(H5Screate_simple(rank, mem_dims, nullptr), context));
     if (rank == 2 && mem_cols != cols) {
       const hsize_t zero[2] = {0, 0};
-      check_status<IoError>(H5Sselect_hyperslab(mem_space.get(), H5S_SELECT_SET, zero, nullptr, count, nullptr), context);
+      check_status<IoError>(H5Sselect_hyperslab(mem_space.get(), H5S_SELECT_SET, zero, nullptr, count, nullptr),
+                            context);
     }
     check_status<IoError>(H5Dwrite(ds.get(), mem_type, mem_space.get(), file_space.get(), dxpl_.get(), data), context);
   }
@@ -615,17 +616,28 @@ std::string dims_string(const std::vector<hsize_t>& dims) {
 
 std::string class_name(H5T_class_t c) {
   switch (c) {
-    case H5T_INTEGER: return "integer";
-    case H5T_FLOAT: return "float";
-    case H5T_STRING: return "string";
-    case H5T_BITFIELD: return "bitfield";
-    case H5T_OPAQUE: return "opaque";
-    case H5T_COMPOUND: return "compound";
-    case H5T_REFERENCE: return "reference";
-    case H5T_ENUM: return "enum";
-    case H5T_VLEN: return "variable-length sequence";
-    case H5T_ARRAY: return "array";
-    default: return "unknown";
+    case H5T_INTEGER:
+      return "integer";
+    case H5T_FLOAT:
+      return "float";
+    case H5T_STRING:
+      return "string";
+    case H5T_BITFIELD:
+      return "bitfield";
+    case H5T_OPAQUE:
+      return "opaque";
+    case H5T_COMPOUND:
+      return "compound";
+    case H5T_REFERENCE:
+      return "reference";
+    case H5T_ENUM:
+      return "enum";
+    case H5T_VLEN:
+      return "variable-length sequence";
+    case H5T_ARRAY:
+      return "array";
+    default:
+      return "unknown";
   }
 }
 
@@ -681,7 +693,12 @@ class IntColumn {
  public:
   IntColumn() = default;
   IntColumn(DatasetId ds, std::string label, std::string file, hsize_t size, bool is_signed, std::uint64_t max)
-      : ds_(std::move(ds)), label_(std::move(label)), file_(std::move(file)), size_(size), signed_(is_signed), max_(max) {}
+      : ds_(std::move(ds)),
+        label_(std::move(label)),
+        file_(std::move(file)),
+        size_(size),
+        signed_(is_signed),
+        max_(max) {}
 
   hsize_t size() const { return size_; }
 
@@ -697,17 +714,18 @@ class IntColumn {
 
  private:
   std::vector<std::uint64_t> read(hsize_t first, hsize_t n) {
-    const std::string where = file_ + ": " + label_ + "[" + std::to_string(first) + ".." + std::to_string(first + n) +
-                              "): cannot read";
+    const std::string where =
+        file_ + ": " + label_ + "[" + std::to_string(first) + ".." + std::to_string(first + n) + "): cannot read";
     SpaceId file_space(check_id<FormatError>(H5Dget_space(ds_.get()), where));
     const hsize_t start[1] = {first}, count[1] = {n};
-    check_status<FormatError>(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, start, nullptr, count, nullptr), where);
+    check_status<FormatError>(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, start, nullptr, count, nullptr),
+                              where);
     SpaceId mem_space(check_id<FormatError>(H5Screate_simple(1, count, nullptr), where));
     std::vector<std::uint64_t> values(static_cast<std::size_t>(n), 0);
     // Signed values are read as int64 (same storage) and checked for negatives below.
     const hid_t mem_type = signed_ ? H5T_NATIVE_INT64 : H5T_NATIVE_UINT64;
-    check_status<FormatError>(H5Dread(ds_.get(), mem_type, mem_space.get(), file_space.get(), dxpl_.get(), values.data()),
-                              where);
+    check_status<FormatError>(
+        H5Dread(ds_.get(), mem_type, mem_space.get(), file_space.get(), dxpl_.get(), values.data()), where);
     for (std::size_t k = 0; k < values.size(); ++k) {
       const std::uint64_t v = values[k];
       const bool negative = signed_ && static_cast<std::int64_t>(v) < 0;
@@ -740,7 +758,8 @@ class NameColumn {
       fixed_size_ = H5Tget_size(mem_type_.get());
       pad_ = H5Tget_strpad(mem_type_.get());
     }
-    block_ = vlen_ ? kColumnBlock : std::clamp<hsize_t>(kMaxNameBlockBytes / std::max<std::size_t>(1, fixed_size_), 1, kColumnBlock);
+    block_ = vlen_ ? kColumnBlock
+                   : std::clamp<hsize_t>(kMaxNameBlockBytes / std::max<std::size_t>(1, fixed_size_), 1, kColumnBlock);
   }
 
   std::string at(hsize_t i) {
@@ -750,11 +769,12 @@ class NameColumn {
 
  private:
   void load(hsize_t first, hsize_t n) {
-    const std::string where = file_ + ": /images/name[" + std::to_string(first) + ".." + std::to_string(first + n) +
-                              "): cannot read";
+    const std::string where =
+        file_ + ": /images/name[" + std::to_string(first) + ".." + std::to_string(first + n) + "): cannot read";
     SpaceId file_space(check_id<FormatError>(H5Dget_space(ds_.get()), where));
     const hsize_t start[1] = {first}, count[1] = {n};
-    check_status<FormatError>(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, start, nullptr, count, nullptr), where);
+    check_status<FormatError>(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, start, nullptr, count, nullptr),
+                              where);
     SpaceId mem_space(check_id<FormatError>(H5Screate_simple(1, count, nullptr), where));
     names_.clear();
     const auto count_n = static_cast<std::size_t>(n);
@@ -767,7 +787,8 @@ class NameColumn {
       std::vector<char> buf(count_n * fixed_size_);
       check_status<FormatError>(
           H5Dread(ds_.get(), mem_type_.get(), mem_space.get(), file_space.get(), dxpl_.get(), buf.data()), where);
-      for (std::size_t k = 0; k < count_n; ++k) names_.push_back(unpad(buf.data() + k * fixed_size_, fixed_size_, pad_));
+      for (std::size_t k = 0; k < count_n; ++k)
+        names_.push_back(unpad(buf.data() + k * fixed_size_, fixed_size_, pad_));
     }
     start_ = first;
   }
@@ -800,7 +821,7 @@ struct BorrowedImage {
   }
   static void* on_memcpy(void* dest, const void* src, std::size_t size, H5FD_file_image_op_t /*op*/, void* udata) {
     auto* self = static_cast<BorrowedImage*>(udata);
-    if (dest == src) return dest;   // the image onto itself: nothing to do
+    if (dest == src) return dest;            // the image onto itself: nothing to do
     if (dest == self->data) return nullptr;  // never overwrite the image
     return std::memcpy(dest, src, size);
   }
@@ -815,7 +836,7 @@ struct BorrowedImage {
   hid_t open() {
     PlistId fapl(H5Pcreate(H5P_FILE_ACCESS));
     if (!fapl || H5Pset_fapl_core(fapl.get(), 64U << 10, false) < 0) return H5I_INVALID_HID;
-    H5FD_file_image_callbacks_t callbacks{&on_malloc, &on_memcpy, &on_realloc, &on_free,
+    H5FD_file_image_callbacks_t callbacks{&on_malloc,     &on_memcpy,     &on_realloc, &on_free,
                                           &on_udata_copy, &on_udata_free, this};
     if (H5Pset_file_image_callbacks(fapl.get(), &callbacks) < 0 || H5Pset_file_image(fapl.get(), data, size) < 0)
       return H5I_INVALID_HID;
@@ -834,8 +855,7 @@ class Hdf5Reader final : public DescriptorReader {
   Hdf5Reader(const std::string& path, const std::string& name) : DescriptorReader(name) {
     quiet_hdf5();
     struct stat st {};
-    if (::stat(path.c_str(), &st) != 0)
-      throw IoError(name_ + ": cannot open: " + std::strerror(errno));
+    if (::stat(path.c_str(), &st) != 0) throw IoError(name_ + ": cannot open: " + std::strerror(errno));
     if (!S_ISREG(st.st_mode))
       throw IoError(name_ + ": HDF5 input must be a regular file or come on stdin (HDF5 cannot read a pipe in place)");
     {
@@ -858,8 +878,7 @@ class Hdf5Reader final : public DescriptorReader {
     quiet_hdf5();
     if (image_.empty()) throw TruncatedError(name_ + ": truncated: empty HDF5 input");
     if (!has_signature(image_)) {
-      if (image_.size() < kSignature.size() &&
-          std::equal(image_.begin(), image_.end(), kSignature.begin()))
+      if (image_.size() < kSignature.size() && std::equal(image_.begin(), image_.end(), kSignature.begin()))
         throw TruncatedError(name_ + ": truncated: HDF5 input ends after " + std::to_string(image_.size()) + " bytes");
       throw FormatError(name_ + ": not an HDF5 file (the HDF5 signature is missing)");
     }
@@ -903,7 +922,8 @@ class Hdf5Reader final : public DescriptorReader {
     out.keypoints.resize(count);
     read_rows(keypoints_, "/keypoints", what, keypoint_mem_type_.get(), begin, n, 0, 0, out.keypoints.data());
 
-    read_bits(descriptors_, "/descriptors", what, descriptors_type_, header_.descriptor_bits, begin, n, out.descriptors);
+    read_bits(descriptors_, "/descriptors", what, descriptors_type_, header_.descriptor_bits, begin, n,
+              out.descriptors);
     out.cue_values.resize(count * header_.cue_values.size());
     if (!header_.cue_values.empty())
       read_rows(cue_values_, "/cues/values", what, H5T_NATIVE_FLOAT, begin, n, header_.cue_values.size(),
@@ -921,7 +941,8 @@ class Hdf5Reader final : public DescriptorReader {
  private:
   // Opens the file (path_, or the image if path_ is empty) and checks its contents.
   void open_file() {
-    const hid_t fid = path_.empty() ? borrowed_.open() : H5Fopen(path_.c_str(), H5F_ACC_RDONLY, file_access_plist().get());
+    const hid_t fid =
+        path_.empty() ? borrowed_.open() : H5Fopen(path_.c_str(), H5F_ACC_RDONLY, file_access_plist().get());
     if (fid < 0) open_failed();
     file_ = FileId(fid);
     open_contents();
@@ -974,8 +995,9 @@ class Hdf5Reader final : public DescriptorReader {
       throw IoError(name_ + ": cannot wait for the process that checks the HDF5 file: " + std::strerror(errno));
     }
     if (known && !(WIFEXITED(status) && (WEXITSTATUS(status) == kFine || WEXITSTATUS(status) == kCleanError))) {
-      const std::string how = WIFSIGNALED(status) ? "signal " + std::to_string(WTERMSIG(status)) + ", " + strsignal(WTERMSIG(status))
-                                                  : "exit status " + std::to_string(WEXITSTATUS(status));
+      const std::string how = WIFSIGNALED(status)
+                                  ? "signal " + std::to_string(WTERMSIG(status)) + ", " + strsignal(WTERMSIG(status))
+                                  : "exit status " + std::to_string(WEXITSTATUS(status));
       throw FormatError(name_ + ": malformed HDF5 file: the HDF5 library crashed (" + how +
                         ") reading its structure; the file is damaged or was not written by an HDF5 writer");
     }
@@ -1094,12 +1116,12 @@ class Hdf5Reader final : public DescriptorReader {
         if (rank < 0) fail_hdf5<FormatError>(name_ + ": " + label + ": cannot read its chunk shape");
         // Bytes of one chunk (saturating past the limit); the cache holds two.
         std::uint64_t bytes = element;
-        for (int r = 0; r < rank; ++r)
-          bytes = saturating_product(bytes, chunk[static_cast<std::size_t>(r)]);
+        for (int r = 0; r < rank; ++r) bytes = saturating_product(bytes, chunk[static_cast<std::size_t>(r)]);
         if (bytes > kReaderMaxChunkBytes)
           bad(label, "chunks of " + (bytes == kSaturated ? std::string("more than 2^64") : std::to_string(bytes)) +
                          " bytes exceed the reader's limit of " + std::to_string(kReaderMaxChunkBytes >> 20) + " MiB");
-        cache = static_cast<std::size_t>(std::clamp<std::uint64_t>(2 * bytes, kReaderMinChunkCache, kReaderMaxChunkCache));
+        cache =
+            static_cast<std::size_t>(std::clamp<std::uint64_t>(2 * bytes, kReaderMinChunkCache, kReaderMaxChunkCache));
       }
       // The data the dataset declares against the bytes it stores.
       SpaceId space(check_id<FormatError>(H5Dget_space(probe.get()), name_ + ": " + label + ": cannot read"));
@@ -1133,7 +1155,8 @@ class Hdf5Reader final : public DescriptorReader {
                                             filter_name.size(), filter_name.data(), nullptr);
       if (f < 0) fail_hdf5<FormatError>(name_ + ": " + label + ": cannot read its filters");
       if (f != H5Z_FILTER_DEFLATE && f != H5Z_FILTER_SHUFFLE && f != H5Z_FILTER_FLETCHER32)
-        bad(label, "compressed with filter " + std::to_string(f) + (filter_name[0] != '\0' ? " (" + std::string(filter_name.data()) + ")" : "") +
+        bad(label, "compressed with filter " + std::to_string(f) +
+                       (filter_name[0] != '\0' ? " (" + std::string(filter_name.data()) + ")" : "") +
                        "; a reader accepts deflate, shuffle and fletcher32 only");
     }
   }
@@ -1145,9 +1168,11 @@ class Hdf5Reader final : public DescriptorReader {
     return *dims;
   }
 
-  void require_shape(hid_t ds, const std::string& label, const std::vector<hsize_t>& expected, const std::string& meaning) {
+  void require_shape(hid_t ds, const std::string& label, const std::vector<hsize_t>& expected,
+                     const std::string& meaning) {
     const auto dims = dataset_dims(ds, label);
-    if (dims != expected) bad(label, "shape " + dims_string(dims) + ", expected " + dims_string(expected) + " " + meaning);
+    if (dims != expected)
+      bad(label, "shape " + dims_string(dims) + ", expected " + dims_string(expected) + " " + meaning);
   }
 
   TypeId dataset_type(hid_t ds, const std::string& label) {
@@ -1173,7 +1198,8 @@ class Hdf5Reader final : public DescriptorReader {
     TypeId type = dataset_type(ds.get(), label);
     const H5T_class_t cls = H5Tget_class(type.get());
     if (cls != H5T_INTEGER || H5Tget_size(type.get()) != 1)
-      bad(label, "expected bytes (u8), found " + class_name(cls) + " of " + std::to_string(H5Tget_size(type.get())) + " bytes");
+      bad(label, "expected bytes (u8), found " + class_name(cls) + " of " + std::to_string(H5Tget_size(type.get())) +
+                     " bytes");
     // The bytes are taken as they are: a signed byte type is read as signed bytes (no clamping).
     mem_type = H5Tget_sign(type.get()) == H5T_SGN_2 ? H5T_NATIVE_SCHAR : H5T_NATIVE_UCHAR;
     require_shape(ds.get(), label, {rows_, bytes_for(bits)}, meaning);
@@ -1198,7 +1224,8 @@ class Hdf5Reader final : public DescriptorReader {
     header_ = header_from_json(j, name_ + ": attribute 'header'");
     const std::string descriptor_type = read_string_attribute("descriptor_type");
     if (descriptor_type != header_.descriptor)
-      bad("attribute 'descriptor_type'", "'" + descriptor_type + "' disagrees with the header's descriptor type '" + header_.descriptor + "'");
+      bad("attribute 'descriptor_type'",
+          "'" + descriptor_type + "' disagrees with the header's descriptor type '" + header_.descriptor + "'");
     const std::uint64_t bits = read_uint_attribute("descriptor_bits", 0xFFFFFFFFULL);
     if (bits != header_.descriptor_bits)
       bad("attribute 'descriptor_bits'", std::to_string(bits) + " disagrees with the header's descriptor bits " +
@@ -1230,8 +1257,9 @@ class Hdf5Reader final : public DescriptorReader {
             std::to_string(c->size()) + " entries, but /images/id has " + std::to_string(images_));
     }
     if (offsets_.size() != images_ + 1)
-      bad("/images/keypoint_offset", std::to_string(offsets_.size()) + " entries, expected " + std::to_string(images_ + 1) +
-                                         " (one more than the " + std::to_string(images_) + " images)");
+      bad("/images/keypoint_offset", std::to_string(offsets_.size()) + " entries, expected " +
+                                         std::to_string(images_ + 1) + " (one more than the " +
+                                         std::to_string(images_) + " images)");
 
     // /keypoints: compound with the six named members (others are ignored).
     keypoints_ = open_dataset("keypoints");
@@ -1239,8 +1267,8 @@ class Hdf5Reader final : public DescriptorReader {
       TypeId type = dataset_type(keypoints_.get(), "/keypoints");
       const H5T_class_t cls = H5Tget_class(type.get());
       if (cls != H5T_COMPOUND) bad("/keypoints", "expected a compound type, found " + class_name(cls));
-      const std::pair<const char*, H5T_class_t> members[] = {{"x", H5T_FLOAT},     {"y", H5T_FLOAT},
-                                                             {"size", H5T_FLOAT},  {"angle", H5T_FLOAT},
+      const std::pair<const char*, H5T_class_t> members[] = {{"x", H5T_FLOAT},        {"y", H5T_FLOAT},
+                                                             {"size", H5T_FLOAT},     {"angle", H5T_FLOAT},
                                                              {"response", H5T_FLOAT}, {"octave", H5T_INTEGER}};
       for (const auto& [member, want] : members) {
         const int index = H5Tget_member_index(type.get(), member);
@@ -1250,7 +1278,8 @@ class Hdf5Reader final : public DescriptorReader {
         }
         const H5T_class_t got = H5Tget_member_class(type.get(), static_cast<unsigned>(index));
         if (got != want)
-          bad("/keypoints", std::string("member '") + member + "' is " + class_name(got) + ", expected " + class_name(want));
+          bad("/keypoints",
+              std::string("member '") + member + "' is " + class_name(got) + ", expected " + class_name(want));
       }
       const auto dims = dataset_dims(keypoints_.get(), "/keypoints");
       if (dims.size() != 1) bad("/keypoints", "expected a 1-dimensional dataset, found shape " + dims_string(dims));
@@ -1258,8 +1287,9 @@ class Hdf5Reader final : public DescriptorReader {
     }
     keypoint_mem_type_ = keypoint_memory_type();
 
-    descriptors_ = open_bit_dataset("descriptors", header_.descriptor_bits,
-                                    "(keypoints x ceil(" + std::to_string(header_.descriptor_bits) + "/8))", descriptors_type_);
+    descriptors_ =
+        open_bit_dataset("descriptors", header_.descriptor_bits,
+                         "(keypoints x ceil(" + std::to_string(header_.descriptor_bits) + "/8))", descriptors_type_);
     if (!header_.cue_values.empty()) {
       cue_values_ = open_dataset("cues/values");
       TypeId type = dataset_type(cue_values_.get(), "/cues/values");
@@ -1286,20 +1316,23 @@ class Hdf5Reader final : public DescriptorReader {
   void read_rows(const DatasetId& ds, const char* label, const std::string& what, hid_t mem_type, hsize_t first,
                  hsize_t n, hsize_t cols, hsize_t mem_cols, void* out) {
     if (n == 0) return;
-    const std::string context = what + ": " + label + ": cannot read rows " + std::to_string(first) + ".." +
-                                std::to_string(first + n);
+    const std::string context =
+        what + ": " + label + ": cannot read rows " + std::to_string(first) + ".." + std::to_string(first + n);
     const int rank = cols == 0 ? 1 : 2;
     SpaceId file_space(check_id<FormatError>(H5Dget_space(ds.get()), context));
     const hsize_t start[2] = {first, 0};
     const hsize_t count[2] = {n, cols};
-    check_status<FormatError>(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, start, nullptr, count, nullptr), context);
+    check_status<FormatError>(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, start, nullptr, count, nullptr),
+                              context);
     const hsize_t mem_dims[2] = {n, mem_cols};
     SpaceId mem_space(check_id<FormatError>(H5Screate_simple(rank, mem_dims, nullptr), context));
     if (rank == 2 && mem_cols != cols) {
       const hsize_t zero[2] = {0, 0};
-      check_status<FormatError>(H5Sselect_hyperslab(mem_space.get(), H5S_SELECT_SET, zero, nullptr, count, nullptr), context);
+      check_status<FormatError>(H5Sselect_hyperslab(mem_space.get(), H5S_SELECT_SET, zero, nullptr, count, nullptr),
+                                context);
     }
-    check_status<FormatError>(H5Dread(ds.get(), mem_type, mem_space.get(), file_space.get(), dxpl_.get(), out), context);
+    check_status<FormatError>(H5Dread(ds.get(), mem_type, mem_space.get(), file_space.get(), dxpl_.get(), out),
+                              context);
   }
 
   void read_bits(const DatasetId& ds, const char* label, const std::string& what, hid_t mem_type, std::uint32_t bits,
@@ -1313,8 +1346,9 @@ class Hdf5Reader final : public DescriptorReader {
       for (std::size_t r = 0; r < out.rows(); ++r) {
         const std::uint8_t byte = reinterpret_cast<const std::uint8_t*>(out.row(r))[last];
         if (bits % 8 != 0 && (byte >> (bits % 8)) != 0)
-          throw FormatError(what + ": " + label + ": keypoint " + std::to_string(r) + " (row " + std::to_string(first + r) +
-                            "): padding bits past bit " + std::to_string(bits) + " are set");
+          throw FormatError(what + ": " + label + ": keypoint " + std::to_string(r) + " (row " +
+                            std::to_string(first + r) + "): padding bits past bit " + std::to_string(bits) +
+                            " are set");
       }
       throw FormatError(what + ": " + label + ": padding bits past bit " + std::to_string(bits) + " are set");
     }

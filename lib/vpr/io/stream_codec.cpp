@@ -173,8 +173,8 @@ class StreamReader final : public DescriptorReader {
         return false;
       }
       if (version_.minor <= kDescriptorSetVersion.minor || version_.major != kDescriptorSetVersion.major)
-        throw FormatError(name_ + ": unknown record tag '" + tag_text(tag) + "' after record " + std::to_string(count_) +
-                          " (not defined in format version " + version_.str() + ")");
+        throw FormatError(name_ + ": unknown record tag '" + tag_text(tag) + "' after record " +
+                          std::to_string(count_) + " (not defined in format version " + version_.str() + ")");
       skip(length, "record with tag '" + tag_text(tag) + "'");
     }
   }
@@ -228,8 +228,9 @@ class StreamReader final : public DescriptorReader {
     const std::uint64_t per_kp = kKeypointBytes + bytes_for(header_.descriptor_bits) +
                                  4ULL * header_.cue_values.size() + bytes_for(header_.cue_bits);
     if (std::uint64_t{n} * per_kp != in.remaining())
-      throw FormatError(rec + ": " + std::to_string(n) + " keypoints need " + std::to_string(std::uint64_t{n} * per_kp) +
-                        " bytes after the name, record has " + std::to_string(in.remaining()));
+      throw FormatError(rec + ": " + std::to_string(n) + " keypoints need " +
+                        std::to_string(std::uint64_t{n} * per_kp) + " bytes after the name, record has " +
+                        std::to_string(in.remaining()));
     r.keypoints.resize(n);
     for (Keypoint& k : r.keypoints) {
       k.x = in.get<float>("x");

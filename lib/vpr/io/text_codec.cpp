@@ -77,8 +77,8 @@ void parse_bits(const json& arr, std::size_t n, BitMatrix& out, const std::strin
     if (!arr[i].is_string()) throw FormatError(at + ": expected a hex string");
     const auto bytes = from_hex(arr[i].get_ref<const std::string&>(), at);
     if (bytes.size() != out.row_bytes())
-      throw FormatError(at + ": " + std::to_string(bytes.size()) + " bytes, expected " + std::to_string(out.row_bytes()) +
-                        " for " + std::to_string(out.bits()) + " bits");
+      throw FormatError(at + ": " + std::to_string(bytes.size()) + " bytes, expected " +
+                        std::to_string(out.row_bytes()) + " for " + std::to_string(out.bits()) + " bits");
     try {
       out.push_back_bytes(bytes);
     } catch (const FormatError& e) {
@@ -157,8 +157,9 @@ class TextReader final : public DescriptorReader {
       return it != pre.end() && it->is_string() && it->get_ref<const std::string&>() == value;
     };
     if (!pre.is_object() || !is("vpr", "descriptor-set") || !is("encoding", "text"))
-      throw FormatError(what + ": not a descriptor-set text preamble "
-                               "(expected {\"vpr\":\"descriptor-set\",\"encoding\":\"text\",...})");
+      throw FormatError(what +
+                        ": not a descriptor-set text preamble "
+                        "(expected {\"vpr\":\"descriptor-set\",\"encoding\":\"text\",...})");
     const json& v = member(pre, "version", what);
     if (!v.is_string()) throw FormatError(what + ": 'version' must be a string \"MAJOR.MINOR\"");
     version_ = parse_version(v.get<std::string>(), what);
@@ -187,7 +188,8 @@ class TextReader final : public DescriptorReader {
         throw FormatError(what + ": the end line counts " + std::to_string(n) + " images, the file holds " +
                           std::to_string(count_));
       json extra;
-      if (next_line(extra)) throw FormatError(name_ + ": line " + std::to_string(line_no_) + ": data after the end line");
+      if (next_line(extra))
+        throw FormatError(name_ + ": line " + std::to_string(line_no_) + ": data after the end line");
       done_ = true;
       return false;
     }

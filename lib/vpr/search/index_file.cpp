@@ -27,12 +27,9 @@ bool is_index_file(std::span<const std::uint8_t> bytes) {
 }
 
 void save_index(const Index& index, const Header& header, double build_seconds, const std::string& path) {
-  nlohmann::json info = {{"method", index.method()},
-                         {"params", index.params()},
-                         {"layout", to_json(header)},
-                         {"images", index.images().size()},
-                         {"descriptors", index.descriptors()},
-                         {"build_seconds", build_seconds}};
+  nlohmann::json info = {{"method", index.method()},           {"params", index.params()},
+                         {"layout", to_json(header)},          {"images", index.images().size()},
+                         {"descriptors", index.descriptors()}, {"build_seconds", build_seconds}};
   const std::string text = info.dump();
   if (text.size() > kMaxHeaderBytes) throw UsageError("index header is larger than 64 MiB (too much provenance)");
 
@@ -86,7 +83,8 @@ LoadedIndex load_index(io::ByteSource& source) {
   if (loaded.version.major > kIndexVersion.major)
     throw VersionError(name + ": index format version " + loaded.version.str() + " is newer than this program reads (" +
                        kIndexVersion.str() + "); upgrade vpr-cues");
-  if (loaded.version.major < 1) throw FormatError(name + ": index format version " + loaded.version.str() + " does not exist");
+  if (loaded.version.major < 1)
+    throw FormatError(name + ": index format version " + loaded.version.str() + " does not exist");
   const auto length = in.get<std::uint32_t>("header length");
   if (length > kMaxHeaderBytes) in.fail("header length " + std::to_string(length) + " exceeds 64 MiB");
   const std::string text = in.get_string(length, "header");
@@ -100,7 +98,8 @@ LoadedIndex load_index(io::ByteSource& source) {
     loaded.header = header_from_json(loaded.info.at("layout"), name);
     validate(loaded.header, name);
     for (const char* key : {"images", "descriptors"})
-      if (!loaded.info.at(key).is_number_unsigned()) in.fail(std::string("header: ") + key + " is not an unsigned integer");
+      if (!loaded.info.at(key).is_number_unsigned())
+        in.fail(std::string("header: ") + key + " is not an unsigned integer");
     if (loaded.info.contains("build_seconds") && !loaded.info["build_seconds"].is_number())
       in.fail("header: build_seconds is not a number");
     images = loaded.info.at("images").get<std::uint64_t>();
@@ -124,7 +123,8 @@ LoadedIndex load_index(io::ByteSource& source) {
     image.height = in.get<std::uint32_t>(where);
     image.descriptors = in.get<std::uint32_t>(where);
     const auto name_length = in.get<std::uint32_t>(where);
-    if (name_length > kMaxNameLength) in.fail(where + ": name length " + std::to_string(name_length) + " exceeds 64 KiB");
+    if (name_length > kMaxNameLength)
+      in.fail(where + ": name length " + std::to_string(name_length) + " exceeds 64 KiB");
     image.name = in.get_string(name_length, where);
     if (const std::string problem = name_problem(image.name); !problem.empty())
       in.fail(where + ": image name '" + printable(image.name) + "' " + problem);
@@ -132,7 +132,8 @@ LoadedIndex load_index(io::ByteSource& source) {
     table.push_back(std::move(image));
   }
   if (counted != descriptors)
-    in.fail("image table holds " + std::to_string(counted) + " descriptors, header says " + std::to_string(descriptors));
+    in.fail("image table holds " + std::to_string(counted) + " descriptors, header says " +
+            std::to_string(descriptors));
   loaded.index->restore_images(std::move(table));
 
   const std::uint64_t before = in.consumed();
@@ -165,19 +166,20 @@ LoadedIndex load_index(io::ByteSource& source) {
 nlohmann::json index_summary(const search::LoadedIndex& loaded, const std::string& name) {
   const search::Index& index = *loaded.index;
   const std::uint64_t n = index.descriptors();
-  nlohmann::json j = {{"file", name},
-                      {"kind", "index"},
-                      {"version", loaded.version.str()},
-                      {"method", index.method()},
-                      {"spec", index.spec()},
-                      {"params", index.params()},
-                      {"layout", index.layout().layout_string()},
-                      {"augmented_bits", index.layout().augmented_bits()},
-                      {"images", index.images().size()},
-                      {"descriptors", n},
-                      {"memory_bytes", index.memory_bytes()},
-                      {"bytes_per_descriptor", n > 0 ? static_cast<double>(index.memory_bytes()) / static_cast<double>(n) : 0.0},
-                      {"stats", index.stats()}};
+  nlohmann::json j = {
+      {"file", name},
+      {"kind", "index"},
+      {"version", loaded.version.str()},
+      {"method", index.method()},
+      {"spec", index.spec()},
+      {"params", index.params()},
+      {"layout", index.layout().layout_string()},
+      {"augmented_bits", index.layout().augmented_bits()},
+      {"images", index.images().size()},
+      {"descriptors", n},
+      {"memory_bytes", index.memory_bytes()},
+      {"bytes_per_descriptor", n > 0 ? static_cast<double>(index.memory_bytes()) / static_cast<double>(n) : 0.0},
+      {"stats", index.stats()}};
   if (loaded.info.contains("build_seconds")) j["build_seconds"] = loaded.info["build_seconds"];
   return j;
 }

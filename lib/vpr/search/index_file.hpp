@@ -25,7 +25,7 @@ void save_index(const Index& index, const Header& header, double build_seconds, 
 
 struct LoadedIndex {
   std::unique_ptr<Index> index;
-  Header header;  // the stored layout with its history
+  Header header;        // the stored layout with its history
   nlohmann::json info;  // the header JSON (method, params, counts, build_seconds, ...)
   FormatVersion version;
 };

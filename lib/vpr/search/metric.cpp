@@ -18,8 +18,8 @@ Metric::Metric(const Header& layout) : kernel_(&hamming::active()) {
   max_distance_ = layout.augmented_bits();
 }
 
-void Metric::many_to_many(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride,
-                          const std::uint64_t* rows, std::size_t nr, std::size_t r_stride, std::uint32_t* out,
+void Metric::many_to_many(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride, const std::uint64_t* rows,
+                          std::size_t nr, std::size_t r_stride, std::uint32_t* out,
                           std::vector<std::uint32_t>& scratch) const {
   const Segment& first = segments_.front();
   kernel_->many_to_many(queries, nq, q_stride, rows, nr, r_stride, first.words, out);
@@ -42,7 +42,8 @@ void Metric::append(const ImageRecord& record, BitMatrix& rows) const {
   for (std::size_t r = 0; r < n; ++r) std::copy_n(record.descriptors.row(r), dw, rows.row(base + r));
   for (std::size_t k = 1; k < segments_.size(); ++k) {
     const Segment& s = segments_[k];
-    if (record.cue_bits.rows() != n) throw FormatError("image '" + record.name + "': cue bits missing for a weighted cue");
+    if (record.cue_bits.rows() != n)
+      throw FormatError("image '" + record.name + "': cue bits missing for a weighted cue");
     for (std::size_t r = 0; r < n; ++r) {
       std::uint64_t* out = rows.row(base + r) + s.word;
       for (std::uint32_t b = 0; b < s.bits; ++b)

@@ -20,11 +20,11 @@
 namespace vpr::search {
 
 struct Segment {
-  std::size_t word = 0;        // first word of the segment in a row
-  std::size_t words = 0;       // its length in words
-  std::uint32_t bits = 0;      // its length in bits
-  std::uint32_t weight = 1;    // multiplier of its Hamming distance
-  std::uint32_t source = 0;    // segment 0: descriptor; else the weighted cue's offset in the cue bits
+  std::size_t word = 0;      // first word of the segment in a row
+  std::size_t words = 0;     // its length in words
+  std::uint32_t bits = 0;    // its length in bits
+  std::uint32_t weight = 1;  // multiplier of its Hamming distance
+  std::uint32_t source = 0;  // segment 0: descriptor; else the weighted cue's offset in the cue bits
 };
 
 class Metric {
@@ -49,7 +49,8 @@ class Metric {
   // Distance matrix out[i * nr + j] between nq rows (stride q_stride words) and nr rows (stride
   // r_stride), one kernel call per segment.
   void many_to_many(const std::uint64_t* queries, std::size_t nq, std::size_t q_stride, const std::uint64_t* rows,
-                    std::size_t nr, std::size_t r_stride, std::uint32_t* out, std::vector<std::uint32_t>& scratch) const;
+                    std::size_t nr, std::size_t r_stride, std::uint32_t* out,
+                    std::vector<std::uint32_t>& scratch) const;
 
   // A record's descriptors (and weighted cue strings) as packed rows, row_words() words each.
   BitMatrix pack(const ImageRecord& record) const;

@@ -52,10 +52,13 @@ std::uint64_t rank_queries(io::DescriptorReader& queries, const Index& index, co
   QueryOptions opt = options.query;
   const unsigned across = std::max(1U, options.threads);
   if (across > 1) opt.threads = 1;
-  return run(queries, across, 1, [&](Answer& a) {
-    a.hits = index.query(a.query, opt);
-    rank_hits(a.hits, options.top);
-  }, answer);
+  return run(
+      queries, across, 1,
+      [&](Answer& a) {
+        a.hits = index.query(a.query, opt);
+        rank_hits(a.hits, options.top);
+      },
+      answer);
 }
 
 std::uint64_t rank_incremental(io::DescriptorReader& sequence, Index& index, const RankOptions& options,
@@ -63,17 +66,20 @@ std::uint64_t rank_incremental(io::DescriptorReader& sequence, Index& index, con
   if (incremental.every == 0) throw UsageError("--every must be at least 1");
   std::vector<std::size_t> positions;  // the sequence position of each indexed image
   std::size_t eligible = 0;            // indexed images at least min_gap positions back
-  return run(sequence, 1, incremental.every, [&](Answer& a) {
-    // Earlier images at least min_gap positions back: a prefix of the index that only grows.
-    while (eligible < positions.size() && positions[eligible] + incremental.min_gap <= a.position) ++eligible;
-    QueryOptions opt = options.query;
-    opt.limit = eligible;
-    a.hits = index.query(a.query, opt);
-    index.add(a.query);
-    index.train();
-    positions.push_back(a.position);
-    rank_hits(a.hits, options.top);
-  }, answer);
+  return run(
+      sequence, 1, incremental.every,
+      [&](Answer& a) {
+        // Earlier images at least min_gap positions back: a prefix of the index that only grows.
+        while (eligible < positions.size() && positions[eligible] + incremental.min_gap <= a.position) ++eligible;
+        QueryOptions opt = options.query;
+        opt.limit = eligible;
+        a.hits = index.query(a.query, opt);
+        index.add(a.query);
+        index.train();
+        positions.push_back(a.position);
+        rank_hits(a.hits, options.top);
+      },
+      answer);
 }
 
 nlohmann::json ranking_metadata(const Index& index, const Header& queries, const QueryOptions& options,

@@ -52,11 +52,11 @@ std::uint64_t rank_incremental(io::DescriptorReader& sequence, Index& index, con
 // What a ranking's `#!` metadata says of the run that made it (formats/ranking.md sec. 4).
 struct RankingRun {
   bool incremental = false;
-  IncrementalOptions incremental_options;  // with incremental: "every", "min_gap"
-  std::string index;                       // without: the index file's name ("index")
+  IncrementalOptions incremental_options;                // with incremental: "every", "min_gap"
+  std::string index;                                     // without: the index file's name ("index")
   nlohmann::json index_info = nlohmann::json::object();  // the index file's info ("build_seconds")
-  std::string label;                       // "label" if not empty
-  std::vector<ProvenanceEntry> entries;    // this run's, appended to the queries' history
+  std::string label;                                     // "label" if not empty
+  std::vector<ProvenanceEntry> entries;                  // this run's, appended to the queries' history
 };
 
 // The `#!` metadata (formats/ranking.md sec. 4): what a sweep or a legend needs of the queries'

@@ -41,9 +41,9 @@ class ImageVotes {
   }
 
  private:
-  std::vector<std::uint32_t> count_;   // per image: votes of this query
-  std::vector<std::uint64_t> stamp_;   // per image: the clock of the last descriptor that voted (64 bits never wrap)
-  std::vector<std::uint32_t> voted_;   // images with a vote
+  std::vector<std::uint32_t> count_;  // per image: votes of this query
+  std::vector<std::uint64_t> stamp_;  // per image: the clock of the last descriptor that voted (64 bits never wrap)
+  std::vector<std::uint32_t> voted_;  // images with a vote
   std::uint64_t clock_ = 0;
 };
 

@@ -31,7 +31,8 @@ std::vector<std::string> map_paths(const std::string& dir, const std::vector<std
                          " (give names relative to a folder above the images, e.g. with --list)");
     paths.push_back(map_path(dir, name));
     const auto [it, fresh] = seen.emplace(paths.back(), name);
-    if (!fresh) throw UsageError("images '" + it->second + "' and '" + name + "' would both get the map " + paths.back());
+    if (!fresh)
+      throw UsageError("images '" + it->second + "' and '" + name + "' would both get the map " + paths.back());
   }
   return paths;
 }
@@ -47,10 +48,12 @@ void validate(const LabelMaps& m, const std::string& what) {
   if (m.labeller.empty()) fail(what, "labeller", "empty");
   if (!m.parameters.is_object()) fail(what, "parameters", "expected an object");
   const std::string suffix = "/{dir}/{stem}.png";
-  if (m.pattern.size() <= suffix.size() || m.pattern.compare(m.pattern.size() - suffix.size(), suffix.size(), suffix) != 0)
+  if (m.pattern.size() <= suffix.size() ||
+      m.pattern.compare(m.pattern.size() - suffix.size(), suffix.size(), suffix) != 0)
     fail(what, "pattern", "'" + m.pattern + "' is not DIR/{dir}/{stem}.png");
   const std::string dir = m.pattern.substr(0, m.pattern.size() - suffix.size());
-  if (m.cue != label_cue(m.classes, dir)) fail(what, "cue", "'" + m.cue + "' is not '" + label_cue(m.classes, dir) + "'");
+  if (m.cue != label_cue(m.classes, dir))
+    fail(what, "cue", "'" + m.cue + "' is not '" + label_cue(m.classes, dir) + "'");
   if (m.images == 0) fail(what, "images", "0: a folder of label maps holds at least one");
   for (std::size_t i = 0; i < m.history.size(); ++i)
     if (m.history[i].program.empty()) fail(what, "history[" + std::to_string(i) + "].program", "empty");
@@ -60,16 +63,10 @@ nlohmann::json to_json(const LabelMaps& m) {
   validate(m, "classes.json");
   nlohmann::json skipped = nlohmann::json::array();
   for (const auto& s : m.skipped) skipped.push_back({{"name", s.name}, {"error", s.error}});
-  nlohmann::json j = {{"format", "vpr-classes"},
-                      {"version", kClassesVersion.str()},
-                      {"classes", m.classes},
-                      {"names", m.names},
-                      {"labeller", m.labeller},
-                      {"parameters", m.parameters},
-                      {"pattern", m.pattern},
-                      {"cue", m.cue},
-                      {"images", m.images},
-                      {"skipped", std::move(skipped)}};
+  nlohmann::json j = {
+      {"format", "vpr-classes"}, {"version", kClassesVersion.str()}, {"classes", m.classes}, {"names", m.names},
+      {"labeller", m.labeller},  {"parameters", m.parameters},       {"pattern", m.pattern}, {"cue", m.cue},
+      {"images", m.images},      {"skipped", std::move(skipped)}};
   if (!m.history.empty()) {
     j["history"] = nlohmann::json::array();
     for (const auto& e : m.history) j["history"].push_back(to_json(e, Details::kIfAny));

@@ -30,14 +30,14 @@ struct SkippedImage {
 
 // classes.json, formats/classes.md sec. 3.
 struct LabelMaps {
-  unsigned classes = 0;                              // 2..256
-  std::vector<std::string> names;                    // one per class
-  std::string labeller;                              // "builtin", "onnx"
+  unsigned classes = 0;            // 2..256
+  std::vector<std::string> names;  // one per class
+  std::string labeller;            // "builtin", "onnx"
   nlohmann::json parameters = nlohmann::json::object();
-  std::string pattern, cue;                          // map_pattern(DIR), label_cue(classes, DIR)
-  std::uint64_t images = 0;                          // maps written, at least 1
-  std::vector<SkippedImage> skipped;                 // unreadable images left out
-  std::vector<ProvenanceEntry> history;              // the run (none with --no-history)
+  std::string pattern, cue;              // map_pattern(DIR), label_cue(classes, DIR)
+  std::uint64_t images = 0;              // maps written, at least 1
+  std::vector<SkippedImage> skipped;     // unreadable images left out
+  std::vector<ProvenanceEntry> history;  // the run (none with --no-history)
 };
 
 inline constexpr FormatVersion kClassesVersion{1, 0};

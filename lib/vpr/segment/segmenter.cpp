@@ -163,8 +163,8 @@ class DnnLabeller final : public Labeller {
     if (!net) net = read_net();
     const cv::Size size = o_.input_width > 0 ? cv::Size(o_.input_width, o_.input_height) : bgr.size();
     // blobFromImage subtracts the mean from the channels as fed (after the swap), then scales.
-    const cv::Scalar mean = o_.swap_rb ? cv::Scalar(o_.mean[0], o_.mean[1], o_.mean[2])
-                                       : cv::Scalar(o_.mean[2], o_.mean[1], o_.mean[0]);
+    const cv::Scalar mean =
+        o_.swap_rb ? cv::Scalar(o_.mean[0], o_.mean[1], o_.mean[2]) : cv::Scalar(o_.mean[2], o_.mean[1], o_.mean[0]);
     const cv::Mat blob = cv::dnn::blobFromImage(bgr, o_.scale, size, mean, o_.swap_rb, false, CV_32F);
     cv::Mat scores;
     try {
@@ -220,12 +220,8 @@ class DnnLabeller final : public Labeller {
   }
 
   nlohmann::json description() const override {
-    nlohmann::json p = {{"model", o_.model},
-                        {"classes", o_.classes},
-                        {"mean", {o_.mean[0], o_.mean[1], o_.mean[2]}},
-                        {"scale", o_.scale},
-                        {"swap_rb", o_.swap_rb},
-                        {"resize", "nearest"}};
+    nlohmann::json p = {{"model", o_.model}, {"classes", o_.classes}, {"mean", {o_.mean[0], o_.mean[1], o_.mean[2]}},
+                        {"scale", o_.scale}, {"swap_rb", o_.swap_rb}, {"resize", "nearest"}};
     if (o_.input_width > 0)
       p["input_size"] = {o_.input_width, o_.input_height};
     else

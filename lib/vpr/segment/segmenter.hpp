@@ -41,12 +41,12 @@ struct BuiltinOptions {
 std::unique_ptr<Labeller> make_builtin(const BuiltinOptions& options);
 
 struct DnnOptions {
-  std::string model;                    // .onnx file
+  std::string model;                      // .onnx file
   int input_width = 0, input_height = 0;  // 0 = each image's own size
-  std::array<double, 3> mean{0, 0, 0};  // R, G, B, subtracted before scaling
+  std::array<double, 3> mean{0, 0, 0};    // R, G, B, subtracted before scaling
   double scale = 1.0;
-  bool swap_rb = false;                 // feed RGB (images are read as BGR)
-  unsigned classes = 0;                 // 2..256, must equal the output's channel count
+  bool swap_rb = false;                  // feed RGB (images are read as BGR)
+  unsigned classes = 0;                  // 2..256, must equal the output's channel count
   std::vector<std::string> class_names;  // empty = "class_0", ...
 };
 

@@ -7,6 +7,6 @@ int main(int argc, char** argv) {
   const auto set = vpr::io::read_set(argv[1]);
   std::size_t n = 0;
   for (const auto& image : set.images) n += image.size();
-  std::cout << set.header.descriptor << " " << set.header.descriptor_bits << " " << set.images.size() << " " << n
-            << " " << vpr::hamming::active().name << "\n";
+  std::cout << set.header.descriptor << " " << set.header.descriptor_bits << " " << set.images.size() << " " << n << " "
+            << vpr::hamming::active().name << "\n";
 }

@@ -38,9 +38,10 @@ TEST_CASE("exit codes: 0 success and help, 1 failure, 2 usage; never CLI11's own
 
 TEST_CASE("common options are parsed into CommonOptions", "[cli]") {
   cli::CommonOptions seen;
-  REQUIRE(run_with({"vpr-test", "-o", "out.h5", "-t", "3", "--seed", "7", "-q", "-vv", "--progress", "never",
-                    "--no-history", "-f"},
-                   [](cli::Tool&) {}, &seen) == 0);
+  REQUIRE(run_with(
+              {"vpr-test", "-o", "out.h5", "-t", "3", "--seed", "7", "-q", "-vv", "--progress", "never", "--no-history",
+               "-f"},
+              [](cli::Tool&) {}, &seen) == 0);
   CHECK(seen.output == "out.h5");
   CHECK(seen.threads == 3);
   CHECK(seen.seed == 7);
@@ -153,7 +154,8 @@ TEST_CASE("threads: -t beyond 4 per core is capped, with one warning", "[cli]") 
   cli::CommonOptions seen;
   unsigned threads = 0;
   const std::string many = std::to_string(cli::Tool::kThreadsPerCore * cli::Tool::cores() + 1);
-  REQUIRE(run_with({"vpr-test", "-t", many}, [&](cli::Tool& t) { threads = t.threads(); }, &seen) == 0);
+  REQUIRE(run_with(
+              {"vpr-test", "-t", many}, [&](cli::Tool& t) { threads = t.threads(); }, &seen) == 0);
   CHECK(threads == cli::Tool::kThreadsPerCore * cli::Tool::cores());
   CHECK(seen.threads == threads);
   const std::string most = std::to_string(cli::Tool::kThreadsPerCore * cli::Tool::cores());

@@ -130,8 +130,10 @@ TEST_CASE("a provenance entry has one JSON form, with details or without", "[mod
   CHECK(to_json(h)["history"][0] == to_json(e));
   nlohmann::json broken = bare;
   broken["argv"] = {"a", 1};
-  CHECK_THROWS_WITH(provenance_from_json(broken, "f", "history[2]"), Catch::Contains("f: history[2].argv[1]: expected a string"));
-  CHECK_THROWS_WITH(provenance_from_json(nlohmann::json::array(), "f", "history[0]"), Catch::Contains("f: history[0]: expected an object"));
+  CHECK_THROWS_WITH(provenance_from_json(broken, "f", "history[2]"),
+                    Catch::Contains("f: history[2].argv[1]: expected a string"));
+  CHECK_THROWS_WITH(provenance_from_json(nlohmann::json::array(), "f", "history[0]"),
+                    Catch::Contains("f: history[0]: expected an object"));
 }
 
 TEST_CASE("records are checked against the header", "[model]") {

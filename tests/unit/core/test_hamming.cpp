@@ -69,7 +69,9 @@ Layout lay_out(const std::vector<Words>& s, std::size_t n, std::size_t stride, s
   Layout l;
   const std::size_t words = s.empty() ? 0 : s[0].size();
   l.storage.assign(offset + n * stride + 1, 0xA5A5A5A5A5A5A5A5ULL);  // garbage between rows and after
-  for (std::size_t r = 0; r < n; ++r) std::copy(s[r].begin(), s[r].begin() + static_cast<std::ptrdiff_t>(words), l.storage.begin() + static_cast<std::ptrdiff_t>(offset + r * stride));
+  for (std::size_t r = 0; r < n; ++r)
+    std::copy(s[r].begin(), s[r].begin() + static_cast<std::ptrdiff_t>(words),
+              l.storage.begin() + static_cast<std::ptrdiff_t>(offset + r * stride));
   l.data = l.storage.data() + offset;
   return l;
 }
@@ -91,7 +93,8 @@ std::string compare(const std::vector<std::uint32_t>& got, const std::vector<std
   return {};
 }
 
-const std::vector<std::size_t> kWidths = {1, 7, 63, 64, 65, 128, 200, 256, 486, 512, 513, 768, 256 + 16 * 16, 1024, 2048 + 5};
+const std::vector<std::size_t> kWidths = {1,    7,       63, 64, 65, 128, 200, 256, 486, 512, 513, 768, 256 + 16 * 16,
+                                          1024, 2048 + 5};
 const std::vector<std::size_t> kRowCounts = {0, 1, 7, 8, 9, 33, 1000};
 const std::vector<std::size_t> kQueryCounts = {1, 3, 8, 9, 17};
 
@@ -192,10 +195,12 @@ Nearest naive_nearest(const std::vector<std::vector<std::uint32_t>>& d, std::siz
   return n;
 }
 
-std::vector<std::vector<std::uint32_t>> naive_distances(const std::vector<Words>& queries, const std::vector<Words>& rows) {
+std::vector<std::vector<std::uint32_t>> naive_distances(const std::vector<Words>& queries,
+                                                        const std::vector<Words>& rows) {
   std::vector<std::vector<std::uint32_t>> d(queries.size(), std::vector<std::uint32_t>(rows.size()));
   for (std::size_t i = 0; i < queries.size(); ++i)
-    for (std::size_t j = 0; j < rows.size(); ++j) d[i][j] = hm::naive_distance(queries[i].data(), rows[j].data(), queries[i].size());
+    for (std::size_t j = 0; j < rows.size(); ++j)
+      d[i][j] = hm::naive_distance(queries[i].data(), rows[j].data(), queries[i].size());
   return d;
 }
 
@@ -208,7 +213,8 @@ std::string check_nearest(const hm::Kernel& k, const Layout& q, std::size_t nq, 
               std::vector<std::uint32_t>(nr + 1, kSentinel), std::vector<std::uint32_t>(nr + 1, kSentinel)};
   k.nearest(q.data, nq, q_stride, r.data, nr, r_stride, words, got.q_best.data(), got.q_arg.data(), got.r_best.data(),
             got.r_arg.data(), limit);
-  const auto diff = [](const char* what, std::vector<std::uint32_t>& g, const std::vector<std::uint32_t>& w) -> std::string {
+  const auto diff = [](const char* what, std::vector<std::uint32_t>& g,
+                       const std::vector<std::uint32_t>& w) -> std::string {
     if (g.back() != kSentinel) return std::string(what) + ": wrote past the end";
     g.pop_back();
     for (std::size_t x = 0; x < w.size(); ++x)
@@ -322,11 +328,21 @@ void make_near_pairs(std::size_t words, std::size_t nq, std::size_t nr, std::uin
     const std::size_t j = rng() % nr;
     q = rows[j];
     switch (kind) {
-      case 1: flip_bits(q, 0, prefix, near, rng); break;
-      case 2: flip_bits(q, 0, prefix, near + 1, rng); break;
-      case 3: flip_bits(q, words > prefix ? prefix : 0, words, near, rng); break;
-      case 4: std::copy(random.begin() + p, random.end(), q.begin() + p); break;
-      case 5: std::copy(random.begin(), random.begin() + p, q.begin()); break;
+      case 1:
+        flip_bits(q, 0, prefix, near, rng);
+        break;
+      case 2:
+        flip_bits(q, 0, prefix, near + 1, rng);
+        break;
+      case 3:
+        flip_bits(q, words > prefix ? prefix : 0, words, near, rng);
+        break;
+      case 4:
+        std::copy(random.begin() + p, random.end(), q.begin() + p);
+        break;
+      case 5:
+        std::copy(random.begin(), random.begin() + p, q.begin());
+        break;
       case 6:
         flip_bits(q, 0, words, near / 2, rng);
         if (j + 1 < nr) rows[j + 1 + rng() % (nr - j - 1)] = rows[j];
@@ -422,8 +438,10 @@ TEST_CASE("hamming: kernels never read past the last row", "[hamming]") {
         k->one_to_many(q.data + 2 * words, data, n, words, words, one.data());
         bool ok = true;
         for (std::size_t i = 0; i < 3; ++i)
-          for (std::size_t j = 0; j < n; ++j) ok = ok && out[i * n + j] == hm::naive_distance(qs[i].data(), rows[j].data(), words);
-        for (std::size_t j = 0; j < n; ++j) ok = ok && one[j] == hm::naive_distance(qs[2].data(), rows[j].data(), words);
+          for (std::size_t j = 0; j < n; ++j)
+            ok = ok && out[i * n + j] == hm::naive_distance(qs[i].data(), rows[j].data(), words);
+        for (std::size_t j = 0; j < n; ++j)
+          ok = ok && one[j] == hm::naive_distance(qs[2].data(), rows[j].data(), words);
         const std::uint64_t* last = data + (n - 1) * words;
         ok = ok && k->distance(last, last, words) == 0;
         CHECK(ok);
@@ -483,7 +501,8 @@ TEST_CASE("hamming: nearest with a limit matches the naive double loop", "[hammi
   }
 }
 
-TEST_CASE("hamming: nearest with a limit on near pairs (close prefixes, far prefixes, ties at the limit)", "[hamming]") {
+TEST_CASE("hamming: nearest with a limit on near pairs (close prefixes, far prefixes, ties at the limit)",
+          "[hamming]") {
   // Per limit, data planted around that limit (make_near_pairs), with the limit itself and its
   // neighbours: more queries than one AVX-512 query block and more rows than one super-tile for the
   // wider strings.
@@ -640,7 +659,8 @@ TEST_CASE("hamming: active() and the kernels can be used from several threads at
   const Layout q = lay_out(qs, qs.size(), words, 0);
   std::vector<std::uint32_t> ref(qs.size() * rows.size());
   for (std::size_t i = 0; i < qs.size(); ++i)
-    for (std::size_t j = 0; j < rows.size(); ++j) ref[i * rows.size() + j] = hm::naive_distance(qs[i].data(), rows[j].data(), words);
+    for (std::size_t j = 0; j < rows.size(); ++j)
+      ref[i * rows.size() + j] = hm::naive_distance(qs[i].data(), rows[j].data(), words);
 
   std::atomic<int> wrong{0};
   std::vector<std::thread> threads;

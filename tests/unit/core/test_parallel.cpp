@@ -94,8 +94,8 @@ TEST_CASE("a stream of unknown length is read in order, worked in parallel and c
   using vpr::parallel_ordered_stream;
   // Lengths around the internal chunk (16 x threads) and far beyond it.
   for (unsigned threads : {1u, 2u, 3u, 8u}) {
-    for (std::size_t n : {std::size_t{0}, std::size_t{1}, std::size_t{16} * threads, std::size_t{16} * threads + 1,
-                          std::size_t{500}}) {
+    for (std::size_t n :
+         {std::size_t{0}, std::size_t{1}, std::size_t{16} * threads, std::size_t{16} * threads + 1, std::size_t{500}}) {
       std::size_t next = 0, reads = 0;
       std::atomic<int> reading{0};
       std::atomic<bool> overlapped{false};  // Catch's CHECK is not for worker threads
@@ -171,7 +171,7 @@ TEST_CASE("a stream's read and work errors come in input order, after the items 
       item = next++;
       return true;
     };
-    const std::function<void(std::size_t&&)> consume = [&](std::size_t&&) { ++consumed; };
+    const std::function<void(std::size_t &&)> consume = [&](std::size_t&&) { ++consumed; };
     INFO("threads " << threads);
     CHECK_THROWS_WITH(vpr::parallel_ordered_stream<std::size_t>(
                           threads, read,
@@ -182,7 +182,8 @@ TEST_CASE("a stream's read and work errors come in input order, after the items 
                       "bad item 25");
     CHECK(consumed == 25);
     next = consumed = 0;
-    CHECK_THROWS_WITH(vpr::parallel_ordered_stream<std::size_t>(threads, read, [](std::size_t&) {}, consume),
+    CHECK_THROWS_WITH(vpr::parallel_ordered_stream<std::size_t>(
+                          threads, read, [](std::size_t&) {}, consume),
                       "truncated at 40");
     CHECK(consumed == 40);
     CHECK_FALSE(read_after_error);

@@ -39,7 +39,8 @@ TEST_CASE("spec strings: name, positional argument, key=value items", "[spec]") 
 
 TEST_CASE("spec string errors name the option", "[spec]") {
   CHECK_THROWS_AS(parse_spec("", "--cue ''"), vpr::UsageError);
-  CHECK_THROWS_WITH(parse_spec(":9x9", "--cue ':9x9'"), Catch::Contains("--cue ':9x9'") && Catch::Contains("empty name"));
+  CHECK_THROWS_WITH(parse_spec(":9x9", "--cue ':9x9'"),
+                    Catch::Contains("--cue ':9x9'") && Catch::Contains("empty name"));
   CHECK_THROWS_WITH(parse_spec("kc:9x9,weight", "--cue"), Catch::Contains("'weight' is not key=value"));
   CHECK_THROWS_WITH(parse_spec("kc:9x9,=3", "--cue"), Catch::Contains("'=3' is not key=value"));
   CHECK_THROWS_WITH(parse_spec("kc:9x9,weight=2,weight=3", "--cue"), Catch::Contains("'weight' is given twice"));
@@ -119,7 +120,8 @@ TEST_CASE("params: every error names the spec, the item and why, alike for every
       {"kc:9x9,min=0,mode=fast", "kc: mode=fast: is not one of append, weighted"},
       {"kc:9x0,min=0", "kc: UxV 9x0: '0' must be in [1, 100]"},
       {"kc:9xa,min=0", "kc: UxV 9xa: 'a' is not a number"},
-      {"kc:9x9,min=0,size=3", "kc: unknown parameter 'size' (its parameters are leaf, delta, weight, mode, map, min, scale)"},
+      {"kc:9x9,min=0,size=3",
+       "kc: unknown parameter 'size' (its parameters are leaf, delta, weight, mode, map, min, scale)"},
       {"kc:9x9", "kc needs min= (lower end)"},
       {"kc,min=0", "kc needs the interval counts UxV"},
       {"kc:,min=0", "kc needs the interval counts UxV"},
@@ -146,7 +148,8 @@ TEST_CASE("params: stored values are re-checked and completed", "[spec][params]"
   CHECK(vpr::check_params(t, nlohmann::json{{"leaf", 7.0}}, "f")["leaf"].is_number_integer());
   CHECK_THROWS_WITH(vpr::check_params(t, nlohmann::json{{"leaf", 0}}, "f.vpri"),
                     Catch::Contains("f.vpri: parameter leaf must be in [1, 1000000000]"));
-  CHECK_THROWS_WITH(vpr::check_params(t, nlohmann::json{{"leaf", 2.5}}, "f"), Catch::Contains("parameter leaf must be an integer"));
+  CHECK_THROWS_WITH(vpr::check_params(t, nlohmann::json{{"leaf", 2.5}}, "f"),
+                    Catch::Contains("parameter leaf must be an integer"));
   CHECK_THROWS_WITH(vpr::check_params(t, nlohmann::json{{"leaf", "7"}}, "f"), Catch::Contains("is not a number"));
   CHECK_THROWS_WITH(vpr::check_params(t, nlohmann::json{{"weighting", "x"}}, "f"),
                     Catch::Contains("parameter weighting is not one of tfidf, tf"));

@@ -46,7 +46,8 @@ Header base_header(std::uint32_t bits, std::vector<std::string> cue_values = {})
 // A record of `h` with the given keypoints, random descriptors and cue values `values` (one row of
 // h.cue_values.size() per keypoint).
 ImageRecord make_record(const Header& h, std::uint32_t width, std::uint32_t height, const std::vector<Keypoint>& kps,
-                        std::mt19937_64& rng, const std::vector<float>& values = {}, const std::string& name = "img.png") {
+                        std::mt19937_64& rng, const std::vector<float>& values = {},
+                        const std::string& name = "img.png") {
   ImageRecord r = ImageRecord::empty_for(h);
   r.name = name;
   r.width = width;
@@ -106,7 +107,8 @@ std::uint32_t reference_interval_c(double c, std::uint32_t intervals) {
   return ones;
 }
 
-std::uint32_t base_distance(const ImageRecord& a, std::size_t i, const ImageRecord& b, std::size_t j, std::uint32_t bits) {
+std::uint32_t base_distance(const ImageRecord& a, std::size_t i, const ImageRecord& b, std::size_t j,
+                            std::uint32_t bits) {
   return hamming_range(a.descriptors.row(i), b.descriptors.row(j), 0, bits);
 }
 
@@ -201,8 +203,7 @@ TEST_CASE("thermometer codes follow b_i(c) = [c > (i+1)/I] and their distance is
       std::fill(b.begin(), b.end(), 0);
       put_thermometer(a.data(), 5, I, interval_index(c1, I));
       put_thermometer(b.data(), 5, I, interval_index(c2, I));
-      CHECK(hamming_range(a.data(), b.data(), 0, 64 * a.size()) ==
-            udiff(interval_index(c1, I), interval_index(c2, I)));
+      CHECK(hamming_range(a.data(), b.data(), 0, 64 * a.size()) == udiff(interval_index(c1, I), interval_index(c2, I)));
     }
   }
   CHECK(interval_index(-0.5, 5) == 0);
@@ -335,11 +336,13 @@ TEST_CASE("Hamming(b, b') = W x Manhattan distance for kc and 2W or 0 for label,
             for (std::size_t j = 0; j < records[q].size(); ++j) {
               const ImageRecord& a = records[p];
               const ImageRecord& b = records[q];
-              const std::uint32_t manhattan =
-                  udiff(reference_interval(a.keypoints[i].x, a.width, kc.U), reference_interval(b.keypoints[j].x, b.width, kc.U)) +
-                  udiff(reference_interval(a.keypoints[i].y, a.height, kc.V), reference_interval(b.keypoints[j].y, b.height, kc.V));
+              const std::uint32_t manhattan = udiff(reference_interval(a.keypoints[i].x, a.width, kc.U),
+                                                    reference_interval(b.keypoints[j].x, b.width, kc.U)) +
+                                              udiff(reference_interval(a.keypoints[i].y, a.height, kc.V),
+                                                    reference_interval(b.keypoints[j].y, b.height, kc.V));
               const std::uint32_t selector = a.cue_values[i] == b.cue_values[j] ? 0 : 2;
-              const std::uint64_t expected = base_distance(a, i, b, j, width) + std::uint64_t{weight} * (manhattan + selector);
+              const std::uint64_t expected =
+                  base_distance(a, i, b, j, width) + std::uint64_t{weight} * (manhattan + selector);
               // Append mode: a plain Hamming distance over the stored descriptors.
               const std::uint64_t d_append =
                   hamming_range(ra[p].descriptors.row(i), ra[q].descriptors.row(j), 0, append.header().descriptor_bits);
@@ -361,7 +364,8 @@ TEST_CASE("depth and column cues: Hamming = W x interval distance, in both modes
   std::string table = "name\teast\tnorth\n";
   const std::vector<std::pair<double, double>> gps = {{3.0, -49.0}, {55.5, 0.0}, {99.9, 12.5}, {10.0, 49.99}};
   for (std::size_t r = 0; r < gps.size(); ++r)
-    table += "r" + std::to_string(r) + ".png\t" + std::to_string(gps[r].first) + "\t" + std::to_string(gps[r].second) + "\n";
+    table +=
+        "r" + std::to_string(r) + ".png\t" + std::to_string(gps[r].first) + "\t" + std::to_string(gps[r].second) + "\n";
   write_text(dir.file("gps.tsv"), table);
   for (const std::uint32_t width : {1U, 256U, 486U, 512U}) {
     std::mt19937_64 rng(width);
@@ -377,9 +381,9 @@ TEST_CASE("depth and column cues: Hamming = W x interval distance, in both modes
       }
       records.push_back(make_record(h, 64, 64, kps, rng, d, "r" + std::to_string(r) + ".png"));
     }
-    const std::vector<std::string> specs = {"depth:8,min=0.5,max=20,weight=3",
-                                            "column:east+north,table=" + dir.file("gps.tsv") +
-                                                ",intervals=10x4,min=0x-50,max=100x50,weight=5"};
+    const std::vector<std::string> specs = {
+        "depth:8,min=0.5,max=20,weight=3",
+        "column:east+north,table=" + dir.file("gps.tsv") + ",intervals=10x4,min=0x-50,max=100x50,weight=5"};
     const Augmenter append(h, options(specs, 1, Mode::append));
     const Augmenter weighted(h, options(specs, 1, Mode::weighted));
     REQUIRE(append.header().descriptor_bits == width + 3 * 7 + 5 * (9 + 3));
@@ -391,14 +395,16 @@ TEST_CASE("depth and column cues: Hamming = W x interval distance, in both modes
         const ImageRecord a2 = apply(weighted, records[p]), b2 = apply(weighted, records[q]);
         const std::uint32_t gps_distance =
             udiff(reference_interval_c(gps[p].first / 100.0, 10), reference_interval_c(gps[q].first / 100.0, 10)) +
-            udiff(reference_interval_c((gps[p].second + 50.0) / 100.0, 4), reference_interval_c((gps[q].second + 50.0) / 100.0, 4));
+            udiff(reference_interval_c((gps[p].second + 50.0) / 100.0, 4),
+                  reference_interval_c((gps[q].second + 50.0) / 100.0, 4));
         for (std::size_t i = 0; i < a1.size(); ++i)
           for (std::size_t j = 0; j < b1.size(); ++j) {
             const std::uint64_t expected =
                 base_distance(a1, i, b1, j, width) +
                 3 * udiff(interval_of_depth(records[p].cue_values[i]), interval_of_depth(records[q].cue_values[j])) +
                 5 * gps_distance;
-            REQUIRE(hamming_range(a1.descriptors.row(i), b1.descriptors.row(j), 0, append.header().descriptor_bits) == expected);
+            REQUIRE(hamming_range(a1.descriptors.row(i), b1.descriptors.row(j), 0, append.header().descriptor_bits) ==
+                    expected);
             REQUIRE(augmented_distance(weighted.header(), a2, i, b2, j) == expected);
           }
       }
@@ -436,7 +442,8 @@ TEST_CASE("cue specs parse into their parameters", "[cues][spec]") {
   CHECK(depth.max == std::vector<double>{20});
   CHECK(depth.scale == Approx(0.001));
 
-  const CueSpec column = parse_cue_spec("column:east+north+heading,table=gps.csv,intervals=10x10x8,min=-5x-5x0,max=5x5x360");
+  const CueSpec column =
+      parse_cue_spec("column:east+north+heading,table=gps.csv,intervals=10x10x8,min=-5x-5x0,max=5x5x360");
   CHECK(column.columns == std::vector<std::string>{"east", "north", "heading"});
   CHECK(column.intervals == std::vector<std::uint32_t>{10, 10, 8});
   CHECK(column.min == std::vector<double>{-5, -5, 0});
@@ -525,8 +532,9 @@ TEST_CASE("values out of range are errors naming the image and keypoint, or clam
     // label from the input's "label" channel: 1, 3, 11 with N = 10: keypoint 2 is out of range.
     const Augmenter a(h, options({"label:10"}));
     AugmentStats stats;
-    CHECK_THROWS_WITH(a.apply(r, "db.vprs: record 7", stats),
-                      Catch::Contains("(image 'query/0000007.jpg'): keypoint 2 (x=20, y=-0.5): label: label 11 is not below 10"));
+    CHECK_THROWS_WITH(
+        a.apply(r, "db.vprs: record 7", stats),
+        Catch::Contains("(image 'query/0000007.jpg'): keypoint 2 (x=20, y=-0.5): label: label 11 is not below 10"));
     const Augmenter c(h, options({"label:10"}, 1, Mode::weighted, OutOfRange::clamp));
     const ImageRecord out = apply(c, r, &stats);
     CHECK(stats.clamped == std::vector<std::uint64_t>{1});
@@ -538,7 +546,8 @@ TEST_CASE("values out of range are errors naming the image and keypoint, or clam
     // depth from the input's channel (2, 7, 0.25) over [0.5, 8): keypoint 2 is below the range.
     const Augmenter a(h, options({"depth:4,min=0.5,max=8"}));
     AugmentStats stats;
-    CHECK_THROWS_WITH(a.apply(r, "f: record 0", stats), Catch::Contains("keypoint 2 (x=20, y=-0.5): depth: depth 0.25 is outside [0.5, 8)"));
+    CHECK_THROWS_WITH(a.apply(r, "f: record 0", stats),
+                      Catch::Contains("keypoint 2 (x=20, y=-0.5): depth: depth 0.25 is outside [0.5, 8)"));
     const Augmenter c(h, options({"depth:4,min=0.5,max=8"}, 1, Mode::append, OutOfRange::clamp));
     const ImageRecord out = apply(c, r, &stats);
     CHECK(stats.clamped == std::vector<std::uint64_t>{1});
@@ -610,7 +619,8 @@ TEST_CASE("label maps: 8- and 16-bit PNG, wrong size, missing, colour", "[cues][
   const Augmenter a(h, options({"label:1001,map=" + pattern, "kc:3x3"}));
   // Keypoints are sampled at the nearest pixel: (7.4, 4.6) -> column 7, row 5; (29.9, 19.9) -> the
   // last pixel.
-  const ImageRecord out = apply(a, make_record(h, 30, 20, {kp(7.4F, 4.6F), kp(29.9F, 19.9F), kp(0, 0)}, rng, {}, "x/b.jpg"));
+  const ImageRecord out =
+      apply(a, make_record(h, 30, 20, {kp(7.4F, 4.6F), kp(29.9F, 19.9F), kp(0, 0)}, rng, {}, "x/b.jpg"));
   CHECK(out.cue_values == std::vector<float>{300, 1000, 0});
   CHECK(out.descriptors.get(0, 16 + 300));
   CHECK(out.descriptors.get(1, 16 + 1000));
@@ -655,8 +665,9 @@ TEST_CASE("depth maps: 16-bit PNG times scale and 32-bit float TIFF", "[cues][so
   CHECK(bit_string(out.descriptors, 1, 32, 3) == "111");  // 0.99
   AugmentStats stats;
   // Depth 0 (no measurement) is below min: an error, or clamped to min.
-  CHECK_THROWS_WITH(png.apply(make_record(h, 8, 8, {kp(0, 0)}, rng, {}, "f.jpg"), "f: record 0", stats),
-                    Catch::Contains("keypoint 0 (x=0, y=0): depth: depth 0 is outside [1, 10) in " + dir.file("f.png")));
+  CHECK_THROWS_WITH(
+      png.apply(make_record(h, 8, 8, {kp(0, 0)}, rng, {}, "f.jpg"), "f: record 0", stats),
+      Catch::Contains("keypoint 0 (x=0, y=0): depth: depth 0 is outside [1, 10) in " + dir.file("f.png")));
 
   const Augmenter tif(h, options({"depth:4,map=" + dir.path().string() + "/{stem}.tiff,min=0,max=4,mode=weighted"}, 1,
                                  Mode::append, OutOfRange::clamp));
@@ -692,11 +703,14 @@ TEST_CASE("column tables: TSV and CSV keyed by image name", "[cues][sources]") {
   CHECK_THROWS_WITH(ColumnTable::load(dir.file("gps.tsv"), {"up"}),
                     Catch::Contains("gps.tsv: line 1: no column 'up' (the value columns are: east, north, heading)"));
   write_text(dir.file("dup.tsv"), "name\tv\na\t1\na\t2\n");
-  CHECK_THROWS_WITH(ColumnTable::load(dir.file("dup.tsv"), {"v"}), Catch::Contains("line 3: image 'a' has a row already (line 2)"));
+  CHECK_THROWS_WITH(ColumnTable::load(dir.file("dup.tsv"), {"v"}),
+                    Catch::Contains("line 3: image 'a' has a row already (line 2)"));
   write_text(dir.file("short.tsv"), "name\tv\tw\na\t1\n");
-  CHECK_THROWS_WITH(ColumnTable::load(dir.file("short.tsv"), {"v"}), Catch::Contains("line 2: 2 fields, the header has 3"));
+  CHECK_THROWS_WITH(ColumnTable::load(dir.file("short.tsv"), {"v"}),
+                    Catch::Contains("line 2: 2 fields, the header has 3"));
   write_text(dir.file("nan.tsv"), "name\tv\na\tn/a\n");
-  CHECK_THROWS_WITH(ColumnTable::load(dir.file("nan.tsv"), {"v"}), Catch::Contains("line 2: column 'v': 'n/a' is not a finite number"));
+  CHECK_THROWS_WITH(ColumnTable::load(dir.file("nan.tsv"), {"v"}),
+                    Catch::Contains("line 2: column 'v': 'n/a' is not a finite number"));
 
   std::mt19937_64 rng(7);
   const Header h = base_header(8);
@@ -718,7 +732,7 @@ TEST_CASE("column tables: TSV and CSV keyed by image name", "[cues][sources]") {
                     Catch::Contains("column 'north' = 4"));
   const Augmenter c(h, options({spec}, 1, Mode::append, OutOfRange::clamp));
   const ImageRecord o2 = apply(c, make_record(h, 10, 10, {kp(1, 1), kp(2, 2)}, rng, {}, "query/0000001.jpg"), &stats);
-  CHECK(stats.clamped == std::vector<std::uint64_t>{1});  // one image
+  CHECK(stats.clamped == std::vector<std::uint64_t>{1});   // one image
   CHECK(bit_string(o2.descriptors, 0, 8, 6) == "110111");  // east 3: at 3/4 exactly; north clamped to the top
   // key= matches rows by another part of the name.
   write_text(dir.file("by_name.tsv"), "file\tt\n0000005.jpg\t0.7\n");
@@ -741,8 +755,9 @@ TEST_CASE("the header records the layout and augmenting an augmented set adds to
   CHECK(h1.descriptor_bits == 256 + 16 * 16);
   CHECK(h1.cue_bits == 12);
   CHECK(h1.cues[0] == CueLayout{"kc", "kc:9x9,weight=16", 16, 16, "append", 256, {{"u", 9}, {"v", 9}}});
-  CHECK(h1.cues[1] == CueLayout{"label", "label:12,mode=weighted,weight=8", 12, 8, "weighted", 0,
-                                {{"classes", 12}, {"values", "label"}}});
+  CHECK(h1.cues[1] ==
+        CueLayout{
+            "label", "label:12,mode=weighted,weight=8", 12, 8, "weighted", 0, {{"classes", 12}, {"values", "label"}}});
   CHECK(h1.augmented_bits() == 512 + 8 * 12);  // the paper's threshold: 10% of it
   CHECK(h1.history == h.history);
   CHECK_NOTHROW(validate(h1, "h1"));
@@ -769,10 +784,12 @@ TEST_CASE("the header records the layout and augmenting an augmented set adds to
 
   // Asking for a cue that is there already is an error, naming it.
   CHECK_THROWS_AS(Augmenter(h1, options({"kc:5x5"})), LayoutError);
-  CHECK_THROWS_WITH(Augmenter(h1, options({"kc:5x5"})), Catch::Contains("cue 'kc' is already in the set (kc:9x9,weight=16"));
+  CHECK_THROWS_WITH(Augmenter(h1, options({"kc:5x5"})),
+                    Catch::Contains("cue 'kc' is already in the set (kc:9x9,weight=16"));
   CHECK_THROWS_AS(Augmenter(h, options({"kc:9x9", "kc:3x3"})), UsageError);
   // A map-based label cue would add a 'label' channel the input has already.
-  CHECK_THROWS_WITH(Augmenter(h, options({"label:12,map=x/{stem}.png"})), Catch::Contains("'label' cue value channel already"));
+  CHECK_THROWS_WITH(Augmenter(h, options({"label:12,map=x/{stem}.png"})),
+                    Catch::Contains("'label' cue value channel already"));
   // A second label cue from the same channel needs a name and values=.
   const Augmenter two(h1, options({"label:6,name=label6,values=label"}));
   CHECK(two.header().cues.back().params == nlohmann::json({{"classes", 6}, {"values", "label"}}));
@@ -805,7 +822,8 @@ TEST_CASE("augment_stream keeps the order with any thread count and reports the 
     const Augmenter a(reader->header(), options(specs, 4, Mode::append, oor));
     auto writer = io::open_writer(dir.file(out), io::Encoding::stream, a.header());
     std::uint64_t last = 0;
-    const AugmentStats stats = augment_stream(*reader, *writer, a, threads, [&](std::uint64_t done, auto) { last = done; });
+    const AugmentStats stats =
+        augment_stream(*reader, *writer, a, threads, [&](std::uint64_t done, auto) { last = done; });
     writer->finish();
     CHECK(last == 300);
     return stats;
@@ -916,10 +934,11 @@ TEST_CASE("corridor: the same keypoint location in revisited frames is closer wi
   random_kc /= static_cast<double>(random_n);
   const double nn_base = static_cast<double>(nn_base_hits) / static_cast<double>(nn_total);
   const double nn_kc = static_cast<double>(nn_kc_hits) / static_cast<double>(nn_total);
-  std::printf("corridor, %zu query/ref pairs, ORB-256 + kc:9x9 x%u: same location (<= 2 px, %llu pairs): %.1f bits "
-              "(base %.1f); random locations: %.1f bits (base %.1f); NN within 5 px: %.1f%% with kc, %.1f%% without\n",
-              pairs, weight, static_cast<unsigned long long>(same_n), same_kc, same_base, random_kc, random_base,
-              100 * nn_kc, 100 * nn_base);
+  std::printf(
+      "corridor, %zu query/ref pairs, ORB-256 + kc:9x9 x%u: same location (<= 2 px, %llu pairs): %.1f bits "
+      "(base %.1f); random locations: %.1f bits (base %.1f); NN within 5 px: %.1f%% with kc, %.1f%% without\n",
+      pairs, weight, static_cast<unsigned long long>(same_n), same_kc, same_base, random_kc, random_base, 100 * nn_kc,
+      100 * nn_base);
   CHECK(same_kc < random_kc);
   // kc adds (almost) nothing to same-location pairs and W x the interval distance to random ones.
   CHECK(same_kc - same_base < 0.5 * weight);

@@ -103,9 +103,9 @@ TEST_CASE("pr_schedule: the top 1.2^k / 10^4 of the pairs") {
   REQUIRE(s.size() > 3);
   CHECK(s[0].taken == 0);
   CHECK(s[0].precision == 1.0);
-  CHECK(s[1].taken == 2);   // 1.2^0 / 1e4 * 20000
-  CHECK(s[2].taken == 3);   // ceil(2.4)
-  CHECK(s[3].taken == 4);   // ceil(3.456); ceil(2.88) = 3 repeats and is not a new point
+  CHECK(s[1].taken == 2);  // 1.2^0 / 1e4 * 20000
+  CHECK(s[2].taken == 3);  // ceil(2.4)
+  CHECK(s[3].taken == 4);  // ceil(3.456); ceil(2.88) = 3 repeats and is not a new point
   CHECK(s.back().taken == 20000);
   CHECK(s.back().recall == Approx(1.0));
   // about 52 points: 1.2^k / 1e4 reaches 1 at k = 51
@@ -195,10 +195,16 @@ TEST_CASE("malformed input fails with the file and line number") {
   { std::ofstream(tmp) << "1 0 0 0 1 0 0 0 1 0 0 0\n1 0 0\n"; }
   CHECK_THROWS_WITH(read_kitti_poses(tmp, {}), Contains(tmp + ": line 2: expected 12 numbers"));
   fs::remove(tmp);
-  CHECK_THROWS_WITH(parse_ranking(kHead + "q\t0\ta\t1\t1\t0\nq\tx\tb\t1\t1\t0\n", "r.tsv"), Contains("r.tsv: line 3: rank 'x'"));
-  CHECK_THROWS_WITH(parse_ranking(kHead + "q\t0\ta\t1\t1\t0\nq\t0\tb\t1\t1\t0\n", "r.tsv"), Contains("r.tsv: line 3: rank 0 given twice"));
-  CHECK_THROWS_WITH(parse_ranking("q\t0\ta\t1\t1\t0\n", "r.tsv"), Contains("r.tsv: line 1: data before the column header"));
-  const auto extra = parse_ranking("#! {\"descriptor\": \"orb\"}\n# query\trank\treference\tscore\tmatches\tseconds\textra\nq\t1\tb\t1\t1\t0\tX\nq\t0\ta\t2\t1\t0\tY\n", "r.tsv");
+  CHECK_THROWS_WITH(parse_ranking(kHead + "q\t0\ta\t1\t1\t0\nq\tx\tb\t1\t1\t0\n", "r.tsv"),
+                    Contains("r.tsv: line 3: rank 'x'"));
+  CHECK_THROWS_WITH(parse_ranking(kHead + "q\t0\ta\t1\t1\t0\nq\t0\tb\t1\t1\t0\n", "r.tsv"),
+                    Contains("r.tsv: line 3: rank 0 given twice"));
+  CHECK_THROWS_WITH(parse_ranking("q\t0\ta\t1\t1\t0\n", "r.tsv"),
+                    Contains("r.tsv: line 1: data before the column header"));
+  const auto extra = parse_ranking(
+      "#! {\"descriptor\": \"orb\"}\n# "
+      "query\trank\treference\tscore\tmatches\tseconds\textra\nq\t1\tb\t1\t1\t0\tX\nq\t0\ta\t2\t1\t0\tY\n",
+      "r.tsv");
   CHECK(extra.meta["descriptor"] == "orb");
   CHECK(extra.queries[0].items[0].reference == "a");
 }
@@ -212,13 +218,17 @@ TEST_CASE("readers: Holidays, ZuBuD and Paris naming") {
   CHECK(h.positives("jpg/100000.jpg") == 2);
   CHECK(h.label("jpg/100000.jpg", "jpg/100002.jpg") != nullptr);
   CHECK(h.label("jpg/100000.jpg", "jpg/100000.jpg") == nullptr);
-  { std::ofstream(dir / "zubud.txt") << "Query\tObject\nqimg0001.JPG\tobject0001.view01.png\nqimg0002.JPG\tobject0117\n"; }
+  {
+    std::ofstream(dir / "zubud.txt")
+        << "Query\tObject\nqimg0001.JPG\tobject0001.view01.png\nqimg0002.JPG\tobject0117\n";
+  }
   const auto z = read_zubud((dir / "zubud.txt").string(), 5);
   REQUIRE(z.queries().size() == 2);
   CHECK(z.positives("qimg0002.JPG") == 5);
   CHECK(z.label("qimg0002.JPG", "object0117.view05.png") != nullptr);
   { std::ofstream(dir / "zubud.txt") << "qimg0001.JPG\tthing\n"; }
-  CHECK_THROWS_WITH(read_zubud((dir / "zubud.txt").string(), 5), Contains("zubud.txt: line 1: 'thing' is not a ZuBuD object"));
+  CHECK_THROWS_WITH(read_zubud((dir / "zubud.txt").string(), 5),
+                    Contains("zubud.txt: line 1: 'thing' is not a ZuBuD object"));
   const auto g = dir / "paris";
   fs::create_directories(g);
   { std::ofstream(g / "defense_1_query.txt") << "paris_defense_000605 1 2 3 4\n"; }
@@ -244,8 +254,9 @@ std::vector<const T*> items_of(const Figure& f) {
 }
 
 Figure two_curves() {
-  return line_chart({{"orb-bf", {{0, 1}, {0.4, 0.9}, {0.8, 0.5}, {1, 0.2}}}, {"brief-lsh", {{0, 1}, {0.3, 0.6}, {0.9, 0.3}}}},
-                    "Precision-recall: corridor, BF", "recall", "precision", true);
+  return line_chart(
+      {{"orb-bf", {{0, 1}, {0.4, 0.9}, {0.8, 0.5}, {1, 0.2}}}, {"brief-lsh", {{0, 1}, {0.3, 0.6}, {0.9, 0.3}}}},
+      "Precision-recall: corridor, BF", "recall", "precision", true);
 }
 
 }  // namespace
@@ -260,7 +271,8 @@ TEST_CASE("plot: one figure model for SVG and PNG") {
     texts.insert(t->text);
     if (t->text == "precision") vertical_precision = t->vertical;
   }
-  for (const char* want : {"Precision-recall: corridor, BF", "recall", "precision", "orb-bf", "brief-lsh", "0", "0.2", "1"})
+  for (const char* want :
+       {"Precision-recall: corridor, BF", "recall", "precision", "orb-bf", "brief-lsh", "0", "0.2", "1"})
     CHECK(texts.count(want) == 1);
   CHECK(vertical_precision);
   const auto lines = items_of<PolylinePrim>(f);
@@ -269,10 +281,13 @@ TEST_CASE("plot: one figure model for SVG and PNG") {
   CHECK(lines[1]->colour == series_colour(1));
   CHECK(items_of<CirclePrim>(f).empty());  // PR curves: no markers
   // The sweep form marks every point.
-  CHECK(items_of<CirclePrim>(line_chart({{"orb", {{0, 0.5}, {2, 0.6}, {4, 0.55}}}}, "map vs lambda", "lambda", "map", false)).size() == 3);
+  CHECK(items_of<CirclePrim>(
+            line_chart({{"orb", {{0, 0.5}, {2, 0.6}, {4, 0.55}}}}, "map vs lambda", "lambda", "map", false))
+            .size() == 3);
 
   const std::string svg = render_svg(f);
-  CHECK(svg == svg_plot({{"orb-bf", {{0, 1}, {0.4, 0.9}, {0.8, 0.5}, {1, 0.2}}}, {"brief-lsh", {{0, 1}, {0.3, 0.6}, {0.9, 0.3}}}},
+  CHECK(svg == svg_plot({{"orb-bf", {{0, 1}, {0.4, 0.9}, {0.8, 0.5}, {1, 0.2}}},
+                         {"brief-lsh", {{0, 1}, {0.3, 0.6}, {0.9, 0.3}}}},
                         "Precision-recall: corridor, BF", "recall", "precision", true));
   CHECK_THAT(svg, Contains("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"720\" height=\"540\""));
   CHECK_THAT(svg, Contains(">recall</text>"));
@@ -319,10 +334,10 @@ TEST_CASE("plot: the PNG decodes, has the figure's size and every series' colour
       }
     return n;
   };
-  CHECK(dark_in(160, 20, 1040, 80) > 200);   // title, centred over the plot (figure x 80..520)
-  CHECK(dark_in(0, 0, 1440, 10) == 0);       // nothing at the very top
-  CHECK(dark_in(10, 440, 60, 600) > 100);    // "precision", turned, about figure (20, 260)
-  CHECK(dark_in(10, 100, 60, 350) == 0);     // ... and centred on the plot's height
+  CHECK(dark_in(160, 20, 1040, 80) > 200);  // title, centred over the plot (figure x 80..520)
+  CHECK(dark_in(0, 0, 1440, 10) == 0);      // nothing at the very top
+  CHECK(dark_in(10, 440, 60, 600) > 100);   // "precision", turned, about figure (20, 260)
+  CHECK(dark_in(10, 100, 60, 350) == 0);    // ... and centred on the plot's height
   // Same bytes through render().
   const auto via = render(f, PlotFormat::kPng);
   CHECK(via == std::string(png.begin(), png.end()));
@@ -360,11 +375,13 @@ TEST_CASE("readers: VPR-Bench index lists become image names") {
 
   const std::string bad = (dir / "bad.txt").string();
   { std::ofstream(bad) << "0 0\n1 3\n"; }
-  CHECK_THROWS_WITH(read_index_pairs(bad, lists), Contains(bad + ": line 2: reference index 3 is outside " + lists.reference_list + " (3 names, 0..2)"));
+  CHECK_THROWS_WITH(read_index_pairs(bad, lists), Contains(bad + ": line 2: reference index 3 is outside " +
+                                                           lists.reference_list + " (3 names, 0..2)"));
   { std::ofstream(bad) << "0 0\n\n3 1\n"; }
   CHECK_THROWS_WITH(read_index_pairs(bad, lists), Contains(bad + ": line 3: query index 3 is outside"));
   { std::ofstream(bad) << "0 x1\n"; }
-  CHECK_THROWS_WITH(read_index_pairs(bad, lists), Contains(bad + ": line 1: reference index 'x1' is not a non-negative integer"));
+  CHECK_THROWS_WITH(read_index_pairs(bad, lists),
+                    Contains(bad + ": line 1: reference index 'x1' is not a non-negative integer"));
   { std::ofstream(bad) << "-1 0\n"; }
   CHECK_THROWS_WITH(read_index_pairs(bad, lists), Contains(bad + ": line 1: query index '-1'"));
   { std::ofstream(bad) << "0 0\n0 1\n"; }
@@ -382,10 +399,12 @@ TEST_CASE("readers: VPR-Bench index lists become image names") {
   fs::create_directories(dir / "ref");
   for (const char* n : {"0002.jpg", "0000.jpg", ".hidden", "0001.jpg"}) std::ofstream(dir / "ref" / n) << "x";
   fs::create_directories(dir / "ref" / "sub");
-  CHECK(read_index_names((dir / "ref").string()) ==
-        std::vector<std::string>{(dir / "ref/0000.jpg").string(), (dir / "ref/0001.jpg").string(), (dir / "ref/0002.jpg").string()});
+  CHECK(read_index_names((dir / "ref").string()) == std::vector<std::string>{(dir / "ref/0000.jpg").string(),
+                                                                             (dir / "ref/0001.jpg").string(),
+                                                                             (dir / "ref/0002.jpg").string()});
   { std::ofstream(dir / "tab.txt") << "a.jpg\nb\tc.jpg\n"; }
-  CHECK_THROWS_WITH(read_index_names((dir / "tab.txt").string()), Contains("tab.txt: line 2: image name 'b\\tc.jpg' contains a tab"));
+  CHECK_THROWS_WITH(read_index_names((dir / "tab.txt").string()),
+                    Contains("tab.txt: line 2: image name 'b\\tc.jpg' contains a tab"));
   CHECK_THROWS_AS(read_index_names((dir / "none.txt").string()), vpr::IoError);
   fs::remove_all(dir);
 }
@@ -427,17 +446,20 @@ TEST_CASE("readers: the real GardensPointWalking list with generated name lists"
   CHECK(gt.label("query/Image005.jpg", "ref/Image008.jpg") == nullptr);
   // With a list one short, the last index used fails, naming the file and its line.
   lists.references.pop_back();
-  CHECK_THROWS_WITH(read_index_pairs(file, lists), Contains(file + ": line 202: reference index " + std::to_string(max_ref) + " is outside r.txt"));
+  CHECK_THROWS_WITH(read_index_pairs(file, lists),
+                    Contains(file + ": line 202: reference index " + std::to_string(max_ref) + " is outside r.txt"));
 }
 
 // formats/ground-truth.md sec. 2 (tests/fuzz/regressions/ground_truth): names hold no CR or NUL.
 TEST_CASE("ground truth: names with CR or NUL are refused naming the line", "[eval][fuzz]") {
   vpr::test::TempDir dir;
   const std::string path = dir.file("gt.tsv");
-  for (const std::string& bad : {std::string("q\r\r\n"), std::string("q\tr\r\tgood\n"), std::string("ok\nq\tr\0x\n", 9)}) {
+  for (const std::string& bad :
+       {std::string("q\r\r\n"), std::string("q\tr\r\tgood\n"), std::string("ok\nq\tr\0x\n", 9)}) {
     vpr::test::write_file(path, bad);
-    CHECK_THROWS_WITH(read_ground_truth_tsv(path), (Catch::Contains("contains a line break") || Catch::Contains("contains a NUL byte")) &&
-                                                             Catch::Contains(": line " + std::string(bad[0] == 'o' ? "2" : "1") + ": "));
+    CHECK_THROWS_WITH(read_ground_truth_tsv(path),
+                      (Catch::Contains("contains a line break") || Catch::Contains("contains a NUL byte")) &&
+                          Catch::Contains(": line " + std::string(bad[0] == 'o' ? "2" : "1") + ": "));
   }
   vpr::test::write_file(path, "q\r\nq\tr\tgood\r\n");  // a CRLF line end is not part of the name
   CHECK(read_ground_truth_tsv(path).labels("q").size() == 1);
@@ -491,7 +513,8 @@ TEST_CASE("metrics document, PR series and sweep grouping", "[eval][document]") 
   CHECK(series[1].points == std::vector<std::pair<double, double>>{{0.0, 0.5}, {4.0, 1.0}});  // sorted by lambda
   CHECK_THROWS_AS(sweep_series({&e4}, {"r4.tsv"}, parse_sweep("weight")), vpr::UsageError);
   CHECK_THROWS_WITH(sweep_series({&e4}, {"r4.tsv"}, parse_sweep("weight")), Contains("r4.tsv") && Contains("'weight'"));
-  CHECK_THROWS_WITH(sweep_series({&e4}, {"r4.tsv"}, parse_sweep("lambda:queries")), Contains("'queries' is not a numeric metric"));
+  CHECK_THROWS_WITH(sweep_series({&e4}, {"r4.tsv"}, parse_sweep("lambda:queries")),
+                    Contains("'queries' is not a numeric metric"));
 }
 
 TEST_CASE("name lines: one name per line, each ended", "[eval]") {
@@ -509,7 +532,8 @@ TEST_CASE("ranking: a reference repeated within a query is refused naming both l
   // Names go through the one validator: NUL, CR, invalid UTF-8, too long.
   CHECK_THROWS_WITH(parse_ranking(kHead + std::string("q\t0\tr\0x\t1\t1\t0\n", 20), "d.tsv"),
                     Contains("d.tsv: line 2: reference name 'r\\0x' contains a NUL byte"));
-  CHECK_THROWS_WITH(parse_ranking(kHead + "q\r\t0\tr\t1\t1\t0\n", "d.tsv"), Contains("d.tsv: line 2: query name 'q\\r'"));
+  CHECK_THROWS_WITH(parse_ranking(kHead + "q\r\t0\tr\t1\t1\t0\n", "d.tsv"),
+                    Contains("d.tsv: line 2: query name 'q\\r'"));
   CHECK_THROWS_WITH(parse_ranking(kHead + "q\xFF\t0\tr\t1\t1\t0\n", "d.tsv"), Contains("'q\\xFF' is not valid UTF-8"));
   CHECK_THROWS_WITH(parse_ranking(kHead + "q\t0\t" + std::string(5000, 'r') + "\t1\t1\t0\n", "d.tsv"),
                     Contains("d.tsv: line 2: reference name") && Contains("is longer than 4096 bytes"));
@@ -546,7 +570,8 @@ TEST_CASE("ranking: the four-column form of other systems, and the optional colu
   // a data line shorter than the header's columns fails
   CHECK_THROWS_WITH(parse_ranking("# query\trank\treference\tscore\tnote\tseconds\nq\t0\ta\t0.9\n", "t.tsv"),
                     Contains("t.tsv: line 2: expected 6 tab-separated columns, got 4"));
-  CHECK_THROWS_WITH(parse_ranking("# query\trank\treference\nq\t0\ta\n", "t.tsv"), Contains("t.tsv: line 2: data before the column header"));
+  CHECK_THROWS_WITH(parse_ranking("# query\trank\treference\nq\t0\ta\n", "t.tsv"),
+                    Contains("t.tsv: line 2: data before the column header"));
 }
 
 // Every metric lies in [0, 1] for any ranking the reader accepts (seeded random rankings with random
@@ -571,7 +596,8 @@ TEST_CASE("metrics: every value lies in [0, 1] over random rankings", "[eval][pr
       const std::string qn = "q" + std::to_string(q);
       if (n == 0) text += qn + "\t0\t-\t\t\t0.1\n";
       for (std::size_t k = 0; k < n; ++k)
-        text += qn + "\t" + std::to_string(k) + "\tr" + std::to_string(refs[k]) + "\t" + std::to_string(rng() % 5) + "\t1\t0.1\n";
+        text += qn + "\t" + std::to_string(k) + "\tr" + std::to_string(refs[k]) + "\t" + std::to_string(rng() % 5) +
+                "\t1\t0.1\n";
     }
     const Ranking rk = parse_ranking(text, "random.tsv");
     const auto unit = [&](const nlohmann::json& v, const std::string& what) {
@@ -586,7 +612,8 @@ TEST_CASE("metrics: every value lies in [0, 1] over random rankings", "[eval][pr
       opt.ap_rule = rule;
       opt.at = {1, 2, 5};
       const Evaluation ev = evaluate(gt, rk, opt);
-      for (const char* key : {"map", "map_oxford", "map_step", "max_f1", "max_f1_schedule", "pr_auc", "recall_at_100_precision"})
+      for (const char* key :
+           {"map", "map_oxford", "map_step", "max_f1", "max_f1_schedule", "pr_auc", "recall_at_100_precision"})
         unit(ev.metrics[key], key);
       for (const char* group : {"recall_at", "precision_at", "per_query", "per_query_step"})
         for (const auto& [k, v] : ev.metrics[group].items()) unit(v, std::string(group) + "." + k);

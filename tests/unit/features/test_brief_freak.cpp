@@ -214,11 +214,11 @@ TEST_CASE("keypoints too close to the border are removed, the order of the rest 
     const float far_x = static_cast<float>(cols - 1 - 28);
     const float far_y = static_cast<float>(rows - 1 - 28);
     std::vector<cv::KeyPoint> keypoints = {
-        keypoint_at(100, 75, 0),        keypoint_at(27, 75, 1),           keypoint_at(28, 75, 2),
-        keypoint_at(far_x, 75, 3),      keypoint_at(far_x + 1, 75, 4),    keypoint_at(100, 27.4f, 5),
-        keypoint_at(100, 27.6f, 6),     keypoint_at(100, far_y, 7),       keypoint_at(100, far_y + 0.6f, 8),
-        keypoint_at(nan, 75, 9),        keypoint_at(-1e30f, 75, 10),      keypoint_at(28, 28, 11),
-        keypoint_at(far_x, far_y, 12),  keypoint_at(1e30f, 1e30f, 13),    keypoint_at(50, 60, 14)};
+        keypoint_at(100, 75, 0),       keypoint_at(27, 75, 1),        keypoint_at(28, 75, 2),
+        keypoint_at(far_x, 75, 3),     keypoint_at(far_x + 1, 75, 4), keypoint_at(100, 27.4f, 5),
+        keypoint_at(100, 27.6f, 6),    keypoint_at(100, far_y, 7),    keypoint_at(100, far_y + 0.6f, 8),
+        keypoint_at(nan, 75, 9),       keypoint_at(-1e30f, 75, 10),   keypoint_at(28, 28, 11),
+        keypoint_at(far_x, far_y, 12), keypoint_at(1e30f, 1e30f, 13), keypoint_at(50, 60, 14)};
     cv::Mat descriptors;
     Brief().compute(image, keypoints, descriptors);
     CHECK(ids_of(keypoints) == std::vector<int>{0, 2, 3, 6, 7, 11, 12, 14});
@@ -235,11 +235,17 @@ TEST_CASE("keypoints too close to the border are removed, the order of the rest 
 
   SECTION("FREAK: the pattern (radius 22 px at size 7, 44 px at size 14) must fit") {
     const float far_x = static_cast<float>(cols - 1) - 22.0f;
-    std::vector<cv::KeyPoint> keypoints = {
-        keypoint_at(100, 75, 0),           keypoint_at(21.99f, 75, 1),       keypoint_at(22.01f, 75, 2),
-        keypoint_at(far_x - 0.01f, 75, 3), keypoint_at(far_x + 0.01f, 75, 4), keypoint_at(100, 21.99f, 5),
-        keypoint_at(100, 22.01f, 6),       keypoint_at(nan, nan, 7),          keypoint_at(43.9f, 75, 8, 14.0f),
-        keypoint_at(44.1f, 75, 9, 14.0f),  keypoint_at(60, 60, 10)};
+    std::vector<cv::KeyPoint> keypoints = {keypoint_at(100, 75, 0),
+                                           keypoint_at(21.99f, 75, 1),
+                                           keypoint_at(22.01f, 75, 2),
+                                           keypoint_at(far_x - 0.01f, 75, 3),
+                                           keypoint_at(far_x + 0.01f, 75, 4),
+                                           keypoint_at(100, 21.99f, 5),
+                                           keypoint_at(100, 22.01f, 6),
+                                           keypoint_at(nan, nan, 7),
+                                           keypoint_at(43.9f, 75, 8, 14.0f),
+                                           keypoint_at(44.1f, 75, 9, 14.0f),
+                                           keypoint_at(60, 60, 10)};
     cv::Mat descriptors;
     Freak().compute(image, keypoints, descriptors);
     CHECK(ids_of(keypoints) == std::vector<int>{0, 2, 3, 6, 9, 10});
@@ -402,7 +408,8 @@ TEST_CASE("the FREAK pattern and the learned pair table", "[features][freak]") {
   REQUIRE(fields.size() == 43);
   double reach = 0.0;
   for (int ring = 0; ring < 7; ++ring) {
-    const double radius = std::hypot(fields[static_cast<std::size_t>(6 * ring)].x, fields[static_cast<std::size_t>(6 * ring)].y);
+    const double radius =
+        std::hypot(fields[static_cast<std::size_t>(6 * ring)].x, fields[static_cast<std::size_t>(6 * ring)].y);
     for (int m = 0; m < 6; ++m) {
       const auto& f = fields[static_cast<std::size_t>(6 * ring + m)];
       CHECK(std::hypot(f.x, f.y) == Approx(radius));
@@ -429,7 +436,7 @@ TEST_CASE("the FREAK pattern and the learned pair table", "[features][freak]") {
   for (const auto& p : orientation) {
     const auto& a = fields[p.a];
     const auto& b = fields[p.b];
-    CHECK(p.a / 6 == p.b / 6);  // same ring
+    CHECK(p.a / 6 == p.b / 6);                                                                 // same ring
     CHECK(std::hypot(a.x - b.x, a.y - b.y) >= std::sqrt(3.0) * std::hypot(a.x, a.y) - 1e-12);  // >= 120 degrees apart
     seen.insert({std::min(p.a, p.b), std::max(p.a, p.b)});
   }

@@ -11,7 +11,8 @@
 
 using namespace vpr;
 
-TEST_CASE("extract images: unreadable ones are found, the rest keep their input positions as ids", "[features][extract]") {
+TEST_CASE("extract images: unreadable ones are found, the rest keep their input positions as ids",
+          "[features][extract]") {
   test::TempDir dir;
   const std::string corridor = std::string(VPR_SOURCE_DIR) + "/tests/data/corridor/query/";
   test::write_file(dir.file("bad.jpg"), "not an image");
@@ -20,7 +21,8 @@ TEST_CASE("extract images: unreadable ones are found, the rest keep their input 
                                                      {"q/1.jpg", corridor + "0000001.jpg"},
                                                      {"q/missing.jpg", dir.file("missing.jpg")}};  // name, path
   std::uint64_t seen = 0;
-  const features::Readable readable = features::find_readable(entries, {}, 2, [&](std::uint64_t done, auto) { seen = done; });
+  const features::Readable readable =
+      features::find_readable(entries, {}, 2, [&](std::uint64_t done, auto) { seen = done; });
   CHECK(seen == 4);
   CHECK(readable.positions == std::vector<std::size_t>{0, 2});
   REQUIRE(readable.unreadable.size() == 2);
@@ -54,5 +56,6 @@ TEST_CASE("extract images: unreadable ones are found, the rest keep their input 
   CHECK(runs[1].images == runs[0].images);
   // Bad input fails with the file named.
   auto writer = io::open_writer(dir.file("x.vprs"), io::Encoding::stream, extractor.header());
-  CHECK_THROWS_WITH(features::extract_images(entries, {1}, {}, extractor, *writer, 1), Catch::Contains(dir.file("bad.jpg")));
+  CHECK_THROWS_WITH(features::extract_images(entries, {1}, {}, extractor, *writer, 1),
+                    Catch::Contains(dir.file("bad.jpg")));
 }

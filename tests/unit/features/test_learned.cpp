@@ -47,8 +47,8 @@ vf::PatchPairs held_apart_pairs(const vf::Extractor& extractor, const vf::WarpSa
   vf::set_opencv_threads(1);
   std::vector<cv::Mat> images;
   for (int i = 40; i < 56; ++i) images.push_back(vf::load_gray(ukbench_path(i)));
-  return vf::make_patch_pairs(images, views, sampling, {}, [&](const cv::Mat& gray) { return extractor.keypoints(gray); },
-                              {}, seed, 2);
+  return vf::make_patch_pairs(
+      images, views, sampling, {}, [&](const cv::Mat& gray) { return extractor.keypoints(gray); }, {}, seed, 2);
 }
 
 int hamming(const std::uint8_t* a, const std::uint8_t* b, int bytes) {
@@ -63,7 +63,8 @@ double fpr95(const vf::PatchPairs& pairs, const std::vector<cv::Mat>& codes) {
   for (const auto& p : pairs.pairs) {
     const auto& a = codes[p.view_a];
     const auto& b = codes[p.view_b];
-    const double d = hamming(a.ptr<std::uint8_t>(static_cast<int>(p.key_a)), b.ptr<std::uint8_t>(static_cast<int>(p.key_b)), a.cols);
+    const double d =
+        hamming(a.ptr<std::uint8_t>(static_cast<int>(p.key_a)), b.ptr<std::uint8_t>(static_cast<int>(p.key_b)), a.cols);
     (p.match ? m : n).push_back(d);
   }
   return vf::fpr_at_recall(m, n);
@@ -144,7 +145,8 @@ TEST_CASE("ldahash: FPR at 95% recall on held-apart patch pairs beats SIFT rando
     std::vector<cv::Mat> codes(vectors.size());
     for (std::size_t v = 0; v < vectors.size(); ++v) {
       codes[v] = cv::Mat::zeros(vectors[v].rows, 16, CV_8U);
-      for (int r = 0; r < vectors[v].rows; ++r) vf::ldahash_bits(model, vectors[v].ptr<float>(r), codes[v].ptr<std::uint8_t>(r));
+      for (int r = 0; r < vectors[v].rows; ++r)
+        vf::ldahash_bits(model, vectors[v].ptr<float>(r), codes[v].ptr<std::uint8_t>(r));
     }
     return codes;
   };
@@ -170,17 +172,18 @@ TEST_CASE("ldahash: FPR at 95% recall on held-apart patch pairs beats SIFT rando
 
   std::vector<double> m, n;
   for (const auto& p : pairs.pairs) {
-    const double d = cv::norm(vectors[p.view_a].row(static_cast<int>(p.key_a)), vectors[p.view_b].row(static_cast<int>(p.key_b)),
-                              cv::NORM_L2);
+    const double d = cv::norm(vectors[p.view_a].row(static_cast<int>(p.key_a)),
+                              vectors[p.view_b].row(static_cast<int>(p.key_b)), cv::NORM_L2);
     (p.match ? m : n).push_back(d);
   }
   const double fpr_sift = vf::fpr_at_recall(m, n);
   const double fpr_random = fpr95(pairs, codes_of(random));
   const double fpr_lda = fpr95(pairs, codes_of(vf::ldahash_model("lda")));
   const double fpr_dif = fpr95(pairs, codes_of(vf::ldahash_model("dif")));
-  std::printf("held-apart patch pairs (ukbench 40-55 x 2 warps): %zu matches, %zu non-matches; FPR95: SIFT (L2, float) %.4f, "
-              "SIFT random projection 128 bits (median thresholds) %.4f, ldahash-lda-128 %.4f, ldahash-dif-128 %.4f\n",
-              matches, pairs.pairs.size() - matches, fpr_sift, fpr_random, fpr_lda, fpr_dif);
+  std::printf(
+      "held-apart patch pairs (ukbench 40-55 x 2 warps): %zu matches, %zu non-matches; FPR95: SIFT (L2, float) %.4f, "
+      "SIFT random projection 128 bits (median thresholds) %.4f, ldahash-lda-128 %.4f, ldahash-dif-128 %.4f\n",
+      matches, pairs.pairs.size() - matches, fpr_sift, fpr_random, fpr_lda, fpr_dif);
   // Measured: SIFT 0.0239, random 0.0285, lda 0.0276, dif 0.0405 (docs/descriptors.md). The LDA
   // model (the default) must beat the paper's baseline; DIF does not here and is only reported.
   CHECK(fpr_lda < fpr_random);
@@ -196,7 +199,8 @@ TEST_CASE("binboost: gradient energy by orientation on known patches", "[feature
   auto ramp = [](int dx, int dy) {
     cv::Mat m(80, 80, CV_8U);
     for (int y = 0; y < 80; ++y)
-      for (int x = 0; x < 80; ++x) m.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(128 + dx * (x - 40) + dy * (y - 40));  // 8..245
+      for (int x = 0; x < 80; ++x)
+        m.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(128 + dx * (x - 40) + dy * (y - 40));  // 8..245
     return vf::smooth_exact(m);  // a ramp stays the same ramp
   };
   constexpr int P = vf::kBinBoostPatch;
@@ -286,8 +290,9 @@ TEST_CASE("binboost: the compiled-in model is the learner's, and the extractor n
   // from the right and bottom).
   constexpr auto left = static_cast<float>(vf::kBinBoostBorder);
   const auto right = static_cast<float>(gray.cols - vf::kBinBoostBorder);
-  std::vector<cv::KeyPoint> edge = {cv::KeyPoint(left - 0.6f, 40, 7), cv::KeyPoint(left, 40, 7), cv::KeyPoint(right, 40, 7),
-                                    cv::KeyPoint(right + 0.6f, 40, 7), cv::KeyPoint(40, NAN, 7)};
+  std::vector<cv::KeyPoint> edge = {cv::KeyPoint(left - 0.6f, 40, 7), cv::KeyPoint(left, 40, 7),
+                                    cv::KeyPoint(right, 40, 7), cv::KeyPoint(right + 0.6f, 40, 7),
+                                    cv::KeyPoint(40, NAN, 7)};
   cv::Mat desc;
   vf::BinBoost::create()->compute(gray, edge, desc);
   REQUIRE(edge.size() == 2);
@@ -322,10 +327,12 @@ TEST_CASE("binboost: FPR at 95% recall on held-apart patch pairs beats BRIEF wit
     vf::BinBoost::create()->compute(pairs.views[v].image, k, binboost[v]);
     REQUIRE(binboost[v].rows == static_cast<int>(k.size()));
   }
-  const double fpr_brief64 = fpr95(pairs, brief64), fpr_brief256 = fpr95(pairs, brief256), fpr_bb = fpr95(pairs, binboost);
-  std::printf("held-apart patch pairs (ukbench 40-55 x 2 warps, FAST keypoints): %zu matches, %zu non-matches; FPR95: "
-              "BRIEF-64 %.4f, BRIEF-256 %.4f, binboost-064 %.4f\n",
-              matches, pairs.pairs.size() - matches, fpr_brief64, fpr_brief256, fpr_bb);
+  const double fpr_brief64 = fpr95(pairs, brief64), fpr_brief256 = fpr95(pairs, brief256),
+               fpr_bb = fpr95(pairs, binboost);
+  std::printf(
+      "held-apart patch pairs (ukbench 40-55 x 2 warps, FAST keypoints): %zu matches, %zu non-matches; FPR95: "
+      "BRIEF-64 %.4f, BRIEF-256 %.4f, binboost-064 %.4f\n",
+      matches, pairs.pairs.size() - matches, fpr_brief64, fpr_brief256, fpr_bb);
   CHECK(fpr_bb < fpr_brief64);
 }
 

@@ -114,7 +114,8 @@ TEST_CASE("matching_eval: homographies, the homography file and exact nearest ne
 
 TEST_CASE("matching_eval: the identity matches everything, random bits match by chance", "[features][matching]") {
   const auto orb = make("orb");
-  const MatchingResult r = vpr::test::evaluate(orb, held_out().front(), vpr::test::standard_transformation(held_out().front().size(), "identity"));
+  const MatchingResult r = vpr::test::evaluate(
+      orb, held_out().front(), vpr::test::standard_transformation(held_out().front().size(), "identity"));
   CHECK(r.keypoints1 == 1000);
   CHECK(r.matches == 1000);
   CHECK(r.repeatable == 1000);
@@ -131,7 +132,8 @@ TEST_CASE("ORB and FREAK keep their precision under a 30 degree rotation, BRIEF 
   for (const char* name : {"orb", "freak"}) {
     const auto ex = make(name);
     const MatchingResult rot = pooled(ex, "rot30");
-    INFO(name << " rot30: precision " << rot.precision() << " over " << rot.matches << ", random " << rot.random_precision());
+    INFO(name << " rot30: precision " << rot.precision() << " over " << rot.matches << ", random "
+              << rot.random_precision());
     CHECK(rot.matches > 3600);  // ~4 x 960: the rotated frame cuts off the corners
     CHECK(rot.precision() >= 0.5);
     CHECK(rot.precision() >= 25 * chance(rot, held_out().size()));

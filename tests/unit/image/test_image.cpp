@@ -64,7 +64,8 @@ struct TempDir {
   ~TempDir() { std::filesystem::remove_all(path); }
   std::string write(const std::string& name, const Bytes& b) const {
     const std::string p = (path / name).string();
-    std::ofstream(p, std::ios::binary).write(reinterpret_cast<const char*>(b.data()), static_cast<std::streamsize>(b.size()));
+    std::ofstream(p, std::ios::binary)
+        .write(reinterpret_cast<const char*>(b.data()), static_cast<std::streamsize>(b.size()));
     return p;
   }
 };
@@ -135,15 +136,15 @@ TEST_CASE("image: header sizes of every format with a parser", "[image]") {
   REQUIRE(b);
   CHECK((b->format == vi::Format::bmp && b->width == 800 && b->height == 600));
 
-  const Bytes tiff_le = {'I', 'I', 42, 0, 8, 0, 0, 0, 2, 0,            // header, IFD with 2 entries
-                         0, 1, 3, 0, 1, 0, 0, 0, 0x40, 0x01, 0, 0,      // ImageWidth SHORT 320
-                         1, 1, 4, 0, 1, 0, 0, 0, 0xF0, 0, 0, 0, 0, 0, 0, 0};  // ImageLength LONG 240
+  const Bytes tiff_le = {'I', 'I', 42, 0, 8, 0, 0, 0, 2,    0,                        // header, IFD with 2 entries
+                         0,   1,   3,  0, 1, 0, 0, 0, 0x40, 0x01, 0, 0,               // ImageWidth SHORT 320
+                         1,   1,   4,  0, 1, 0, 0, 0, 0xF0, 0,    0, 0, 0, 0, 0, 0};  // ImageLength LONG 240
   const auto t = vi::read_header(tiff_le, "e.tif");
   REQUIRE(t);
   CHECK((t->format == vi::Format::tiff && t->width == 320 && t->height == 240));
-  const Bytes tiff_be = {'M', 'M', 0, 42, 0, 0, 0, 8, 0, 2,
-                         1, 0, 0, 4, 0, 0, 0, 1, 0, 0, 0x4E, 0x20,   // ImageWidth LONG 20000
-                         1, 1, 0, 3, 0, 0, 0, 1, 0x4E, 0x20, 0, 0, 0, 0, 0, 0};  // ImageLength SHORT 20000
+  const Bytes tiff_be = {'M', 'M', 0, 42, 0,    0,    0, 8, 0,    2,    1, 0, 0, 4, 0, 0,
+                         0,   1,   0, 0,  0x4E, 0x20,                                       // ImageWidth LONG 20000
+                         1,   1,   0, 3,  0,    0,    0, 1, 0x4E, 0x20, 0, 0, 0, 0, 0, 0};  // ImageLength SHORT 20000
   const auto tb = vi::read_header(tiff_be, "f.tif");
   REQUIRE(tb);
   CHECK((tb->width == 20000 && tb->height == 20000));
@@ -274,7 +275,8 @@ TEST_CASE("image: every image of tests/data decodes as cv::imread decodes it", "
     if (ext != ".jpg" && ext != ".png") continue;
     const std::string path = e.path().string();
     INFO(path);
-    for (const auto& [mode, flag] : {std::pair{vi::Mode::gray, cv::IMREAD_GRAYSCALE}, std::pair{vi::Mode::color, cv::IMREAD_COLOR}}) {
+    for (const auto& [mode, flag] :
+         {std::pair{vi::Mode::gray, cv::IMREAD_GRAYSCALE}, std::pair{vi::Mode::color, cv::IMREAD_COLOR}}) {
       const cv::Mat ours = vi::load_mat(path, mode), theirs = cv::imread(path, flag);
       REQUIRE(ours.type() == theirs.type());
       REQUIRE(ours.size() == theirs.size());

@@ -116,7 +116,8 @@ TEST_CASE("the line reader bounds every line and detects a cut last line", "[byt
     auto src2 = source("a\nbcd");
     io::LineReader lines2(src2, io::kMaxLineBytes, true);
     lines2.next(line);
-    CHECK_THROWS_WITH(lines2.next(line), Catch::Contains("mem.txt: truncated: the last line (line 2, 3 bytes) has no line end"));
+    CHECK_THROWS_WITH(lines2.next(line),
+                      Catch::Contains("mem.txt: truncated: the last line (line 2, 3 bytes) has no line end"));
     auto empty = source("");
     io::LineReader none(empty, io::kMaxLineBytes, true);
     CHECK_FALSE(none.next(line));
@@ -174,7 +175,7 @@ TEST_CASE("an output set commits all of its files or none", "[byte_io][output_se
     CHECK_FALSE(fs::exists(b));
     CHECK_THROWS_AS(set.write(dir.file("missing/c.txt"), "c"), IoError);  // the run fails here
   }
-  CHECK(test::read_file(a) == "old");   // an earlier run's file is unchanged
+  CHECK(test::read_file(a) == "old");        // an earlier run's file is unchanged
   CHECK_FALSE(fs::exists(dir.file("sub")));  // the folders it made are gone
   std::size_t entries = 0;
   for (const auto& e : fs::directory_iterator(dir.path())) entries += e.path().filename() == "a.txt" ? 0U : 1U;

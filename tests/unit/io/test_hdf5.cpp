@@ -63,10 +63,10 @@ class ScratchDir {
 
 struct Shape {
   std::uint32_t base_bits = 256;
-  std::uint32_t kc_bits = 0;        // an append-mode cue of this many bits ...
-  std::uint32_t kc_weight = 0;      // ... repeated this many times
-  std::uint32_t weighted_bits = 0;  // a weighted-mode cue stored once in the cue bits
-  bool cue_values = false;          // two cue value channels
+  std::uint32_t kc_bits = 0;                    // an append-mode cue of this many bits ...
+  std::uint32_t kc_weight = 0;                  // ... repeated this many times
+  std::uint32_t weighted_bits = 0;              // a weighted-mode cue stored once in the cue bits
+  bool cue_values = false;                      // two cue value channels
   std::vector<std::size_t> keypoints{5, 0, 9};  // per image
   std::uint64_t seed = 1;
 };
@@ -334,7 +334,8 @@ void set_extent(const std::string& path, const char* name, const std::vector<hsi
 }
 
 // Writes one element at `index` (one coordinate per dimension) of dataset `name`.
-void poke(const std::string& path, const char* name, const std::vector<hsize_t>& index, hid_t mem_type, const void* value) {
+void poke(const std::string& path, const char* name, const std::vector<hsize_t>& index, hid_t mem_type,
+          const void* value) {
   H5File f(path);
   const hid_t ds = H5Dopen2(f.id(), name, H5P_DEFAULT);
   REQUIRE(ds >= 0);
@@ -389,7 +390,8 @@ void write_foreign(const std::string& path, const DescriptorSet& set, int varian
     names.push_back(r.name);
     offsets.push_back(offsets.back() + r.size());
     for (const auto& k : r.keypoints)
-      for (double v : {double{k.y}, double{k.x}, double{k.size}, double{k.angle}, double{k.response}, static_cast<double>(k.octave), -1.0})
+      for (double v : {double{k.y}, double{k.x}, double{k.size}, double{k.angle}, double{k.response},
+                       static_cast<double>(k.octave), -1.0})
         kp.push_back(v);
     const auto d = r.descriptors.to_bytes();
     desc.insert(desc.end(), d.begin(), d.end());
@@ -485,7 +487,8 @@ void write_foreign(const std::string& path, const DescriptorSet& set, int varian
   for (std::size_t k = 0; k < 7; ++k)
     H5Tinsert(ft, member_names[k], 8 * k, k == 5 ? (big ? H5T_STD_I64BE : H5T_STD_I64LE) : f64);
   const hid_t mt = H5Tcreate(H5T_COMPOUND, 7 * 8);
-  for (std::size_t k = 0; k < 7; ++k) H5Tinsert(mt, member_names[k], 8 * k, k == 5 ? H5T_NATIVE_INT64 : H5T_NATIVE_DOUBLE);
+  for (std::size_t k = 0; k < 7; ++k)
+    H5Tinsert(mt, member_names[k], 8 * k, k == 5 ? H5T_NATIVE_INT64 : H5T_NATIVE_DOUBLE);
   std::vector<unsigned char> kp_mem(kp.size() * 8);
   for (std::size_t i = 0; i < kp.size(); ++i) {
     if (i % 7 == 5) {
@@ -627,7 +630,8 @@ TEST_CASE("hdf5: round trip of cue layouts, cue values, cue bits and history", "
       unsigned cd[4];
       char fname[32];
       unsigned config = 0;
-      if (H5Pget_filter2(dcpl, static_cast<unsigned>(k), &flags, &nelmts, cd, sizeof fname, fname, &config) == H5Z_FILTER_DEFLATE)
+      if (H5Pget_filter2(dcpl, static_cast<unsigned>(k), &flags, &nelmts, cd, sizeof fname, fname, &config) ==
+          H5Z_FILTER_DEFLATE)
         deflate = true;
     }
     CHECK(deflate);
@@ -752,7 +756,8 @@ TEST_CASE("hdf5: the same set gives byte-identical files, on disk and on stdout"
   CHECK(file_bytes(first) == file_bytes(piped));
   // Object headers carry no timestamps (which would differ between runs a second apart).
   H5File f(first, H5File::read_only);
-  for (const char* name : {"/", "images", "images/id", "images/name", "keypoints", "descriptors", "cues", "cues/bits"}) {
+  for (const char* name :
+       {"/", "images", "images/id", "images/name", "keypoints", "descriptors", "cues", "cues/bits"}) {
     INFO(name);
     H5O_info_t info;
     REQUIRE(H5Oget_info_by_name2(f.id(), name, &info, H5O_INFO_TIME, H5P_DEFAULT) >= 0);
@@ -899,7 +904,8 @@ TEST_CASE("hdf5: truncated input fails cleanly, never crashes", "[hdf5]") {
 
   std::vector<std::size_t> lengths{0, 1, 7, 8, 9, 16, 30, 47, 48, 60, 100, 200, 511, 512, 1000};
   for (std::size_t n = 1024; n < bytes.size(); n += 97) lengths.push_back(n);
-  for (std::size_t n = bytes.size() - std::min<std::size_t>(bytes.size(), 40); n < bytes.size(); ++n) lengths.push_back(n);
+  for (std::size_t n = bytes.size() - std::min<std::size_t>(bytes.size(), 40); n < bytes.size(); ++n)
+    lengths.push_back(n);
   std::size_t truncated = 0;
   for (std::size_t n : lengths) {
     INFO("prefix of " << n << " of " << bytes.size() << " bytes");
@@ -931,8 +937,9 @@ TEST_CASE("hdf5: input that is not HDF5 or not a descriptor set", "[hdf5]") {
   ScratchDir dir;
   SECTION("no HDF5 signature") {
     const std::string text = "this is not an HDF5 file at all, just some text to fill the bytes";
-    CHECK_THROWS_WITH(vpr::io::detail::make_hdf5_reader_image(std::vector<std::uint8_t>(text.begin(), text.end()), "stdin"),
-                      Contains("stdin") && Contains("not an HDF5 file"));
+    CHECK_THROWS_WITH(
+        vpr::io::detail::make_hdf5_reader_image(std::vector<std::uint8_t>(text.begin(), text.end()), "stdin"),
+        Contains("stdin") && Contains("not an HDF5 file"));
     const std::string path = dir.file("text.h5");
     write_bytes(path, std::vector<std::uint8_t>(text.begin(), text.end()), text.size());
     CHECK_THROWS_AS(vpr::io::detail::make_hdf5_reader_file(path, path), vpr::FormatError);
@@ -972,8 +979,8 @@ TEST_CASE("hdf5: rejects bad root attributes", "[hdf5]") {
   REQUIRE(vpr::io::read_set(path) == set);
 
   SECTION("missing attributes") {
-    const char* name = GENERATE("vpr_format", "version_major", "version_minor", "header", "descriptor_type",
-                                "descriptor_bits");
+    const char* name =
+        GENERATE("vpr_format", "version_major", "version_minor", "header", "descriptor_type", "descriptor_bits");
     delete_attribute(path, name);
     expect_rejected(path, {std::string("attribute '") + name + "'", "missing"});
   }
@@ -1173,7 +1180,9 @@ TEST_CASE("hdf5: rejects bad offsets", "[hdf5]") {
   const std::string path = dir.file("bad.h5");
   vpr::io::write_set(path, Encoding::hdf5, set);
   REQUIRE(peek<std::uint64_t>(path, "images/keypoint_offset", {3}, H5T_NATIVE_UINT64) == 8);
-  auto set_offset = [&](hsize_t i, std::uint64_t v) { poke(path, "images/keypoint_offset", {i}, H5T_NATIVE_UINT64, &v); };
+  auto set_offset = [&](hsize_t i, std::uint64_t v) {
+    poke(path, "images/keypoint_offset", {i}, H5T_NATIVE_UINT64, &v);
+  };
   SECTION("not starting at 0") {
     set_offset(0, 1);
     expect_rejected(path, {"/images/keypoint_offset[0]", "expected 0"});
@@ -1304,7 +1313,7 @@ TEST_CASE("hdf5: a file much larger than a chunk is read chunk by chunk in bound
   }
   const auto file_size = fs::file_size(path);
   constexpr std::uint64_t kBound = 16U << 20;  // measured: 11.6 MB (chunk caches, one record)
-  REQUIRE(file_size > 3 * kBound);  // 450 x 2000 x (64 + 24) bytes, the keypoints compressed: 60 MB
+  REQUIRE(file_size > 3 * kBound);             // 450 x 2000 x (64 + 24) bytes, the keypoints compressed: 60 MB
   std::size_t records = 0;
   const auto probe = vpr::test::probe_memory([&] {
     auto reader = vpr::io::open_reader(path);
@@ -1374,7 +1383,8 @@ TEST_CASE("hdf5: small files declaring huge datasets or chunks fail cleanly in b
 // unchecked; one changed byte of a name's size crashes it. The reader's checking process turns
 // that into a FormatError, from a file and from a pipe alike.
 TEST_CASE("hdf5: a file that crashes the HDF5 library is a FormatError, not a crash", "[hdf5][fuzz]") {
-  const std::string path = std::string(VPR_SOURCE_DIR) + "/tests/fuzz/regressions/hdf5/global-heap-object-size-name0.h5";
+  const std::string path =
+      std::string(VPR_SOURCE_DIR) + "/tests/fuzz/regressions/hdf5/global-heap-object-size-name0.h5";
   REQUIRE(fs::exists(path));
   const auto image = file_bytes(path);
   for (const bool from_image : {false, true}) {

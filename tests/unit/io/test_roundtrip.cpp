@@ -61,7 +61,8 @@ TEST_CASE("a reader refuses what is not a descriptor set", "[roundtrip]") {
   test::write_file(dir.file("empty"), "");
   CHECK_THROWS_WITH(io::read_set(dir.file("empty")), Catch::Contains("truncated") && Catch::Contains("empty"));
   test::write_file(dir.file("gif"), "GIF89a\x01\x02");
-  CHECK_THROWS_WITH(io::read_set(dir.file("gif")), Catch::Contains("not a descriptor set") && Catch::Contains("47 49 46"));
+  CHECK_THROWS_WITH(io::read_set(dir.file("gif")),
+                    Catch::Contains("not a descriptor set") && Catch::Contains("47 49 46"));
   CHECK_THROWS_AS(io::read_set(dir.file("missing")), IoError);
 }
 

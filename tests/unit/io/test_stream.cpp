@@ -151,7 +151,8 @@ TEST_CASE("records with unknown tags of a newer minor version are skipped", "[st
   b.insert(first_record, extra);
   b[10] = 2;
   const std::size_t end_at = b.size() - 24;  // the end record: tag, length, count, CRC
-  const auto crc = static_cast<std::uint32_t>(::crc32(0, reinterpret_cast<const Bytef*>(b.data()), static_cast<uInt>(end_at)));
+  const auto crc =
+      static_cast<std::uint32_t>(::crc32(0, reinterpret_cast<const Bytef*>(b.data()), static_cast<uInt>(end_at)));
   std::memcpy(b.data() + b.size() - 4, &crc, 4);
   const std::string future = dir.file("future.vprs");
   test::write_file(future, b);

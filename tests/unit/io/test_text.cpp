@@ -100,7 +100,8 @@ TEST_CASE("hand-edited text is checked line by line", "[text]") {
       auto ls = lines;
       ls[0] = pre;
       test::write_file(bad, join(ls));
-      CHECK_THROWS_WITH(io::read_set(bad), Catch::Contains("line 1") && Catch::Contains("not a descriptor-set text preamble"));
+      CHECK_THROWS_WITH(io::read_set(bad),
+                        Catch::Contains("line 1") && Catch::Contains("not a descriptor-set text preamble"));
     }
   }
   SECTION("invalid JSON") {

@@ -8,8 +8,8 @@
 #include <cstring>
 #include <iostream>
 #include <map>
-#include <random>
 #include <memory>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -35,13 +35,19 @@ inline Header plain_header(std::uint32_t bits = 256) {
 // A header with one weighted-mode cue "kc" of `bits` bits and weight `weight` (formats/cues.md).
 inline Header weighted_header(std::uint32_t bits, std::uint32_t weight) {
   Header h = plain_header();
-  h.cues.push_back({"kc", "kc:9x9,weight=" + std::to_string(weight) + ",mode=weighted", bits, weight, "weighted", 0,
+  h.cues.push_back({"kc",
+                    "kc:9x9,weight=" + std::to_string(weight) + ",mode=weighted",
+                    bits,
+                    weight,
+                    "weighted",
+                    0,
                     {{"u", 9}, {"v", 9}}});
   h.cue_bits = bits;
   return h;
 }
 
-inline ImageRecord record(const Header& h, std::uint64_t id, const BitMatrix& descriptors, const BitMatrix* cues = nullptr) {
+inline ImageRecord record(const Header& h, std::uint64_t id, const BitMatrix& descriptors,
+                          const BitMatrix* cues = nullptr) {
   ImageRecord r = ImageRecord::empty_for(h);
   r.id = id;
   r.name = "images/img" + std::to_string(id) + ".png";
@@ -110,7 +116,8 @@ inline std::unique_ptr<search::Index> build(const std::string& spec, const Descr
   return index;
 }
 
-inline std::vector<Hit> run(const search::Index& index, const ImageRecord& q, std::uint32_t threshold, std::size_t limit = SIZE_MAX) {
+inline std::vector<Hit> run(const search::Index& index, const ImageRecord& q, std::uint32_t threshold,
+                            std::size_t limit = SIZE_MAX) {
   search::QueryOptions o;
   o.threshold = threshold;
   o.limit = limit;
@@ -161,7 +168,8 @@ inline Planted planted(const DescriptorSet& db, std::size_t n, std::uint32_t max
 
 // Every reported vote is real (per query descriptor, per image), the per-descriptor answers add up to
 // the whole query's, and exact copies are always found.
-inline void check_votes_are_real(const search::Index& index, const DescriptorSet& db, const Planted& p, std::uint32_t threshold) {
+inline void check_votes_are_real(const search::Index& index, const DescriptorSet& db, const Planted& p,
+                                 std::uint32_t threshold) {
   const Header& h = db.header;
   const std::size_t nq = p.query.size();
   std::map<std::uint32_t, std::uint32_t> counts;
@@ -172,7 +180,8 @@ inline void check_votes_are_real(const search::Index& index, const DescriptorSet
       REQUIRE(hit.matches == 1);
       const ImageRecord& r = db.images[hit.image];
       bool real = false;
-      for (std::size_t j = 0; j < r.size() && !real; ++j) real = test::naive_search_distance(h, p.query, i, r, j) <= threshold;
+      for (std::size_t j = 0; j < r.size() && !real; ++j)
+        real = test::naive_search_distance(h, p.query, i, r, j) <= threshold;
       REQUIRE(real);
       ++counts[hit.image];
     }
@@ -226,7 +235,8 @@ inline std::size_t check_damage(const std::string& file, const std::string& scra
       ++caught;
     }
   }
-  std::cout << label << " payload bit flips with a valid checksum: " << caught << " rejected, " << loaded << " loaded\n";
+  std::cout << label << " payload bit flips with a valid checksum: " << caught << " rejected, " << loaded
+            << " loaded\n";
   return caught;
 }
 

@@ -21,7 +21,8 @@ namespace {
 
 // The expected hits: per image, count of query descriptors i whose nearest j (lowest on ties) has i as
 // its nearest (lowest on ties) and distance <= t (mutual), or just distance <= t (nearest).
-std::vector<Hit> expected(const DescriptorSet& db, const ImageRecord& q, std::uint32_t t, bool mutual, std::size_t limit) {
+std::vector<Hit> expected(const DescriptorSet& db, const ImageRecord& q, std::uint32_t t, bool mutual,
+                          std::size_t limit) {
   std::vector<Hit> hits;
   const std::size_t nq = q.size();
   for (std::size_t p = 0; p < std::min(limit, db.images.size()); ++p) {
@@ -38,7 +39,8 @@ std::vector<Hit> expected(const DescriptorSet& db, const ImageRecord& q, std::ui
     std::uint32_t count = 0;
     for (std::size_t i = 0; i < nq; ++i)
       if (qb[i] <= t && (!mutual || ra[qa[i]] == i)) ++count;
-    if (count > 0) hits.push_back({static_cast<std::uint32_t>(p), static_cast<double>(count) / static_cast<double>(nq), count});
+    if (count > 0)
+      hits.push_back({static_cast<std::uint32_t>(p), static_cast<double>(count) / static_cast<double>(nq), count});
   }
   return hits;
 }
@@ -120,8 +122,10 @@ TEST_CASE("bf: ties resolve as OpenCV's BFMatcher with crossCheck", "[bf]") {
     index->add(db.images[0]);
     const ImageRecord q = planted_query(db, 30, 1, rng);
     cv::Mat qm(static_cast<int>(q.size()), 1, CV_8U), tm(static_cast<int>(db.images[0].size()), 1, CV_8U);
-    for (int i = 0; i < qm.rows; ++i) qm.at<std::uint8_t>(i) = static_cast<std::uint8_t>(q.descriptors.row(static_cast<std::size_t>(i))[0]);
-    for (int j = 0; j < tm.rows; ++j) tm.at<std::uint8_t>(j) = static_cast<std::uint8_t>(db.images[0].descriptors.row(static_cast<std::size_t>(j))[0]);
+    for (int i = 0; i < qm.rows; ++i)
+      qm.at<std::uint8_t>(i) = static_cast<std::uint8_t>(q.descriptors.row(static_cast<std::size_t>(i))[0]);
+    for (int j = 0; j < tm.rows; ++j)
+      tm.at<std::uint8_t>(j) = static_cast<std::uint8_t>(db.images[0].descriptors.row(static_cast<std::size_t>(j))[0]);
     cv::BFMatcher matcher(cv::NORM_HAMMING, true);
     std::vector<cv::DMatch> matches;
     matcher.match(qm, tm, matches);

@@ -21,8 +21,8 @@
 #include <vpr/search/registry.hpp>
 
 #include "../memory_probe.hpp"
-#include "search_support.hpp"
 #include "real_data.hpp"
+#include "search_support.hpp"
 #include "testdata.hpp"
 
 using namespace vpr;
@@ -367,7 +367,8 @@ TEST_CASE("bow: incremental rule: trained at the first train(), rebuilt when the
     index->train();
     trained.push_back(index->stats().at("trained_on_descriptors").get<std::uint64_t>());
   }
-  CHECK(trained == std::vector<std::uint64_t>{60, 120, 120, 240, 240, 240, 240, 480, 480, 480, 480, 480, 480, 480, 480, 960});
+  CHECK(trained ==
+        std::vector<std::uint64_t>{60, 120, 120, 240, 240, 240, 240, 480, 480, 480, 480, 480, 480, 480, 480, 960});
   CHECK(index->stats().at("vocabulary_source") == "database");
   CHECK_THROWS_AS(search::create_index("bow:scoring=cosine", h), UsageError);
   CHECK_THROWS_AS(index->query(record(h, 99, c.centres), search::QueryOptions{0, "matches"}), UsageError);
@@ -403,7 +404,8 @@ TEST_CASE("bow: ranking quality on ukbench_first56", "[bow][real]") {
         const bool good = hh.image / 4 == q / 4;
         if (good) ++found;
         if (rank < 4 && good) ++top4;
-        const double r2 = static_cast<double>(found) / 3.0, p2 = static_cast<double>(found) / static_cast<double>(rank + 1);
+        const double r2 = static_cast<double>(found) / 3.0,
+                     p2 = static_cast<double>(found) / static_cast<double>(rank + 1);
         ap += (r2 - recall) * (precision + p2) / 2;
         recall = r2;
         precision = p2;

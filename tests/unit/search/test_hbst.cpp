@@ -18,8 +18,8 @@
 #include <vpr/search/index_file.hpp>
 #include <vpr/search/registry.hpp>
 
-#include "search_support.hpp"
 #include "real_data.hpp"
+#include "search_support.hpp"
 #include "testdata.hpp"
 
 using namespace vpr;
@@ -28,14 +28,6 @@ using vpr::search::Hit;
 using namespace vpr::searchtest;
 
 namespace {
-
-
-
-
-
-
-
-
 
 // ---- the payload (formats/index.md sec. 4.2), parsed independently of the implementation ----
 
@@ -54,9 +46,6 @@ struct Tree {
   std::uint32_t row_words = 0;
   std::vector<PNode> nodes;  // nodes[0] is the root
 };
-
-
-
 
 template <class T>
 T take(const std::string& s, std::size_t& at) {
@@ -113,7 +102,9 @@ std::string saved(const search::Index& index, const test::TempDir& dir, const st
   return test::read_file(path);
 }
 
-Tree tree_of(const search::Index& index, const test::TempDir& dir) { return parse_payload(split_file(saved(index, dir)).payload); }
+Tree tree_of(const search::Index& index, const test::TempDir& dir) {
+  return parse_payload(split_file(saved(index, dir)).payload);
+}
 
 // The split rule at every node, for a tree built by one train() over all its descriptors (each split
 // was then decided on exactly the descriptors now below it): a split node's bit is unused on its path
@@ -128,7 +119,8 @@ std::size_t check_tree(const Tree& t, std::size_t leaf, double delta, bool split
   // (node, used bits on the path, path constraints)
   std::vector<std::tuple<std::size_t, std::vector<bool>, std::vector<std::pair<std::uint32_t, bool>>>> stack;
   stack.emplace_back(0, std::vector<bool>(bits, false), std::vector<std::pair<std::uint32_t, bool>>{});
-  const std::function<void(std::size_t, std::vector<const Entry*>&)> collect = [&](std::size_t n, std::vector<const Entry*>& out) {
+  const std::function<void(std::size_t, std::vector<const Entry*>&)> collect = [&](std::size_t n,
+                                                                                   std::vector<const Entry*>& out) {
     const PNode& node = t.nodes[n];
     if (node.leaf) {
       for (const Entry& e : node.entries) out.push_back(&e);
@@ -185,10 +177,6 @@ std::size_t check_tree(const Tree& t, std::size_t leaf, double delta, bool split
   }
   return max_depth;
 }
-
-
-
-
 
 // Writes a payload of an explicit tree (rows of 2 words).
 struct W {
@@ -431,9 +419,11 @@ TEST_CASE("hbst: the split rule holds at every node of batch-built trees; no bit
     std::size_t copies = 1;
     while (db.images[copies].size() < 5) ++copies;
     for (std::size_t k = 0; k < db.images[copies].size(); ++k) {
-      std::copy_n(db.images[0].descriptors.row(0), db.images[0].descriptors.stride_words(), db.images[copies].descriptors.row(k));
+      std::copy_n(db.images[0].descriptors.row(0), db.images[0].descriptors.stride_words(),
+                  db.images[copies].descriptors.row(k));
       if (db.header.cue_bits > 0)
-        std::copy_n(db.images[0].cue_bits.row(0), db.images[0].cue_bits.stride_words(), db.images[copies].cue_bits.row(k));
+        std::copy_n(db.images[0].cue_bits.row(0), db.images[0].cue_bits.stride_words(),
+                    db.images[copies].cue_bits.row(k));
     }
     for (const auto& [leaf, delta] : std::vector<std::pair<std::size_t, double>>{{3, 0.1}, {10, 0.05}, {5, 0.5}}) {
       const std::string spec = "hbst:leaf=" + std::to_string(leaf) + ",delta=" + std::to_string(delta);
@@ -565,7 +555,8 @@ TEST_CASE("hbst: save and load round trip", "[hbst]") {
   while (db.images[copies].size() < 6) ++copies;
   REQUIRE(copies + 1 < db.images.size());
   for (std::size_t k = 0; k < db.images[copies].size(); ++k) {  // an unsplittable leaf
-    std::copy_n(db.images[0].descriptors.row(0), db.images[0].descriptors.stride_words(), db.images[copies].descriptors.row(k));
+    std::copy_n(db.images[0].descriptors.row(0), db.images[0].descriptors.stride_words(),
+                db.images[copies].descriptors.row(k));
     std::copy_n(db.images[0].cue_bits.row(0), db.images[0].cue_bits.stride_words(), db.images[copies].cue_bits.row(k));
   }
   ImageRecord& last = db.images.back();  // 3 descriptors: they leave most leaves as they were
@@ -749,4 +740,3 @@ TEST_CASE("hbst: completeness against brute force on real ORB descriptors", "[hb
             << " exact matches, completeness " << completeness << "\n";
   CHECK(completeness > 0.15);
 }
-

@@ -95,7 +95,8 @@ std::vector<Hit> ranked(const search::Index& index, const ImageRecord& q, std::u
 TEST_CASE("search: index files round-trip and reject damage", "[search][index-file]") {
   test::TempDir dir;
   for (const char* spec : {"bf", "hbst:leaf=4"}) {
-    for (const test::SetShape shape : {test::SetShape{256, 0, 0, 0, 0, 6, 30, 3}, test::SetShape{200, 9, 2, 12, 1, 5, 25, 4}}) {
+    for (const test::SetShape shape :
+         {test::SetShape{256, 0, 0, 0, 0, 6, 30, 3}, test::SetShape{200, 9, 2, 12, 1, 5, 25, 4}}) {
       INFO(spec << " base " << shape.base_bits);
       Built b = build(spec, shape);
       const std::string path = dir.file("db.vpri");

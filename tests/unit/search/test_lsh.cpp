@@ -18,8 +18,8 @@
 #include <vpr/search/index_file.hpp>
 #include <vpr/search/registry.hpp>
 
-#include "search_support.hpp"
 #include "real_data.hpp"
+#include "search_support.hpp"
 #include "testdata.hpp"
 
 using namespace vpr;
@@ -29,19 +29,9 @@ using namespace vpr::searchtest;
 
 namespace {
 
-
-
-
-
-
-
-
-
-
-
-
 // The exact votes: per image p < limit, the query descriptors with a descriptor of p within t (naive).
-std::vector<Hit> naive_votes(const DescriptorSet& db, const ImageRecord& q, std::uint32_t t, std::size_t limit = SIZE_MAX) {
+std::vector<Hit> naive_votes(const DescriptorSet& db, const ImageRecord& q, std::uint32_t t,
+                             std::size_t limit = SIZE_MAX) {
   std::vector<Hit> hits;
   for (std::size_t p = 0; p < std::min(limit, db.images.size()); ++p) {
     std::uint32_t c = 0;
@@ -51,17 +41,14 @@ std::vector<Hit> naive_votes(const DescriptorSet& db, const ImageRecord& q, std:
           ++c;
           break;
         }
-    if (c > 0) hits.push_back({static_cast<std::uint32_t>(p), static_cast<double>(c) / static_cast<double>(q.size()), c});
+    if (c > 0)
+      hits.push_back({static_cast<std::uint32_t>(p), static_cast<double>(c) / static_cast<double>(q.size()), c});
   }
   search::rank_hits(hits, 0);
   return hits;
 }
 
-
 // ---- files ----
-
-
-
 
 std::string saved(const search::Index& index, const test::TempDir& dir, const std::string& name = "index.lsh") {
   const std::string path = dir.file(name);
@@ -85,7 +72,8 @@ TEST_CASE("lsh: registry entry, parameters and scores", "[lsh]") {
   CHECK(index->method() == "lsh");
   CHECK(index->spec() == "lsh:key=20,probe=2,seed=0,tables=10");
   CHECK(index->scores() == std::vector<std::string>{"votes"});
-  CHECK(search::create_index("lsh:tables=64,key=32,probe=3,seed=7", h)->spec() == "lsh:key=32,probe=3,seed=7,tables=64");
+  CHECK(search::create_index("lsh:tables=64,key=32,probe=3,seed=7", h)->spec() ==
+        "lsh:key=32,probe=3,seed=7,tables=64");
   CHECK(search::create_index("lsh:tables=1,key=1,probe=0", h)->spec() == "lsh:key=1,probe=0,seed=0,tables=1");
   for (const char* bad : {"lsh:tables=0", "lsh:tables=65", "lsh:key=0", "lsh:key=33", "lsh:probe=4", "lsh:probe=-1",
                           "lsh:seed=-1", "lsh:key=2.5", "lsh:buckets=3"}) {
@@ -147,7 +135,8 @@ TEST_CASE("lsh: deterministic for a seed, different seeds differ", "[lsh]") {
   const std::uint64_t x0 = e(), x1 = e();
   // floor(x * n / 2^64) in long double is exact enough here (n < 2^9, 64-bit mantissa).
   const auto high = [](std::uint64_t x, std::uint64_t n) {
-    return static_cast<std::uint32_t>(static_cast<long double>(x) * static_cast<long double>(n) / 18446744073709551616.0L);
+    return static_cast<std::uint32_t>(static_cast<long double>(x) * static_cast<long double>(n) /
+                                      18446744073709551616.0L);
   };
   const std::uint32_t p0 = high(x0, 256);
   std::uint32_t p1 = 1 + high(x1, 255);
@@ -193,7 +182,8 @@ TEST_CASE("lsh: a higher probe level finds a superset on the same tables", "[lsh
   std::mt19937_64 rng(11);
   const Planted p = planted(db, 80, 30, rng);
   std::vector<std::unique_ptr<search::Index>> levels;
-  for (std::size_t level = 0; level <= 3; ++level) levels.push_back(build("lsh:tables=4,key=10,seed=2,probe=" + std::to_string(level), db));
+  for (std::size_t level = 0; level <= 3; ++level)
+    levels.push_back(build("lsh:tables=4,key=10,seed=2,probe=" + std::to_string(level), db));
   std::uint64_t total[4] = {0, 0, 0, 0};
   for (std::size_t i = 0; i < p.query.size(); ++i) {
     const ImageRecord q = single(db.header, p.query, i);

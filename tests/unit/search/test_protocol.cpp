@@ -37,7 +37,8 @@ std::vector<search::Answer> collect(const std::function<std::uint64_t(const sear
 
 }  // namespace
 
-TEST_CASE("protocol: queries against an index answer in input order, alike on any number of threads", "[search][protocol]") {
+TEST_CASE("protocol: queries against an index answer in input order, alike on any number of threads",
+          "[search][protocol]") {
   test::TempDir dir;
   const DescriptorSet seq = repeating_sequence(12);
   io::write_set(dir.file("q.vprs"), io::Encoding::stream, seq);
@@ -69,7 +70,8 @@ TEST_CASE("protocol: queries against an index answer in input order, alike on an
   }
 }
 
-TEST_CASE("protocol: the incremental protocol queries each image against earlier ones min-gap back", "[search][protocol]") {
+TEST_CASE("protocol: the incremental protocol queries each image against earlier ones min-gap back",
+          "[search][protocol]") {
   test::TempDir dir;
   const DescriptorSet seq = repeating_sequence(12);
   io::write_set(dir.file("seq.vprs"), io::Encoding::stream, seq);

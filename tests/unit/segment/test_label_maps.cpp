@@ -27,7 +27,8 @@ LabelMaps sample() {
   m.cue = label_cue(3, "out/labels");
   m.images = 2;
   m.skipped = {{"q/bad.jpg", "q/bad.jpg: not a readable image"}};
-  m.history = {{"vpr-segment", "0.1.0", {"vpr-segment", "-o", "out/labels"}, "2026-12-18T10:00:00Z", nlohmann::json::object()}};
+  m.history = {
+      {"vpr-segment", "0.1.0", {"vpr-segment", "-o", "out/labels"}, "2026-12-18T10:00:00Z", nlohmann::json::object()}};
   return m;
 }
 
@@ -82,7 +83,8 @@ TEST_CASE("classes.json: written and read back, every rule checked", "[segment][
     change(b);
     return b;
   };
-  CHECK_THROWS_WITH(to_json(broken([](LabelMaps& b) { b.names.pop_back(); })), Contains("names: 2 names for 3 classes"));
+  CHECK_THROWS_WITH(to_json(broken([](LabelMaps& b) { b.names.pop_back(); })),
+                    Contains("names: 2 names for 3 classes"));
   CHECK_THROWS_WITH(to_json(broken([](LabelMaps& b) { b.classes = 300; })), Contains("classes: 300 is not in 2..256"));
   CHECK_THROWS_WITH(to_json(broken([](LabelMaps& b) { b.cue = label_cue(3, "elsewhere"); })), Contains("cue:"));
   CHECK_THROWS_WITH(to_json(broken([](LabelMaps& b) { b.images = 0; })), Contains("images: 0"));
@@ -90,7 +92,8 @@ TEST_CASE("classes.json: written and read back, every rule checked", "[segment][
   CHECK_THROWS_AS(read_classes(dir.file("missing.json")), IoError);
 }
 
-TEST_CASE("classes.json: every valid example reads, every invalid one fails as EXPECTED.tsv says", "[segment][classes]") {
+TEST_CASE("classes.json: every valid example reads, every invalid one fails as EXPECTED.tsv says",
+          "[segment][classes]") {
   std::size_t valid = 0;
   for (const auto& e : std::filesystem::directory_iterator(kExamples + "valid")) {
     INFO(e.path());

@@ -65,8 +65,8 @@ TEST_CASE("built-in labeller: every label is below the class count", "[segment]"
 }
 
 TEST_CASE("built-in labeller: a two-colour image gives two classes", "[segment]") {
-  cv::Mat img(80, 120, CV_8UC3, cv::Scalar(0, 0, 255));             // red (BGR)
-  img(cv::Rect(60, 0, 60, 80)).setTo(cv::Scalar(255, 0, 0));      // blue
+  cv::Mat img(80, 120, CV_8UC3, cv::Scalar(0, 0, 255));       // red (BGR)
+  img(cv::Rect(60, 0, 60, 80)).setTo(cv::Scalar(255, 0, 0));  // blue
   const cv::Mat l = make_builtin(BuiltinOptions{})->label(img);
   // 12 classes: 3 grey levels and 3 hue sectors (0-120, 120-240, 240-360 degrees), x 2 textures.
   // Red (Lab hue ~40 degrees) is class 3, blue (~306 degrees) class 5; only the seam is textured.

@@ -94,7 +94,8 @@ class BruteForce final : public Index {
     std::vector<Hit> hits;
     for (std::size_t p = 0; p < images; ++p)
       if (counts[p] > 0)
-        hits.push_back({static_cast<std::uint32_t>(p), static_cast<double>(counts[p]) / static_cast<double>(nq), counts[p]});
+        hits.push_back(
+            {static_cast<std::uint32_t>(p), static_cast<double>(counts[p]) / static_cast<double>(nq), counts[p]});
     return hits;
   }
 

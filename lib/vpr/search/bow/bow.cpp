@@ -194,7 +194,8 @@ std::vector<Hit> BowIndex::query(const ImageRecord& q, const QueryOptions& optio
   const bool assoc = score_name == "associations";
   BowVector v;
   std::vector<std::uint32_t> nodes;
-  voc_->transform(metric(), rows.data(), nq, s_.weighting, s_.scoring, v, nullptr, direct_level(), assoc ? &nodes : nullptr);
+  voc_->transform(metric(), rows.data(), nq, s_.weighting, s_.scoring, v, nullptr, direct_level(),
+                  assoc ? &nodes : nullptr);
 
   thread_local Scratch s;
   if (s.acc.size() < limit) {
@@ -220,12 +221,22 @@ std::vector<Hit> BowIndex::query(const ImageRecord& q, const QueryOptions& optio
       const double b = p.weight;
       double add = 0;
       switch (sc) {
-        case Scoring::l1: add = std::fabs(a) + std::fabs(b) - std::fabs(a - b); break;
+        case Scoring::l1:
+          add = std::fabs(a) + std::fabs(b) - std::fabs(a - b);
+          break;
         case Scoring::l2:
-        case Scoring::dot: add = a * b; break;
-        case Scoring::chi2: add = a * b / (a + b); break;
-        case Scoring::kl: add = a * (leps - std::log(b)); break;
-        case Scoring::bhattacharyya: add = std::sqrt(a * b); break;
+        case Scoring::dot:
+          add = a * b;
+          break;
+        case Scoring::chi2:
+          add = a * b / (a + b);
+          break;
+        case Scoring::kl:
+          add = a * (leps - std::log(b));
+          break;
+        case Scoring::bhattacharyya:
+          add = std::sqrt(a * b);
+          break;
       }
       if (s.shared[p.image]++ == 0) s.touched.push_back(p.image);
       s.acc[p.image] += add;
@@ -242,12 +253,22 @@ std::vector<Hit> BowIndex::query(const ImageRecord& q, const QueryOptions& optio
       const double acc = s.acc[img];
       double value = 0;
       switch (sc) {
-        case Scoring::l1: value = acc / 2; break;
-        case Scoring::l2: value = acc >= 1 ? 1.0 : 1.0 - std::sqrt(1.0 - acc); break;
-        case Scoring::chi2: value = 2 * acc; break;
-        case Scoring::kl: value = std::exp(-(kl_const + acc)); break;
+        case Scoring::l1:
+          value = acc / 2;
+          break;
+        case Scoring::l2:
+          value = acc >= 1 ? 1.0 : 1.0 - std::sqrt(1.0 - acc);
+          break;
+        case Scoring::chi2:
+          value = 2 * acc;
+          break;
+        case Scoring::kl:
+          value = std::exp(-(kl_const + acc));
+          break;
         case Scoring::bhattacharyya:
-        case Scoring::dot: value = acc; break;
+        case Scoring::dot:
+          value = acc;
+          break;
       }
       if (value > 0) hits.push_back({img, value, s.shared[img]});
     }
@@ -360,7 +381,8 @@ void BowIndex::load_payload(PayloadReader& in) {
     in.fail("bow payload: vocabulary state 1 (trained on the database) but the parameter vocabulary names a file");
   const auto trained_on = in.get<std::uint64_t>("bow payload");
   if (state != kStateDatabase && trained_on != 0)
-    in.fail("bow payload: trained-on count " + std::to_string(trained_on) + " must be 0 for vocabulary state " + std::to_string(state));
+    in.fail("bow payload: trained-on count " + std::to_string(trained_on) + " must be 0 for vocabulary state " +
+            std::to_string(state));
   if (trained_on > descriptors())
     in.fail("bow payload: trained-on count " + std::to_string(trained_on) + " exceeds the image table's " +
             std::to_string(descriptors()) + " descriptors");
@@ -376,7 +398,8 @@ void BowIndex::load_payload(PayloadReader& in) {
   for (const Segment& g : metric().segments())
     for (std::uint32_t b = 0; b < g.bits; ++b) valid[g.word + b / 64] |= std::uint64_t{1} << (b % 64);
   for (std::size_t i = 0; i < rows.size(); ++i)
-    if ((rows[i] & ~valid[i % R_]) != 0) in.fail("bow payload: row " + std::to_string(i / R_) + " has padding bits set");
+    if ((rows[i] & ~valid[i % R_]) != 0)
+      in.fail("bow payload: row " + std::to_string(i / R_) + " has padding bits set");
   rows_ = std::move(rows);
   offsets_.assign(1, 0);
   for (const ImageInfo& im : images()) offsets_.push_back(offsets_.back() + im.descriptors);
@@ -394,17 +417,39 @@ void BowIndex::load_payload(PayloadReader& in) {
 Method method() {
   Method m;
   m.name = "bow";
-  m.summary = "bag of binary words (Galvez-Lopez & Tardos 2012, DBoW2): vocabulary tree, tf-idf vectors, inverted index";
+  m.summary =
+      "bag of binary words (Galvez-Lopez & Tardos 2012, DBoW2): vocabulary tree, tf-idf vectors, inverted index";
   m.params = {
       {"k", Param::Type::integer, 10, 2, 64, false, "branching factor of the vocabulary tree", {}, {}},
       {"levels", Param::Type::integer, 6, 1, 10, false, "depth of the vocabulary tree", {}, {}},
       {"weighting", Param::Type::choice, 0, 0, 0, false, "word weights", {"tfidf", "tf", "idf", "binary"}, "tfidf"},
-      {"scoring", Param::Type::choice, 0, 0, 0, false, "vocabulary score",
-       {"l1", "l2", "chi2", "kl", "bhattacharyya", "dot"}, "l1"},
-      {"direct", Param::Type::integer, -1, -1, 10, false,
-       "depth of the direct index's nodes (root 0; -1 = levels - 2; deeper than levels = levels)", {}, {}},
-      {"vocabulary", Param::Type::path, 0, 0, 0, false,
-       "vocabulary file (binary or ORB-SLAM text); empty = train on the database in train()", {}, ""},
+      {"scoring",
+       Param::Type::choice,
+       0,
+       0,
+       0,
+       false,
+       "vocabulary score",
+       {"l1", "l2", "chi2", "kl", "bhattacharyya", "dot"},
+       "l1"},
+      {"direct",
+       Param::Type::integer,
+       -1,
+       -1,
+       10,
+       false,
+       "depth of the direct index's nodes (root 0; -1 = levels - 2; deeper than levels = levels)",
+       {},
+       {}},
+      {"vocabulary",
+       Param::Type::path,
+       0,
+       0,
+       0,
+       false,
+       "vocabulary file (binary or ORB-SLAM text); empty = train on the database in train()",
+       {},
+       ""},
       {"seed", Param::Type::integer, 0, 0, 9007199254740991.0, false, "seed of the vocabulary training", {}, {}},
   };
   m.create = [](const nlohmann::json& p, const Header& layout) -> std::unique_ptr<Index> {

@@ -47,7 +47,6 @@ constexpr std::uint32_t kMaxLayoutBytes = 1U << 20;
 constexpr std::size_t kChunk = 4096;        // rows per parallel chunk
 constexpr std::size_t kBigNode = 1U << 15;  // nodes at least this large parallelise internally
 
-
 // out[j] = metric distance between q and rows + j * stride, j < n.
 void distances(const Metric& m, const std::uint64_t* q, const std::uint64_t* rows, std::size_t n, std::size_t stride,
                std::uint32_t* out, std::uint32_t* part) {
@@ -76,7 +75,7 @@ std::uint64_t node_seed(std::uint64_t seed, std::uint64_t node) {
 struct Trainer {
   const Metric& metric;
   std::size_t R;
-  std::vector<std::uint64_t> rows;  // permuted copy, R words per row
+  std::vector<std::uint64_t> rows;   // permuted copy, R words per row
   std::vector<std::uint32_t> image;  // image of every row (permuted alongside)
   const TrainOptions& opt;
 
@@ -237,7 +236,8 @@ struct Trainer {
     for (std::size_t j = 0; j < nc; ++j) {
       if (start[j + 1] == start[j]) continue;
       Child ch;
-      ch.centre.assign(centres.begin() + static_cast<std::ptrdiff_t>(j * R), centres.begin() + static_cast<std::ptrdiff_t>((j + 1) * R));
+      ch.centre.assign(centres.begin() + static_cast<std::ptrdiff_t>(j * R),
+                       centres.begin() + static_cast<std::ptrdiff_t>((j + 1) * R));
       ch.begin = begin + start[j];
       ch.end = begin + start[j + 1];
       out.push_back(std::move(ch));
@@ -254,22 +254,32 @@ struct Trainer {
 
 std::string name(Weighting w) {
   switch (w) {
-    case Weighting::tfidf: return "tfidf";
-    case Weighting::tf: return "tf";
-    case Weighting::idf: return "idf";
-    case Weighting::binary: return "binary";
+    case Weighting::tfidf:
+      return "tfidf";
+    case Weighting::tf:
+      return "tf";
+    case Weighting::idf:
+      return "idf";
+    case Weighting::binary:
+      return "binary";
   }
   return "?";
 }
 
 std::string name(Scoring s) {
   switch (s) {
-    case Scoring::l1: return "l1";
-    case Scoring::l2: return "l2";
-    case Scoring::chi2: return "chi2";
-    case Scoring::kl: return "kl";
-    case Scoring::bhattacharyya: return "bhattacharyya";
-    case Scoring::dot: return "dot";
+    case Scoring::l1:
+      return "l1";
+    case Scoring::l2:
+      return "l2";
+    case Scoring::chi2:
+      return "chi2";
+    case Scoring::kl:
+      return "kl";
+    case Scoring::bhattacharyya:
+      return "bhattacharyya";
+    case Scoring::dot:
+      return "dot";
   }
   return "?";
 }
@@ -316,31 +326,47 @@ double score(Scoring s, const BowVector& v, const BowVector& w) {
     } else {
       const double a = v[i].second, b = w[j].second;
       switch (s) {
-        case Scoring::l1: acc += std::fabs(a) + std::fabs(b) - std::fabs(a - b); break;
+        case Scoring::l1:
+          acc += std::fabs(a) + std::fabs(b) - std::fabs(a - b);
+          break;
         case Scoring::l2:
-        case Scoring::dot: acc += a * b; break;
-        case Scoring::chi2: acc += a * b / (a + b); break;
-        case Scoring::kl: acc += a * (leps - std::log(b)); break;
-        case Scoring::bhattacharyya: acc += std::sqrt(a * b); break;
+        case Scoring::dot:
+          acc += a * b;
+          break;
+        case Scoring::chi2:
+          acc += a * b / (a + b);
+          break;
+        case Scoring::kl:
+          acc += a * (leps - std::log(b));
+          break;
+        case Scoring::bhattacharyya:
+          acc += std::sqrt(a * b);
+          break;
       }
       ++i;
       ++j;
     }
   }
   switch (s) {
-    case Scoring::l1: return acc / 2;
-    case Scoring::l2: return acc >= 1 ? 1.0 : 1.0 - std::sqrt(1.0 - acc);
-    case Scoring::chi2: return 2 * acc;
-    case Scoring::kl: return std::exp(-(kl_const + acc));
+    case Scoring::l1:
+      return acc / 2;
+    case Scoring::l2:
+      return acc >= 1 ? 1.0 : 1.0 - std::sqrt(1.0 - acc);
+    case Scoring::chi2:
+      return 2 * acc;
+    case Scoring::kl:
+      return std::exp(-(kl_const + acc));
     case Scoring::bhattacharyya:
-    case Scoring::dot: return acc;
+    case Scoring::dot:
+      return acc;
   }
   return acc;
 }
 
 Vocabulary Vocabulary::train(const Metric& metric, const std::string& layout, const std::uint64_t* rows, std::size_t n,
                              const std::vector<std::uint64_t>& offsets, const TrainOptions& opt) {
-  if (opt.k < 2 || opt.k > kMaxChildren) throw UsageError("vocabulary: k must be in [2, 64], got " + std::to_string(opt.k));
+  if (opt.k < 2 || opt.k > kMaxChildren)
+    throw UsageError("vocabulary: k must be in [2, 64], got " + std::to_string(opt.k));
   if (opt.levels < 1 || opt.levels > kMaxLevels)
     throw UsageError("vocabulary: levels must be in [1, 10], got " + std::to_string(opt.levels));
   if (offsets.empty() || offsets.front() != 0 || offsets.back() != n)
@@ -488,10 +514,18 @@ void Vocabulary::transform(const Metric& metric, const std::uint64_t* rows, std:
     const double idf = word_weight(sorted[i]);
     double w = 0;
     switch (weighting) {
-      case Weighting::tfidf: w = occurrences * idf * inv_n; break;
-      case Weighting::tf: w = occurrences * inv_n; break;
-      case Weighting::idf: w = idf; break;
-      case Weighting::binary: w = 1; break;
+      case Weighting::tfidf:
+        w = occurrences * idf * inv_n;
+        break;
+      case Weighting::tf:
+        w = occurrences * inv_n;
+        break;
+      case Weighting::idf:
+        w = idf;
+        break;
+      case Weighting::binary:
+        w = 1;
+        break;
     }
     if (w > 0) out.emplace_back(sorted[i], w);
     i = j;
@@ -515,7 +549,8 @@ void Vocabulary::check_layout(const Metric& metric, const std::string& layout, c
 
 std::uint64_t Vocabulary::memory_bytes() const {
   return parent_.capacity() * 4 + first_.capacity() * 4 + count_.capacity() * 4 + weight_.capacity() * 8 +
-         desc_.capacity() * 8 + depth_.capacity() + word_.capacity() * 4 + word_node_.capacity() * 4 + layout_.capacity();
+         desc_.capacity() * 8 + depth_.capacity() + word_.capacity() * 4 + word_node_.capacity() * 4 +
+         layout_.capacity();
 }
 
 // ---- binary format (formats/vocabulary.md sec. 2) ----
@@ -547,10 +582,11 @@ Vocabulary Vocabulary::read(PayloadReader& in) {
   const auto major = in.get<std::uint16_t>(what + " version");
   const auto minor = in.get<std::uint16_t>(what + " version");
   if (major > kMajor)
-    throw VersionError(in.name() + ": vocabulary format version " + std::to_string(major) + "." + std::to_string(minor) +
-                       " is newer than this program reads (" + std::to_string(kMajor) + "." + std::to_string(kMinor) +
-                       "); upgrade vpr-cues");
-  if (major < 1) in.fail("vocabulary format version " + std::to_string(major) + "." + std::to_string(minor) + " does not exist");
+    throw VersionError(in.name() + ": vocabulary format version " + std::to_string(major) + "." +
+                       std::to_string(minor) + " is newer than this program reads (" + std::to_string(kMajor) + "." +
+                       std::to_string(kMinor) + "); upgrade vpr-cues");
+  if (major < 1)
+    in.fail("vocabulary format version " + std::to_string(major) + "." + std::to_string(minor) + " does not exist");
   Vocabulary v;
   v.k_ = in.get<std::uint32_t>(what + " header");
   v.levels_ = in.get<std::uint32_t>(what + " header");
@@ -560,7 +596,8 @@ Vocabulary Vocabulary::read(PayloadReader& in) {
   const auto R = in.get<std::uint32_t>(what + " header");
   const auto length = in.get<std::uint32_t>(what + " header");
   if (v.k_ < 2 || v.k_ > kMaxChildren) in.fail("vocabulary: k " + std::to_string(v.k_) + " is not in [2, 64]");
-  if (v.levels_ < 1 || v.levels_ > kMaxLevels) in.fail("vocabulary: levels " + std::to_string(v.levels_) + " is not in [1, 10]");
+  if (v.levels_ < 1 || v.levels_ > kMaxLevels)
+    in.fail("vocabulary: levels " + std::to_string(v.levels_) + " is not in [1, 10]");
   if (weighting > 3) in.fail("vocabulary: weighting " + std::to_string(weighting) + " is not in [0, 3]");
   if (scoring > 5) in.fail("vocabulary: scoring " + std::to_string(scoring) + " is not in [0, 5]");
   if (reserved != 0) in.fail("vocabulary: reserved field is " + std::to_string(reserved) + ", not 0");
@@ -584,16 +621,18 @@ Vocabulary Vocabulary::read(PayloadReader& in) {
   std::vector<std::uint8_t> depth(m, 0);
   for (std::uint64_t i = 1; i < m; ++i) {
     const std::uint32_t p = v.parent_[i];
-    if (p >= i) in.fail("vocabulary: node " + std::to_string(i) + ": parent " + std::to_string(p) + " does not precede it");
+    if (p >= i)
+      in.fail("vocabulary: node " + std::to_string(i) + ": parent " + std::to_string(p) + " does not precede it");
     if (i > 1 && p < v.parent_[i - 1])
-      in.fail("vocabulary: node " + std::to_string(i) + ": parent " + std::to_string(p) + " is before the previous node's (" +
-              std::to_string(v.parent_[i - 1]) + "); nodes must be in breadth-first order");
+      in.fail("vocabulary: node " + std::to_string(i) + ": parent " + std::to_string(p) +
+              " is before the previous node's (" + std::to_string(v.parent_[i - 1]) +
+              "); nodes must be in breadth-first order");
     if (seen[p] == 0) v.first_[p] = static_cast<std::uint32_t>(i);
     ++seen[p];
     depth[i] = static_cast<std::uint8_t>(depth[p] + 1);
     if (depth[i] > v.levels_)
-      in.fail("vocabulary: node " + std::to_string(i) + " is at depth " + std::to_string(depth[i]) + ", deeper than levels " +
-              std::to_string(v.levels_));
+      in.fail("vocabulary: node " + std::to_string(i) + " is at depth " + std::to_string(depth[i]) +
+              ", deeper than levels " + std::to_string(v.levels_));
   }
   std::vector<std::uint64_t> valid(R, ~std::uint64_t{0});
   for (std::uint64_t i = 0; i < m; ++i) {
@@ -601,8 +640,8 @@ Vocabulary Vocabulary::read(PayloadReader& in) {
       in.fail("vocabulary: node " + std::to_string(i) + " declares " + std::to_string(v.count_[i]) + " children, " +
               std::to_string(seen[i]) + " nodes name it as parent");
     if (v.count_[i] > v.k_)
-      in.fail("vocabulary: node " + std::to_string(i) + " has " + std::to_string(v.count_[i]) + " children, more than k " +
-              std::to_string(v.k_));
+      in.fail("vocabulary: node " + std::to_string(i) + " has " + std::to_string(v.count_[i]) +
+              " children, more than k " + std::to_string(v.k_));
     if (!std::isfinite(v.weight_[i]) || v.weight_[i] < 0)
       in.fail("vocabulary: node " + std::to_string(i) + " has weight " + std::to_string(v.weight_[i]) +
               " (must be finite and >= 0)");
@@ -662,12 +701,14 @@ Vocabulary Vocabulary::read_text(io::ByteSource& source, const Metric& metric, c
   const auto integer = [&](std::string_view f, long long lo, long long hi, const char* what) {
     const auto v = parse_number<long long>(f);
     if (!v || *v < lo || *v > hi)
-      text_fail(name, lineno, std::string(what) + " '" + printable(f) + "' is not an integer in [" + std::to_string(lo) +
-                                  ", " + std::to_string(hi) + "]");
+      text_fail(name, lineno,
+                std::string(what) + " '" + printable(f) + "' is not an integer in [" + std::to_string(lo) + ", " +
+                    std::to_string(hi) + "]");
     return *v;
   };
   auto h = fields(line);
-  if (h.size() != 4) text_fail(name, 1, "header has " + std::to_string(h.size()) + " fields, expected 'k L scoring weighting'");
+  if (h.size() != 4)
+    text_fail(name, 1, "header has " + std::to_string(h.size()) + " fields, expected 'k L scoring weighting'");
   Vocabulary v;
   v.k_ = static_cast<std::uint32_t>(integer(h[0], 2, kMaxChildren, "k"));
   v.levels_ = static_cast<std::uint32_t>(integer(h[1], 1, kMaxLevels, "L"));
@@ -686,24 +727,31 @@ Vocabulary Vocabulary::read_text(io::ByteSource& source, const Metric& metric, c
     lineno = in.line_number();
     auto f = fields(line);
     if (f.empty()) continue;
-    if (f.size() < 4) text_fail(name, lineno, "expected 'parent is_leaf <descriptor bytes> weight', got " + std::to_string(f.size()) + " fields");
+    if (f.size() < 4)
+      text_fail(name, lineno,
+                "expected 'parent is_leaf <descriptor bytes> weight', got " + std::to_string(f.size()) + " fields");
     if (width == 0) {
       width = f.size() - 3;
       bytes.assign(width, 0);  // the root's
     } else if (f.size() - 3 != width) {
-      text_fail(name, lineno, "node has " + std::to_string(f.size() - 3) + " descriptor bytes, earlier nodes " + std::to_string(width));
+      text_fail(
+          name, lineno,
+          "node has " + std::to_string(f.size() - 3) + " descriptor bytes, earlier nodes " + std::to_string(width));
     }
     const auto id = static_cast<std::uint32_t>(parent.size());
     const auto p = static_cast<std::uint32_t>(integer(f[0], 0, static_cast<long long>(id) - 1, "parent"));
-    if (leaf[p] != 0) text_fail(name, lineno, "parent " + std::to_string(p) + " (line " + std::to_string(line_of[p]) + ") is a leaf");
+    if (leaf[p] != 0)
+      text_fail(name, lineno, "parent " + std::to_string(p) + " (line " + std::to_string(line_of[p]) + ") is a leaf");
     const auto is_leaf = static_cast<std::uint8_t>(integer(f[1], 0, 1, "is_leaf"));
-    for (std::size_t b = 0; b < width; ++b) bytes.push_back(static_cast<std::uint8_t>(integer(f[2 + b], 0, 255, "descriptor byte")));
+    for (std::size_t b = 0; b < width; ++b)
+      bytes.push_back(static_cast<std::uint8_t>(integer(f[2 + b], 0, 255, "descriptor byte")));
     const std::string_view wf = f.back();
     const auto parsed = parse_number<double>(wf);
     if (!parsed || *parsed < 0) text_fail(name, lineno, "weight '" + printable(wf) + "' is not a finite number >= 0");
     const double w = *parsed;
     const auto d = static_cast<std::uint8_t>(depth[p] + 1);
-    if (d > v.levels_) text_fail(name, lineno, "node at depth " + std::to_string(d) + ", deeper than L " + std::to_string(v.levels_));
+    if (d > v.levels_)
+      text_fail(name, lineno, "node at depth " + std::to_string(d) + ", deeper than L " + std::to_string(v.levels_));
     children[p].push_back(id);
     if (children[p].size() > v.k_)
       text_fail(name, lineno, "parent " + std::to_string(p) + " has more than k " + std::to_string(v.k_) + " children");
@@ -717,12 +765,14 @@ Vocabulary Vocabulary::read_text(io::ByteSource& source, const Metric& metric, c
   if (parent.size() == 1) text_fail(name, lineno, "no nodes after the header");
   for (std::size_t i = 0; i < parent.size(); ++i)
     if (leaf[i] == 0 && children[i].empty())
-      text_fail(name, line_of[i], i == 0 ? "the root has no children" : "node " + std::to_string(i) + " is not a leaf but has no children");
+      text_fail(
+          name, line_of[i],
+          i == 0 ? "the root has no children" : "node " + std::to_string(i) + " is not a leaf but has no children");
 
   const std::size_t bits = width * 8;
   if (!metric.plain() || metric.segments().front().bits != bits)
-    throw FormatError(name + ": the text vocabulary holds " + std::to_string(bits) + "-bit descriptors (" + std::to_string(width) +
-                      " bytes per node), the index's layout '" + layout + "' has " +
+    throw FormatError(name + ": the text vocabulary holds " + std::to_string(bits) + "-bit descriptors (" +
+                      std::to_string(width) + " bytes per node), the index's layout '" + layout + "' has " +
                       std::to_string(metric.segments().front().bits) + "-bit descriptors" +
                       (metric.plain() ? "" : " and weighted cues"));
   v.row_words_ = metric.row_words();

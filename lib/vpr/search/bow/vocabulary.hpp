@@ -66,9 +66,9 @@ class Vocabulary {
   Vocabulary() = default;
 
   // Trains on n packed rows of `metric` (row_words() words each; image i's descriptors are rows
-  // [offsets[i], offsets[i+1]), offsets[0] = 0, offsets.back() = n): hierarchical k-means, then idf = ln(N / N_i) with N the images holding at least one
-  // descriptor and N_i those with a descriptor in word i. Deterministic for a seed, any thread count.
-  // `layout` (Header::layout_string()) is recorded and checked by check_layout().
+  // [offsets[i], offsets[i+1]), offsets[0] = 0, offsets.back() = n): hierarchical k-means, then idf = ln(N / N_i) with
+  // N the images holding at least one descriptor and N_i those with a descriptor in word i. Deterministic for a seed,
+  // any thread count. `layout` (Header::layout_string()) is recorded and checked by check_layout().
   static Vocabulary train(const Metric& metric, const std::string& layout, const std::uint64_t* rows, std::size_t n,
                           const std::vector<std::uint64_t>& offsets, const TrainOptions& options);
 

@@ -44,7 +44,7 @@ constexpr std::uint8_t kKindLeaf = 0;
 constexpr std::uint8_t kKindSplit = 1;
 
 struct Node {
-  std::uint32_t bit = kLeafBit;  // split bit, or kLeafBit for a leaf
+  std::uint32_t bit = kLeafBit;     // split bit, or kLeafBit for a leaf
   std::uint32_t child[2] = {0, 0};  // split: the 0- and 1-subtrees (node indices); leaf: child[0] = leaf index
 };
 
@@ -62,7 +62,6 @@ struct Leaf {
 // Leaves at least this large that stay unsplittable cache their bit counts (Leaf::ones).
 constexpr std::size_t kCacheCountsFrom = 64;
 
-
 inline bool bit_of(const std::uint64_t* row, std::uint32_t bit) { return ((row[bit >> 6] >> (bit & 63U)) & 1U) != 0; }
 
 // Per-thread query scratch: vote counters and "last voter" stamps per image. Stamps come from a
@@ -77,7 +76,11 @@ struct Scratch {
 class HbstIndex final : public Index {
  public:
   HbstIndex(const Header& layout, std::uint32_t leaf, double delta)
-      : Index("hbst", layout), leaf_size_(leaf), delta_(delta), row_words_(metric().row_words()), entry_words_(row_words_ + 1) {
+      : Index("hbst", layout),
+        leaf_size_(leaf),
+        delta_(delta),
+        row_words_(metric().row_words()),
+        entry_words_(row_words_ + 1) {
     reset();
   }
 
@@ -201,8 +204,7 @@ class HbstIndex final : public Index {
         best = static_cast<std::uint32_t>(b);
       }
     }
-    if (best == kLeafBit ||
-        !(std::fabs(0.5 - static_cast<double>(counts[best]) / static_cast<double>(n)) < delta_)) {
+    if (best == kLeafBit || !(std::fabs(0.5 - static_cast<double>(counts[best]) / static_cast<double>(n)) < delta_)) {
       Leaf& leaf = leaves_[l];
       leaf.unsplittable = true;
       if (n >= kCacheCountsFrom) {
@@ -288,7 +290,8 @@ std::vector<Hit> HbstIndex::query(const ImageRecord& q, const QueryOptions& opti
 std::uint64_t HbstIndex::memory_bytes() const {
   std::uint64_t bytes = nodes_.capacity() * sizeof(Node) + leaves_.capacity() * sizeof(Leaf) +
                         pending_.capacity() * sizeof(std::uint32_t);
-  for (const Leaf& l : leaves_) bytes += l.entries.capacity() * sizeof(std::uint64_t) + l.ones.capacity() * sizeof(std::uint32_t);
+  for (const Leaf& l : leaves_)
+    bytes += l.entries.capacity() * sizeof(std::uint64_t) + l.ones.capacity() * sizeof(std::uint32_t);
   return bytes;
 }
 
@@ -323,7 +326,8 @@ nlohmann::json HbstIndex::stats() const {
   return {{"depth", max_depth},
           {"leaves", leaves_.size()},
           {"nodes", nodes_.size()},
-          {"leaf_size", {{"min", sizes.front()}, {"median", median}, {"max", sizes.back()}, {"mean", sum / static_cast<double>(k)}}},
+          {"leaf_size",
+           {{"min", sizes.front()}, {"median", median}, {"max", sizes.back()}, {"mean", sum / static_cast<double>(k)}}},
           {"unsplittable_leaves", unsplittable},
           {"pending_leaves", pending}};
 }
@@ -359,7 +363,8 @@ void HbstIndex::load_payload(PayloadReader& in) {
     in.fail("hbst payload: row words " + std::to_string(r) + ", the layout needs " + std::to_string(row_words_));
   const auto m = in.get<std::uint64_t>("hbst payload");
   if (m == 0) in.fail("hbst payload: node count is 0");
-  if (m > std::numeric_limits<std::uint32_t>::max()) in.fail("hbst payload: node count " + std::to_string(m) + " out of range");
+  if (m > std::numeric_limits<std::uint32_t>::max())
+    in.fail("hbst payload: node count " + std::to_string(m) + " out of range");
 
   const std::vector<ImageInfo>& table = images();
   const std::size_t bits = row_words_ * 64;
@@ -423,7 +428,8 @@ void HbstIndex::load_payload(PayloadReader& in) {
           if ((e[1 + w] & ~valid[w]) != 0) in.fail(what + ": padding bits are set");
         for (const Open& o : stack)
           if (bit_of(e + 1, nodes_[o.node].bit) != (o.filled == 2))
-            in.fail(what + ": descriptor does not follow the path to its leaf (bit " + std::to_string(nodes_[o.node].bit) + ")");
+            in.fail(what + ": descriptor does not follow the path to its leaf (bit " +
+                    std::to_string(nodes_[o.node].bit) + ")");
         ++per_image[img];
       }
       stored += n;
@@ -441,7 +447,8 @@ void HbstIndex::load_payload(PayloadReader& in) {
         stack.pop_back();
       }
       if (stack.empty() && k + 1 != m)
-        in.fail("hbst payload: the tree ends after " + std::to_string(k + 1) + " nodes, the payload declares " + std::to_string(m));
+        in.fail("hbst payload: the tree ends after " + std::to_string(k + 1) + " nodes, the payload declares " +
+                std::to_string(m));
     }
   }
   if (!stack.empty()) in.fail("hbst payload: " + std::to_string(m) + " nodes do not complete the tree");
@@ -474,7 +481,15 @@ Method method() {
   m.summary = "Hamming binary search tree (Schlegel & Grisetti 2018): one leaf per query descriptor, approximate, fast";
   m.params = {
       {"leaf", Param::Type::integer, 50, 1, 1e9, false, "a leaf with at least this many descriptors is split", {}, {}},
-      {"delta", Param::Type::real, 0.1, 0, 0.5, true, "a split bit's fraction of ones f must satisfy |0.5 - f| < delta", {}, {}},
+      {"delta",
+       Param::Type::real,
+       0.1,
+       0,
+       0.5,
+       true,
+       "a split bit's fraction of ones f must satisfy |0.5 - f| < delta",
+       {},
+       {}},
   };
   m.create = [](const nlohmann::json& params, const Header& layout) -> std::unique_ptr<Index> {
     return std::make_unique<HbstIndex>(layout, static_cast<std::uint32_t>(params.at("leaf").get<std::int64_t>()),

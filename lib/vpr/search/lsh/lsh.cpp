@@ -75,7 +75,9 @@ struct HugeAlloc {
   }
   void deallocate(T* p, std::size_t) noexcept { std::free(p); }
   template <class U>
-  bool operator==(const HugeAlloc<U>&) const { return true; }
+  bool operator==(const HugeAlloc<U>&) const {
+    return true;
+  }
 };
 template <class T>
 using HugeVector = std::vector<T, HugeAlloc<T>>;
@@ -105,9 +107,9 @@ struct Table {
   std::vector<std::uint32_t> shift;  // per key bit: bit within the word
   HugeVector<Slot> slots;            // power-of-two capacity
   unsigned log_capacity = 0;
-  std::size_t used = 0;              // occupied slots
+  std::size_t used = 0;  // occupied slots
   HugeVector<std::uint32_t> pool;
-  std::size_t live = 0;              // pool entries owned by buckets (the rest is abandoned)
+  std::size_t live = 0;  // pool entries owned by buckets (the rest is abandoned)
   // Occupancy filter: bit f(key) is set for every key that has a bucket, f(key) = key for keys of at
   // most kFilterLog bits, else a hash. Most probed buckets are empty; the filter (128 KiB per table at
   // 20-bit keys, in cache) rejects them without touching the slots.
@@ -129,7 +131,8 @@ struct Table {
 
   std::uint32_t key_of(const std::uint64_t* row) const {
     std::uint32_t key = 0;
-    for (std::size_t k = 0; k < word.size(); ++k) key |= static_cast<std::uint32_t>((row[word[k]] >> shift[k]) & 1U) << k;
+    for (std::size_t k = 0; k < word.size(); ++k)
+      key |= static_cast<std::uint32_t>((row[word[k]] >> shift[k]) & 1U) << k;
     return key;
   }
   std::size_t home(std::uint32_t key) const {
@@ -257,9 +260,9 @@ std::vector<std::uint32_t> probe_masks(std::uint32_t key, std::uint32_t level) {
 // "generic"). Rows are prefetched kAhead candidates ahead.
 constexpr std::size_t kAhead = 16;
 __attribute__((target("popcnt"))) void near_plain_popcnt(const std::uint64_t* q, const std::uint64_t* rows,
-                                                         std::size_t stride, std::size_t words, const std::uint32_t* cand,
-                                                         std::size_t nc, std::uint32_t threshold,
-                                                         std::vector<std::uint32_t>& near) {
+                                                         std::size_t stride, std::size_t words,
+                                                         const std::uint32_t* cand, std::size_t nc,
+                                                         std::uint32_t threshold, std::vector<std::uint32_t>& near) {
   for (std::size_t j = 0; j < std::min(nc, kAhead); ++j) __builtin_prefetch(rows + cand[j] * stride);
   for (std::size_t j = 0; j < nc; ++j) {
     if (j + kAhead < nc) __builtin_prefetch(rows + cand[j + kAhead] * stride);
@@ -287,12 +290,12 @@ void near_metric(const Metric& m, const std::uint64_t* q, const std::uint64_t* r
 // earlier query (of any index) never equals the current one; when the 32-bit clock wraps, they are
 // zeroed. Counters are zeroed after each query for the images that were voted for.
 struct Scratch {
-  std::vector<std::uint64_t> seen;   // per database row: checked for the current query descriptor
+  std::vector<std::uint64_t> seen;  // per database row: checked for the current query descriptor
   ImageVotes votes;
-  std::vector<std::pair<std::uint32_t, std::uint32_t>> probes;  // (table, key) of one query descriptor
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> probes;          // (table, key) of one query descriptor
   std::vector<std::pair<const std::uint32_t*, std::uint32_t>> buckets;  // their non-empty buckets
-  std::vector<std::uint32_t> candidates;                        // new row ids of one query descriptor
-  std::vector<std::uint32_t> near;                              // those within the threshold
+  std::vector<std::uint32_t> candidates;                                // new row ids of one query descriptor
+  std::vector<std::uint32_t> near;                                      // those within the threshold
   void clear_seen() {
     for (std::uint32_t id : candidates) seen[id >> 6] &= ~(std::uint64_t{1} << (id & 63U));
     candidates.clear();
@@ -307,8 +310,8 @@ class LshIndex final : public Index {
     for (const Segment& s : metric().segments())
       for (std::uint32_t b = 0; b < s.bits; ++b) valid_.push_back(static_cast<std::uint32_t>(s.word * 64 + b));
     if (valid_.size() < key_)
-      throw UsageError("lsh: keys of " + std::to_string(key_) + " bits need at least as many descriptor bits, the layout has " +
-                       std::to_string(valid_.size()));
+      throw UsageError("lsh: keys of " + std::to_string(key_) +
+                       " bits need at least as many descriptor bits, the layout has " + std::to_string(valid_.size()));
     set_positions(sample_positions(valid_, tables_, key_, seed_));
     masks_ = probe_masks(key_, probe_);
   }
@@ -329,7 +332,8 @@ class LshIndex final : public Index {
                           masks_.capacity() * sizeof(std::uint32_t);
     for (const Table& t : tables_data_)
       bytes += t.slots.capacity() * sizeof(Slot) + t.pool.capacity() * sizeof(std::uint32_t) +
-               (t.word.capacity() + t.shift.capacity()) * sizeof(std::uint32_t) + t.filter.capacity() * sizeof(std::uint64_t);
+               (t.word.capacity() + t.shift.capacity()) * sizeof(std::uint32_t) +
+               t.filter.capacity() * sizeof(std::uint64_t);
     return bytes;
   }
 
@@ -347,14 +351,15 @@ class LshIndex final : public Index {
       buckets.push_back(b);
       nonempty += b;
     }
-    return {{"tables", tables_},
-            {"key_bits", key_},
-            {"probe", probe_},
-            {"probes_per_table", masks_.size()},
-            {"rows", rows_.rows()},
-            {"buckets", buckets},
-            {"bucket_size",
-             {{"mean", nonempty == 0 ? 0.0 : static_cast<double>(total) / static_cast<double>(nonempty)}, {"max", max}}}};
+    return {
+        {"tables", tables_},
+        {"key_bits", key_},
+        {"probe", probe_},
+        {"probes_per_table", masks_.size()},
+        {"rows", rows_.rows()},
+        {"buckets", buckets},
+        {"bucket_size",
+         {{"mean", nonempty == 0 ? 0.0 : static_cast<double>(total) / static_cast<double>(nonempty)}, {"max", max}}}};
   }
 
   void save_payload(PayloadWriter& out) const override {
@@ -416,8 +421,8 @@ class LshIndex final : public Index {
   std::vector<std::uint32_t> masks_;  // probe masks
   std::vector<Table> tables_data_;
   Rows rows_;
-  std::vector<std::uint32_t> image_of_;     // per row: its image position
-  std::vector<std::uint64_t> offsets_{0};   // image p's rows are [offsets_[p], offsets_[p + 1])
+  std::vector<std::uint32_t> image_of_;    // per row: its image position
+  std::vector<std::uint64_t> offsets_{0};  // image p's rows are [offsets_[p], offsets_[p + 1])
 };
 
 std::vector<Hit> LshIndex::query(const ImageRecord& q, const QueryOptions& options) const {
@@ -504,8 +509,8 @@ void LshIndex::load_payload(PayloadReader& in) {
   const auto tables = in.get<std::uint32_t>(what);
   const auto key = in.get<std::uint32_t>(what);
   if (tables != tables_ || key != key_)
-    in.fail(what + ": " + std::to_string(tables) + " tables of " + std::to_string(key) + "-bit keys, the parameters say " +
-            std::to_string(tables_) + " of " + std::to_string(key_));
+    in.fail(what + ": " + std::to_string(tables) + " tables of " + std::to_string(key) +
+            "-bit keys, the parameters say " + std::to_string(tables_) + " of " + std::to_string(key_));
   std::vector<std::uint8_t> is_valid(metric().row_words() * 64, 0);
   for (std::uint32_t p : valid_) is_valid[p] = 1;
   std::vector<std::vector<std::uint32_t>> positions(tables_);
@@ -557,12 +562,21 @@ Method method() {
   Method m;
   m.name = "lsh";
   m.summary =
-      "multi-probe locality-sensitive hashing (Lv et al. 2007, as FLANN): hash tables over sampled bits, buckets within "
+      "multi-probe locality-sensitive hashing (Lv et al. 2007, as FLANN): hash tables over sampled bits, buckets "
+      "within "
       "`probe` key bits probed, candidates checked exactly; approximate";
   m.params = {
       {"tables", Param::Type::integer, 10, 1, 64, false, "number of hash tables", {}, ""},
       {"key", Param::Type::integer, 20, 1, 32, false, "bits per key (sampled bit positions per table)", {}, ""},
-      {"probe", Param::Type::integer, 2, 0, 3, false, "multi-probe level: buckets whose keys differ in up to this many bits", {}, ""},
+      {"probe",
+       Param::Type::integer,
+       2,
+       0,
+       3,
+       false,
+       "multi-probe level: buckets whose keys differ in up to this many bits",
+       {},
+       ""},
       {"seed", Param::Type::integer, 0, 0, 9007199254740991.0, false, "seed of the sampled bit positions", {}, ""},
   };
   m.create = [](const nlohmann::json& params, const Header& layout) -> std::unique_ptr<Index> {
