@@ -8,7 +8,8 @@ PY=${VPR_PYTHON:-python3}
 SET="$EXAMPLES/valid/orb256.vprs"  # images/0000.png ... images/0002.png
 
 # bounded CMD...: runs CMD, expects exit 1 and the line-limit message within 2 s and 64 MB of
-# resident memory (a whole-input reader would take the 100 MB line or grow on /dev/zero until killed).
+# resident memory (a whole-input reader would take the 100 MB line or grow on /dev/zero until killed);
+# the memory bound is not checked in a sanitizer build (lib.sh, sanitized).
 bounded() {
   local t0 t1 rss
   t0=$(date +%s%N)
@@ -20,7 +21,7 @@ bounded() {
   expect_status 1
   grep -qF "the line is longer than" "$WORK/stderr" || fail "$*: no line-limit message: $err"
   [ $(((t1 - t0) / 1000000)) -lt 2000 ] || fail "$*: took $(((t1 - t0) / 1000000)) ms"
-  [ "$rss" -lt 65536 ] || fail "$*: $rss kB resident"
+  sanitized "$1" || [ "$rss" -lt 65536 ] || fail "$*: $rss kB resident"
 }
 
 # A 100 MB file of one line, and /dev/zero: every text reader.

@@ -21,6 +21,9 @@ run() {
 expect_status() { [ "$status" -eq "$1" ] || fail "expected exit $1, got $status; stderr: $err"; }
 expect_out_contains() { grep -qF -- "$1" "$WORK/stdout" || fail "stdout lacks '$1'; stdout: $out"; }
 expect_err_contains() { grep -qF -- "$1" "$WORK/stderr" || fail "stderr lacks '$1'; stderr: $err"; }
+# True if the tool TOOL was built with a sanitizer (it links libasan or libtsan): resident memory
+# then measures the sanitizer's shadow and quarantine, not ours, so memory bounds are not checked.
+sanitized() { ldd "$(command -v "$1")" 2>/dev/null | grep -qE 'lib(a|t)san\.so'; }
 expect_no_stdout() { [ ! -s "$WORK/stdout" ] || fail "expected nothing on stdout, got: $out"; }
 
 run_case() {

@@ -257,14 +257,27 @@ std::string metrics_table(const std::vector<std::pair<std::string, const Evaluat
   std::snprintf(buf, sizeof buf, "%-28s %7s %7s %7s %7s %7s %7s %9s\n", "ranking", "mAP", "R@1", "P@1", "maxF1", "AUC",
                 "R@P=1", "s/image");
   out += buf;
-  auto num = [](const nlohmann::json& j) { return j.is_number() ? j.get<double>() : std::nan(""); };
+  // A metric the run has none of (null: no seconds column, no queries) shows as "-".
+  const auto cell = [](const nlohmann::json& j, int width, bool general) {
+    char text[64];
+    if (!j.is_number())
+      std::snprintf(text, sizeof text, "%*s", width, "-");
+    else if (general)
+      std::snprintf(text, sizeof text, "%*.4g", width, j.get<double>());
+    else
+      std::snprintf(text, sizeof text, "%*.4f", width, j.get<double>());
+    return std::string(text);
+  };
   for (const auto& [name, ev] : evals) {
     const auto& m = ev->metrics;
-    const auto first = [&](const char* key) { return m[key].empty() ? std::nan("") : num(m[key].begin().value()); };
-    std::snprintf(buf, sizeof buf, "%-28s %7.4f %7.4f %7.4f %7.4f %7.4f %7.4f %9.4g\n", name.c_str(), num(m["map"]),
-                  first("recall_at"), first("precision_at"), num(m["max_f1"]), num(m["pr_auc"]),
-                  num(m["recall_at_100_precision"]), num(m["mean_seconds_per_image"]));
+    const auto first = [&](const char* key) { return m[key].empty() ? nlohmann::json() : m[key].begin().value(); };
+    std::snprintf(buf, sizeof buf, "%-28s", name.c_str());
     out += buf;
+    for (const nlohmann::json& v : {m["map"], first("recall_at"), first("precision_at"), m["max_f1"], m["pr_auc"],
+                                    m["recall_at_100_precision"]})
+      out += cell(v, 8, false);
+    out += cell(m["mean_seconds_per_image"], 10, true);
+    out += '\n';
   }
   return out;
 }

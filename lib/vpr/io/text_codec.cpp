@@ -24,8 +24,8 @@ using ordered = nlohmann::ordered_json;
 double float_value(float f) {
   char buf[64];
   auto res = std::to_chars(buf, buf + sizeof buf, f);
-  double d = 0;
-  std::from_chars(buf, res.ptr, d);
+  const double d = parse_number<double>(std::string_view(buf, static_cast<std::size_t>(res.ptr - buf)))
+                       .value_or(static_cast<double>(f));  // to_chars wrote it: a number, unless f is not finite
   if (static_cast<float>(d) == f) return d;
   return static_cast<double>(f);  // exact; never taken in practice, kept for the guarantee
 }

@@ -530,7 +530,7 @@ TEST_CASE("ranking: a reference repeated within a query is refused naming both l
   // The same reference under two queries is fine.
   CHECK(parse_ranking(kHead + "q\t0\tr\t2\t2\t0\np\t0\tr\t1\t1\t0\n", "d.tsv").queries.size() == 2);
   // Names go through the one validator: NUL, CR, invalid UTF-8, too long.
-  CHECK_THROWS_WITH(parse_ranking(kHead + std::string("q\t0\tr\0x\t1\t1\t0\n", 20), "d.tsv"),
+  CHECK_THROWS_WITH(parse_ranking(kHead + std::string("q\t0\tr\0x\t1\t1\t0\n", 14), "d.tsv"),
                     Contains("d.tsv: line 2: reference name 'r\\0x' contains a NUL byte"));
   CHECK_THROWS_WITH(parse_ranking(kHead + "q\r\t0\tr\t1\t1\t0\n", "d.tsv"),
                     Contains("d.tsv: line 2: query name 'q\\r'"));
@@ -538,7 +538,7 @@ TEST_CASE("ranking: a reference repeated within a query is refused naming both l
   CHECK_THROWS_WITH(parse_ranking(kHead + "q\t0\t" + std::string(5000, 'r') + "\t1\t1\t0\n", "d.tsv"),
                     Contains("d.tsv: line 2: reference name") && Contains("is longer than 4096 bytes"));
   // A NUL inside a number is shown, not cut.
-  CHECK_THROWS_WITH(parse_ranking(kHead + std::string("q\t0\tr\t1\0zz\t1\t0\n", 17), "d.tsv"),
+  CHECK_THROWS_WITH(parse_ranking(kHead + std::string("q\t0\tr\t1\0zz\t1\t0\n", 15), "d.tsv"),
                     Contains("score '1\\0zz' is not a finite number"));
   // A line past 1 MiB fails naming it.
   CHECK_THROWS_WITH(parse_ranking(kHead + "q\t0\tr\t" + std::string(2 << 20, '1') + "\t1\t0\n", "d.tsv"),
@@ -558,6 +558,9 @@ TEST_CASE("ranking: the four-column form of other systems, and the optional colu
   const auto ev = evaluate(gt, four, {});
   CHECK(ev.metrics["map"].get<double>() == Approx(1.0));
   CHECK(ev.metrics["mean_seconds_per_image"].is_null());  // no seconds column: no time
+  const std::string table = metrics_table({{"other", &ev}});  // shown as "-", not "nan"
+  CHECK_THAT(table, Catch::Matchers::EndsWith("1.0000         -\n"));
+  CHECK_THAT(table, !Catch::Matchers::Contains("nan"));
   // seconds without matches, in another position, with a further column
   const auto timed = parse_ranking("# query\trank\treference\tscore\tnote\tseconds\nq\t0\ta\t0.9\tx\t0.25\n", "t.tsv");
   CHECK(timed.timed);
