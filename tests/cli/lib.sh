@@ -23,7 +23,14 @@ expect_out_contains() { grep -qF -- "$1" "$WORK/stdout" || fail "stdout lacks '$
 expect_err_contains() { grep -qF -- "$1" "$WORK/stderr" || fail "stderr lacks '$1'; stderr: $err"; }
 # True if the tool TOOL was built with a sanitizer (it links libasan or libtsan): resident memory
 # then measures the sanitizer's shadow and quarantine, not ours, so memory bounds are not checked.
-sanitized() { ldd "$(command -v "$1")" 2>/dev/null | grep -qE 'lib(a|t)san\.so'; }
+# (ldd's whole output is taken first: grep -q on the pipe would quit early, and under pipefail the
+# SIGPIPE of ldd would make the answer false.)
+sanitized() {
+  case "$(ldd "$(command -v "$1")" 2>/dev/null)" in
+    *libasan.so* | *libtsan.so*) return 0 ;;
+    *) return 1 ;;
+  esac
+}
 expect_no_stdout() { [ ! -s "$WORK/stdout" ] || fail "expected nothing on stdout, got: $out"; }
 
 run_case() {
