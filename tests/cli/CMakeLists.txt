@@ -23,6 +23,9 @@ vpr_cli_cases(augment
 vpr_cli_cases(evaluate help bad_option missing_file pipeline_corridor svg_parses malformed_ranking unknown_names kitti_groundtruth png_parses stdin_inputs vprbench_indices
   no_leftovers groundtruth_no_leftovers)
 vpr_cli_cases(docs help_matches_docs)
+if(VPR_BUILD_LEARNERS)
+  vpr_cli_cases(docs learners_match_docs)
+endif()
 vpr_cli_cases(search
   help bad_usage corridor_end_to_end pipes_and_files_agree streams_per_query layout_mismatch corrupt_index inspect_index
   incremental seed_option train_vocabulary threads_agree)
