@@ -235,6 +235,14 @@ PY
   run vpr-segment --model "$WORK/conv.onnx" --classes 4 --class-names "$WORK/names.txt" -o "$WORK/x" "$WORK/stripes.png"
   expect_status 2
   expect_err_contains "3 names for 4 classes"
+  printf 'red\n\xff\xfe\nblue\n' >"$WORK/bad_names.txt"
+  run vpr-segment --model "$WORK/conv.onnx" --classes 3 --class-names "$WORK/bad_names.txt" -o "$WORK/x" "$WORK/stripes.png"
+  expect_status 1
+  expect_err_contains "$WORK/bad_names.txt: line 2: class name '\\xFF\\xFE' is not valid UTF-8"
+  printf 'red\ngr\teen\nblue\n' >"$WORK/bad_names.txt"
+  run vpr-segment --model "$WORK/conv.onnx" --classes 3 --class-names "$WORK/bad_names.txt" -o "$WORK/x" "$WORK/stripes.png"
+  expect_status 1
+  expect_err_contains "$WORK/bad_names.txt: line 2: class name"
   run vpr-segment --model "$WORK/conv.onnx" --classes 3 --input-size 12 -o "$WORK/x" "$WORK/stripes.png"
   expect_status 2
   expect_err_contains "expected WxH"

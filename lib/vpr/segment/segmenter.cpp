@@ -15,6 +15,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <vpr/core/error.hpp>
+#include <vpr/core/name.hpp>
 #include <vpr/image/mat.hpp>
 
 namespace vpr::segment {
@@ -260,12 +261,16 @@ std::vector<std::string> read_class_names(const std::string& path) {
   const auto bytes = read_bytes(path, "", kMaxClassNameBytes);
   std::vector<std::string> names;
   std::string line;
+  std::size_t number = 0;
   auto take = [&] {
+    ++number;
     if (!line.empty() && line.back() == '\r') line.pop_back();
     const auto first = line.find_first_not_of(" \t");
     if (first != std::string::npos && line[first] != '#') {
       const auto last = line.find_last_not_of(" \t");
       names.push_back(line.substr(first, last - first + 1));
+      // The names go into classes.json (JSON strings: UTF-8) and into messages.
+      check_name(names.back(), path + ": line " + std::to_string(number), "class name");
     }
     line.clear();
   };

@@ -54,7 +54,8 @@ struct DnnOptions {
 // label() throws FormatError if the output is not 1 x C x h x w with C == classes.
 std::unique_ptr<Labeller> make_dnn(const DnnOptions& options);
 
-// Reads one class name per line (blank lines and '#' comments ignored). IoError if unreadable.
+// Reads one class name per line (blank lines and '#' comments ignored, blanks trimmed). IoError if
+// unreadable; FormatError naming the line for a name check_name refuses (not UTF-8, a tab, ...).
 std::vector<std::string> read_class_names(const std::string& path);
 
 // Reads an image as 8-bit BGR (grey images are expanded) through vpr::image. IoError / FormatError
