@@ -1,5 +1,5 @@
 # Dependencies run one way: core <- io <- {features, cues, search, eval} <- cli <- tools; image (core
-# only) is used by features, cues, segment and eval.
+# only) is used by features, cues, segment and eval; verify (search and OpenCV calib3d) by vpr-verify.
 add_subdirectory(vpr/core)
 add_subdirectory(vpr/io)
 add_subdirectory(vpr/image)
@@ -8,4 +8,5 @@ add_subdirectory(vpr/features)
 add_subdirectory(vpr/cues)
 add_subdirectory(vpr/segment)
 add_subdirectory(vpr/search)
+add_subdirectory(vpr/verify)
 add_subdirectory(vpr/cli)

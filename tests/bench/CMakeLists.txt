@@ -83,3 +83,11 @@ target_compile_definitions(bench_startup PRIVATE VPR_SOURCE_DIR="${PROJECT_SOURC
   VPR_BIN_DIR="${PROJECT_BINARY_DIR}/bin")
 add_dependencies(bench_startup vpr-extract vpr-index vpr-query vpr-augment vpr-evaluate)
 set_target_properties(bench_startup PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+
+# bench_verify: time per verified pair at 1000 x 1000 descriptors (vpr::verify: mutual matching
+# through the kernels, then each model with USAC and RANSAC) vs cv::BFMatcher(crossCheck) plus the
+# same estimator; it compiles the test data generator itself, so it builds without VPR_BUILD_TESTS.
+add_executable(bench_verify bench_verify.cpp ${PROJECT_SOURCE_DIR}/tests/support/testdata.cpp)
+target_include_directories(bench_verify PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+target_link_libraries(bench_verify PRIVATE vpr::verify opencv_core opencv_features2d vpr_warnings)
+set_target_properties(bench_verify PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)

@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
@@ -13,6 +14,75 @@ void randomize_row(BitMatrix& m, std::size_t r, std::mt19937_64& rng) {
   for (std::size_t w = 0; w < m.stride_words(); ++w) row[w] = rng();
   const std::size_t rem = m.bits() % 64;
   if (rem != 0) row[m.stride_words() - 1] &= (std::uint64_t{1} << rem) - 1;
+}
+
+PlanarPair planar_pair(const PlanarPairShape& s) {
+  std::mt19937_64 rng(s.seed);
+  PlanarPair p;
+  p.header.descriptor = "random";
+  p.header.base_bits = p.header.descriptor_bits = 256;
+  std::uniform_real_distribution<float> ux(0, s.width), uy(0, s.height);
+  std::uniform_real_distribution<double> noise(-s.noise_px, s.noise_px);
+  std::uniform_int_distribution<std::uint32_t> bit(0, 255);
+  const std::size_t seen = s.inliers + s.outliers, nq = seen + s.distractors, nr = seen + s.distractors;
+  p.query = ImageRecord::empty_for(p.header);
+  p.reference = ImageRecord::empty_for(p.header);
+  p.query.name = "query.png";
+  p.reference.name = "reference.png";
+  p.query.id = 0;
+  p.reference.id = 1;
+  for (ImageRecord* r : {&p.query, &p.reference}) {
+    r->width = static_cast<std::uint32_t>(s.width);
+    r->height = static_cast<std::uint32_t>(s.height);
+  }
+  p.query.descriptors.resize(nq);
+  p.reference.descriptors.resize(nr);
+  // Reference slot of each reappearing query keypoint: a shuffled order.
+  std::vector<std::uint32_t> slot(nr);
+  for (std::uint32_t k = 0; k < nr; ++k) slot[k] = k;
+  std::shuffle(slot.begin(), slot.end(), rng);
+  p.reference.keypoints.resize(nr);
+  p.inlier.assign(nq, false);
+  p.counterpart.assign(nq, UINT32_MAX);
+  std::vector<bool> used(nr, false);
+  for (std::size_t i = 0; i < nq; ++i) {
+    Keypoint kp;
+    kp.x = ux(rng);
+    kp.y = uy(rng);
+    kp.size = 31;
+    p.query.keypoints.push_back(kp);
+    randomize_row(p.query.descriptors, i, rng);
+    if (i >= seen) continue;
+    const std::uint32_t j = slot[i];
+    used[j] = true;
+    p.counterpart[i] = j;
+    Keypoint& rk = p.reference.keypoints[j];
+    rk.size = 31;
+    if (i < s.inliers) {
+      const auto& h = s.h;
+      const double x = kp.x, y = kp.y;
+      const double w = h[6] * x + h[7] * y + h[8];
+      rk.x = static_cast<float>((h[0] * x + h[1] * y + h[2]) / w + noise(rng));
+      rk.y = static_cast<float>((h[3] * x + h[4] * y + h[5]) / w + noise(rng));
+      p.inlier[i] = true;
+    } else {
+      rk.x = ux(rng);
+      rk.y = uy(rng);
+    }
+    std::copy_n(p.query.descriptors.row(i), p.query.descriptors.stride_words(), p.reference.descriptors.row(j));
+    for (std::uint32_t f = 0; f < s.flips; ++f) {
+      const std::uint32_t b = bit(rng);
+      p.reference.descriptors.set(j, b, !p.reference.descriptors.get(j, b));
+    }
+  }
+  for (std::size_t j = 0; j < nr; ++j)
+    if (!used[j]) {
+      p.reference.keypoints[j].x = ux(rng);
+      p.reference.keypoints[j].y = uy(rng);
+      p.reference.keypoints[j].size = 31;
+      randomize_row(p.reference.descriptors, j, rng);
+    }
+  return p;
 }
 
 DescriptorSet random_set(const SetShape& s) {

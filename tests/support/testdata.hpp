@@ -1,6 +1,7 @@
 // Generated descriptor sets with known content for the tests.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <random>
@@ -26,6 +27,26 @@ struct SetShape {
 DescriptorSet random_set(const SetShape& shape);
 // A random packed string of `bits` bits with zero padding into row r of m.
 void randomize_row(BitMatrix& m, std::size_t r, std::mt19937_64& rng);
+
+// Two views of a textured plane under a known homography (geometric verification's known answer).
+struct PlanarPairShape {
+  std::array<double, 9> h{1, 0, 0, 0, 1, 0, 0, 0, 1};  // query -> reference, row-major 3x3
+  std::size_t inliers = 200;      // query keypoints seen in the reference at H x (+ noise)
+  std::size_t outliers = 100;     // query keypoints whose descriptor reappears at a random place
+  std::size_t distractors = 100;  // unrelated keypoints in each image
+  double noise_px = 0.5;          // uniform position noise in [-noise, noise] of the inliers
+  std::uint32_t flips = 8;        // bits flipped in every reappearing descriptor
+  float width = 640, height = 480;
+  std::uint64_t seed = 1;
+};
+struct PlanarPair {
+  Header header;  // "random" 256-bit descriptors, no cue
+  ImageRecord query, reference;
+  std::vector<bool> inlier;                // per query keypoint: seen where H puts it
+  std::vector<std::uint32_t> counterpart;  // per query keypoint: its reference keypoint (or UINT32_MAX)
+};
+// Query keypoints uniform in the image, in shuffled order in the reference.
+PlanarPair planar_pair(const PlanarPairShape& shape);
 
 // The search distance between descriptor i of a and descriptor j of b, bit by bit: Hamming distance of
 // the descriptors plus weight x Hamming distance of every weighted-mode cue (formats/cues.md).

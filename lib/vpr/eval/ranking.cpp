@@ -8,6 +8,7 @@
 #include <optional>
 #include <sstream>
 #include <unordered_map>
+#include <unordered_set>
 
 #include <vpr/core/error.hpp>
 #include <vpr/core/name.hpp>
@@ -53,50 +54,95 @@ T number_field(const io::LineReader& in, const std::string& text, const char* co
   return *v;
 }
 
-Ranking read_lines(io::ByteSource& src) {
-  Ranking rk;
-  rk.path = src.name();
-  io::LineReader in(src, io::kMaxLineBytes, true);
-  std::string line;
+}  // namespace
+
+// The reader's state between queries: the columns, the query being read and the names done.
+struct RankingReader::State {
+  std::unique_ptr<io::ByteSource> src;
+  io::LineReader in;
   std::optional<Columns> header;
-  std::unordered_map<std::string, std::size_t> index;               // query -> position in rk.queries
-  std::vector<std::unordered_map<std::size_t, std::size_t>> ranks;  // per query: rank -> line
-  std::vector<std::unordered_map<std::string, std::size_t>> refs;   // per query: reference -> line
-  std::size_t last = static_cast<std::size_t>(-1);
-  while (in.next(line)) {
+  std::unordered_set<std::string> done;                // queries whose lines ended
+  std::unordered_map<std::size_t, std::size_t> ranks;  // current query: rank -> line
+  std::unordered_map<std::string, std::size_t> refs;   // current query: reference -> line
+  std::optional<std::string> pending;                  // a data line read ahead (the next query's first)
+  std::size_t pending_number = 0;
+  bool ended = false;
+  explicit State(std::unique_ptr<io::ByteSource> s) : src(std::move(s)), in(*src, io::kMaxLineBytes, true) {}
+};
+
+RankingReader::RankingReader(const std::string& path) : RankingReader(open_source(path)) {}
+
+RankingReader::RankingReader(std::unique_ptr<io::ByteSource> source)
+    : state_(std::make_unique<State>(std::move(source))) {
+  State& st = *state_;
+  std::string line;
+  // Metadata and comments up to the column header, then the first data line is held back.
+  while (!st.header) {
+    if (!st.in.next(line)) throw FormatError(st.src->name() + ": no column header (not a ranking, formats/ranking.md)");
+    if (line.empty()) continue;
+    if (line[0] != '#')
+      st.in.fail(
+          "data before the column header '# query<TAB>rank<TAB>reference<TAB>score' (then optionally matches, "
+          "seconds)");
+    if (line.rfind("#!", 0) == 0) {
+      nlohmann::json j;
+      try {
+        j = nlohmann::json::parse(line.substr(2));
+      } catch (const nlohmann::json::exception& e) {
+        st.in.fail(std::string("metadata is not valid JSON: ") + e.what());
+      }
+      if (!j.is_object()) st.in.fail("metadata must be a JSON object");
+      meta_.update(j);
+    } else {
+      st.header = column_header(line);
+      if (st.header) timed_ = st.header->seconds != 0;
+    }
+  }
+}
+
+RankingReader::~RankingReader() = default;
+
+const std::string& RankingReader::name() const { return state_->src->name(); }
+
+std::unique_ptr<io::ByteSource> RankingReader::open_source(const std::string& path) {
+  if (!io::is_std_stream(path) && std::filesystem::is_directory(path))
+    throw IoError(path + ": cannot open: is a folder");
+  return std::make_unique<io::ByteSource>(path);  // "-" = stdin, named "stdin" in messages
+}
+
+bool RankingReader::next(QueryResult& out) {
+  State& st = *state_;
+  const io::LineReader& in = st.in;
+  bool started = false;
+  std::string line;
+  for (;;) {
+    if (st.pending) {
+      line = std::move(*st.pending);
+      st.pending.reset();
+    } else if (st.ended || !st.in.next(line)) {
+      st.ended = true;
+      break;
+    }
     const std::size_t n = in.line_number();
     if (line.empty()) continue;
     if (line[0] == '#') {
-      if (line.rfind("#!", 0) == 0) {
-        if (header) in.fail("'#!' metadata lines come before the column header");
-        nlohmann::json j;
-        try {
-          j = nlohmann::json::parse(line.substr(2));
-        } catch (const nlohmann::json::exception& e) {
-          in.fail(std::string("metadata is not valid JSON: ") + e.what());
-        }
-        if (!j.is_object()) in.fail("metadata must be a JSON object");
-        rk.meta.update(j);
-      } else if (!header) {
-        header = column_header(line);
-        if (header) rk.timed = header->seconds != 0;
-      }
+      if (line.rfind("#!", 0) == 0) in.fail("'#!' metadata lines come before the column header");
       continue;
     }
-    if (!header)
-      in.fail(
-          "data before the column header '# query<TAB>rank<TAB>reference<TAB>score' (then optionally matches, "
-          "seconds)");
     const auto cols = split(line, '\t');
-    if (cols.size() < header->needed)
-      in.fail("expected " + std::to_string(header->needed) + " tab-separated columns, got " +
+    if (cols.size() < st.header->needed)
+      in.fail("expected " + std::to_string(st.header->needed) + " tab-separated columns, got " +
               std::to_string(cols.size()));
     check_name(cols[0], in.where(), "query name");
+    if (started && cols[0] != out.query) {
+      st.pending = std::move(line);  // the next query's first line: read again by the next call
+      break;
+    }
     const auto rank = number_field<std::size_t>(in, cols[1], "rank", "a non-negative integer");
     double seconds = 0;
-    if (header->seconds != 0) {
-      seconds = number_field<double>(in, cols[header->seconds], "seconds", "a non-negative number");
-      if (seconds < 0) in.fail("seconds '" + cols[header->seconds] + "' is not a non-negative number");
+    if (st.header->seconds != 0) {
+      seconds = number_field<double>(in, cols[st.header->seconds], "seconds", "a non-negative number");
+      if (seconds < 0) in.fail("seconds '" + cols[st.header->seconds] + "' is not a non-negative number");
     }
     const bool empty_result = cols[2] == "-";
     double score = 0;
@@ -104,54 +150,56 @@ Ranking read_lines(io::ByteSource& src) {
     if (!empty_result) {
       check_name(cols[2], in.where(), "reference name");
       score = number_field<double>(in, cols[3], "score", "a finite number");
-      if (header->matches != 0)
-        matches = number_field<std::uint64_t>(in, cols[header->matches], "matches", "a non-negative integer");
+      if (st.header->matches != 0)
+        matches = number_field<std::uint64_t>(in, cols[st.header->matches], "matches", "a non-negative integer");
     }
-    auto it = index.find(cols[0]);
-    std::size_t qi;
-    if (it == index.end()) {
-      qi = rk.queries.size();
-      index.emplace(cols[0], qi);
-      rk.queries.push_back({cols[0], {}, seconds});
-      ranks.emplace_back();
-      refs.emplace_back();
+    if (!started) {
+      if (st.done.count(cols[0]) != 0) in.fail("the lines of query '" + printable(cols[0]) + "' are not contiguous");
+      started = true;
+      out = QueryResult{cols[0], {}, seconds};
+      st.ranks.clear();
+      st.refs.clear();
     } else {
-      qi = it->second;
-      if (qi != last) in.fail("the lines of query '" + printable(cols[0]) + "' are not contiguous");
-      rk.queries[qi].seconds = std::max(rk.queries[qi].seconds, seconds);
+      out.seconds = std::max(out.seconds, seconds);
     }
-    last = qi;
-    ++rk.lines;
+    ++lines_;
     if (empty_result) continue;
-    if (const auto [r, fresh] = ranks[qi].emplace(rank, n); !fresh)
+    if (const auto [r, fresh] = st.ranks.emplace(rank, n); !fresh)
       in.fail("rank " + cols[1] + " given twice for query '" + printable(cols[0]) + "' (first at line " +
               std::to_string(r->second) + ")");
     // A reference ranked twice for one query would count its relevance twice: every metric could
     // pass 1 (formats/ranking.md sec. 2).
-    if (const auto [r, fresh] = refs[qi].emplace(cols[2], n); !fresh)
+    if (const auto [r, fresh] = st.refs.emplace(cols[2], n); !fresh)
       in.fail("reference '" + printable(cols[2]) + "' already ranked at line " + std::to_string(r->second));
-    rk.queries[qi].items.push_back({rank, cols[2], score, matches});
+    out.items.push_back({rank, cols[2], score, matches});
   }
-  if (!header) throw FormatError(rk.path + ": no column header (not a ranking, formats/ranking.md)");
-  for (auto& q : rk.queries)
-    std::stable_sort(q.items.begin(), q.items.end(),
-                     [](const RankedItem& a, const RankedItem& b) { return a.rank < b.rank; });
+  if (!started) return false;
+  st.done.insert(out.query);
+  std::stable_sort(out.items.begin(), out.items.end(),
+                   [](const RankedItem& a, const RankedItem& b) { return a.rank < b.rank; });
+  return true;
+}
+
+namespace {
+
+Ranking read_lines(std::unique_ptr<io::ByteSource> src) {
+  RankingReader reader(std::move(src));
+  Ranking rk;
+  rk.path = reader.name();
+  rk.meta = reader.meta();
+  rk.timed = reader.timed();
+  for (QueryResult q; reader.next(q);) rk.queries.push_back(std::move(q));
+  rk.lines = reader.lines();
   return rk;
 }
 
 }  // namespace
 
 Ranking parse_ranking(const std::string& text, const std::string& name) {
-  io::ByteSource src(io::ByteSource::InMemory{}, text, name);
-  return read_lines(src);
+  return read_lines(std::make_unique<io::ByteSource>(io::ByteSource::InMemory{}, text, name));
 }
 
-Ranking read_ranking(const std::string& path) {
-  if (!io::is_std_stream(path) && std::filesystem::is_directory(path))
-    throw IoError(path + ": cannot open: is a folder");
-  io::ByteSource src(path);  // "-" = stdin, named "stdin" in messages
-  return read_lines(src);
-}
+Ranking read_ranking(const std::string& path) { return read_lines(RankingReader::open_source(path)); }
 
 namespace {
 

@@ -4,10 +4,15 @@
 #include <cstddef>
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
+
+namespace vpr::io {
+class ByteSource;
+}
 
 namespace vpr::eval {
 
@@ -37,6 +42,36 @@ struct Ranking {
 // twice for a query, or a query whose lines are not contiguous; TruncatedError for a cut last line.
 Ranking read_ranking(const std::string& path);
 Ranking parse_ranking(const std::string& text, const std::string& name);
+
+// The same reader, one query at a time (vpr-verify streams a ranking as vpr-query writes it): the
+// metadata and column header are read on construction, then next() returns each query's lines as
+// soon as the first line of the following query (or the end) arrives, with the same checks and
+// errors as read_ranking (a query whose lines are not contiguous fails when it comes back).
+class RankingReader {
+ public:
+  explicit RankingReader(const std::string& path);  // "-" = stdin
+  explicit RankingReader(std::unique_ptr<io::ByteSource> source);
+  ~RankingReader();
+  RankingReader(const RankingReader&) = delete;
+  RankingReader& operator=(const RankingReader&) = delete;
+
+  const std::string& name() const;
+  const nlohmann::json& meta() const { return meta_; }
+  bool timed() const { return timed_; }
+  std::size_t lines() const { return lines_; }  // data lines read so far
+  // The next query (items sorted by rank); false at the end of the ranking.
+  bool next(QueryResult& out);
+
+  // Opens `path` as read_ranking does: IoError for a folder or a file that cannot be opened.
+  static std::unique_ptr<io::ByteSource> open_source(const std::string& path);
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
+  nlohmann::json meta_ = nlohmann::json::object();
+  bool timed_ = true;
+  std::size_t lines_ = 0;
+};
 
 // Writing (vpr-query): the start of a ranking, one `#!` line with `meta` and the column header
 // (sec. 1), then the data lines of each query as it finishes (sec. 2, 3): its items in rank order,

@@ -16,6 +16,7 @@
 #include <vpr/eval/metrics.hpp>
 #include <vpr/eval/plot.hpp>
 #include <vpr/eval/ranking.hpp>
+#include <vpr/io/byte_io.hpp>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -627,4 +628,36 @@ TEST_CASE("metrics: every value lies in [0, 1] over random rankings", "[eval][pr
         }
     }
   }
+}
+
+TEST_CASE("ranking: read one query at a time, as it streams", "[eval][ranking]") {
+  const std::string text = "#! {\"method\": \"bf\"}\n" + kHead +
+                           "q1\t1\tb\t1\t1\t0.5\nq1\t0\ta\t2\t2\t0.5\n# a comment\nq2\t0\t-\t\t\t0.25\nq3\t0\tc\t3\t3\t0\n";
+  RankingReader reader(std::make_unique<vpr::io::ByteSource>(vpr::io::ByteSource::InMemory{}, text, "s.tsv"));
+  CHECK(reader.meta()["method"] == "bf");
+  CHECK(reader.timed());
+  CHECK(reader.lines() == 0);  // nothing of the data read before the first next()
+  QueryResult q;
+  REQUIRE(reader.next(q));
+  CHECK(q.query == "q1");
+  REQUIRE(q.items.size() == 2);
+  CHECK(q.items[0].reference == "a");  // sorted by rank
+  CHECK(q.seconds == 0.5);
+  REQUIRE(reader.next(q));
+  CHECK(q.query == "q2");
+  CHECK(q.items.empty());
+  CHECK(q.seconds == 0.25);
+  REQUIRE(reader.next(q));
+  CHECK(q.query == "q3");
+  CHECK(!reader.next(q));
+  CHECK(reader.lines() == 4);
+  // A query that comes back fails when it does, after the earlier ones were handed out.
+  RankingReader back(std::make_unique<vpr::io::ByteSource>(vpr::io::ByteSource::InMemory{},
+                                                      kHead + "q\t0\ta\t1\t1\t0\np\t0\ta\t1\t1\t0\nq\t1\tb\t1\t1\t0\n",
+                                                      "b.tsv"));
+  REQUIRE(back.next(q));
+  REQUIRE(back.next(q));
+  CHECK_THROWS_WITH(back.next(q), Contains("b.tsv: line 4: the lines of query 'q' are not contiguous"));
+  CHECK_THROWS_WITH(RankingReader(std::make_unique<vpr::io::ByteSource>(vpr::io::ByteSource::InMemory{}, "#! {}\n", "h.tsv")),
+                    Contains("h.tsv: no column header"));
 }
