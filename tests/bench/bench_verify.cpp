@@ -88,9 +88,10 @@ int main(int argc, char** argv) {
     q_cv.push_back(to_cv(p.query));
     r_cv.push_back(to_cv(p.reference));
   }
-  std::printf("bench_verify: %zu pairs of 1000 x 1000 descriptors (256 bits; %zu inliers, %zu outliers planted), "
-              "one thread, CPU ms per pair; Hamming kernel %s\n\n",
-              n_pairs, shape.inliers, shape.outliers, hamming::active().name);
+  std::printf(
+      "bench_verify: %zu pairs of 1000 x 1000 descriptors (256 bits; %zu inliers, %zu outliers planted), "
+      "one thread, CPU ms per pair; Hamming kernel %s\n\n",
+      n_pairs, shape.inliers, shape.outliers, hamming::active().name);
 
   // Matching: the kernels' mutual nearest neighbours against BFMatcher with crossCheck.
   verify::Matcher::Scratch scratch;
@@ -120,15 +121,16 @@ int main(int argc, char** argv) {
         die("pair " + std::to_string(p) + ": match " + std::to_string(k) + " differs from OpenCV's");
     total += matches[p].size();
   }
-  std::printf("matching (mutual nearest neighbours within %u, %.0f matches per pair on average)\n",
-              opt.match.threshold, static_cast<double>(total) / static_cast<double>(n_pairs));
+  std::printf("matching (mutual nearest neighbours within %u, %.0f matches per pair on average)\n", opt.match.threshold,
+              static_cast<double>(total) / static_cast<double>(n_pairs));
   std::printf("| matcher | ms per pair | ratio |\n|---|---|---|\n");
   std::printf("| vpr::verify::Matcher (%s) | %.3f | 1 |\n", hamming::active().name, 1e3 * vpr_match);
   std::printf("| cv::BFMatcher crossCheck | %.3f | %.1f |\n\n", 1e3 * cv_match, cv_match / vpr_match);
 
   // Estimation on the matched keypoints, each model with both estimators; seeds as vpr-verify's.
   std::printf("estimation (on the matches above; inliers: mean per pair, %zu planted)\n", shape.inliers);
-  std::printf("| model | estimator | ms per pair | inliers | vpr total ms | OpenCV total ms |\n|---|---|---|---|---|---|\n");
+  std::printf(
+      "| model | estimator | ms per pair | inliers | vpr total ms | OpenCV total ms |\n|---|---|---|---|---|---|\n");
   for (const verify::Model model :
        {verify::Model::homography, verify::Model::fundamental, verify::Model::essential, verify::Model::affine}) {
     for (const verify::Estimator est : {verify::Estimator::usac, verify::Estimator::ransac}) {
@@ -145,11 +147,13 @@ int main(int argc, char** argv) {
       std::size_t inliers = 0;
       t0 = cpu_seconds();
       for (std::size_t p = 0; p < n_pairs; ++p)
-        inliers += verify::estimate(a[p], b[p], mo, verify::pair_seed(0, pairs[p].query.name, std::to_string(p))).inliers;
+        inliers +=
+            verify::estimate(a[p], b[p], mo, verify::pair_seed(0, pairs[p].query.name, std::to_string(p))).inliers;
       const double est_s = (cpu_seconds() - t0) / static_cast<double>(n_pairs);
       std::printf("| %s | %s | %.3f | %.0f | %.3f | %.3f |\n", verify::to_string(model).c_str(),
-                  verify::to_string(est).c_str(), 1e3 * est_s, static_cast<double>(inliers) / static_cast<double>(n_pairs),
-                  1e3 * (vpr_match + est_s), 1e3 * (cv_match + est_s));
+                  verify::to_string(est).c_str(), 1e3 * est_s,
+                  static_cast<double>(inliers) / static_cast<double>(n_pairs), 1e3 * (vpr_match + est_s),
+                  1e3 * (cv_match + est_s));
     }
   }
   return 0;

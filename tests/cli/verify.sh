@@ -7,15 +7,17 @@ PY=${VPR_PYTHON:-python3}
 [ -n "$PY" ] || PY=python3
 
 # ORB sets of the corridor references and queries and a bf ranking of the top 5 (cached per case).
+# The images are 160 x 120: at the paper's 10% few descriptors match, so both stages match within 40.
 corridor_ranking() {
   [ -s "$WORK/rank.tsv" ] && return
   (cd "$DATA/corridor" && vpr-extract -q --list ref.txt -o "$WORK/ref.vprs" && vpr-extract -q --list query.txt -o "$WORK/query.vprs") ||
     fail "extracting the corridor images failed"
   vpr-index -q -m bf "$WORK/ref.vprs" -o "$WORK/db.vpri" || fail "vpr-index failed"
-  vpr-query -q -i "$WORK/db.vpri" --top 5 "$WORK/query.vprs" -o "$WORK/rank.tsv" || fail "vpr-query failed"
+  vpr-query -q -i "$WORK/db.vpri" --threshold 40 --top 5 "$WORK/query.vprs" -o "$WORK/rank.tsv" || fail "vpr-query failed"
 }
 
 verify() { vpr-verify --queries "$WORK/query.vprs" --database "$WORK/ref.vprs" "$@"; }
+first_reference() { grep -v '^#' "$WORK/rank.tsv" | awk -F'\t' '$3 != "-" { print $3; exit }'; }
 
 case_help() {
   run vpr-verify --help
@@ -27,7 +29,11 @@ case_help() {
 }
 
 case_bad_usage() {
-  corridor_ranking
+  # The small example set as both sets: usage is checked before (or without) any real work.
+  verify() { vpr-verify --queries "$EXAMPLES/valid/orb256.vprs" --database "$EXAMPLES/valid/orb256.vprs" "$@"; }
+  printf '# query\trank\treference\tscore\n' >"$WORK/rank.tsv"
+  run verify "$WORK/rank.tsv" -o "$WORK/ok.tsv"
+  expect_status 0
   run vpr-verify "$WORK/rank.tsv"
   expect_status 2
   expect_err_contains "--queries is required"
@@ -59,16 +65,16 @@ case_bad_usage() {
 # history of the run; vpr-evaluate reads it; a pipe gives the same lines as a file.
 case_corridor() {
   corridor_ranking
-  run verify --model homography --min-inliers 4 "$WORK/rank.tsv" -o "$WORK/v.tsv"
+  run verify --model homography --threshold 40 --min-inliers 4 "$WORK/rank.tsv" -o "$WORK/v.tsv"
   expect_status 0
-  expect_err_contains "111 queries, 555 pairs verified"
+  expect_err_contains "111 queries, 554 pairs verified"
   "$PY" - "$WORK/v.tsv" "$WORK/rank.tsv" <<'PYEOF' || fail "malformed verified ranking"
 import json, sys
 lines = open(sys.argv[1]).read().splitlines()
 meta = json.loads(lines[0][2:])
 v = meta["verify"]
 assert v["model"] == "homography" and v["estimator"] == "usac" and v["top"] == 10, v
-assert v["min_inliers"] == 4 and v["threshold"] == 24 and v["with_cues"] is False and v["inlier_px"] == 2, v
+assert v["min_inliers"] == 4 and v["threshold"] == 40 and v["with_cues"] is False and v["inlier_px"] == 2, v
 assert meta["method"] == "bf", meta["method"]
 assert meta["history"][-1]["program"] == "vpr-verify" and meta["history"][-1]["details"]["model"] == "homography"
 assert meta["history"][0]["program"] == "vpr-extract"
@@ -92,21 +98,22 @@ for q, items in by.items():
         assert float(s) == int(m) >= 4, (q, ref, s, m)
         assert ref in inp[q], (q, ref)
         kept += 1
-assert len(by) == 111 and kept > 50, (len(by), kept)
+assert len(by) == 111 and kept > 100, (len(by), kept)
 PYEOF
   vpr-groundtruth pairs "$DATA/corridor/gt.txt" -o "$WORK/gt.tsv" || fail "vpr-groundtruth failed"
   run vpr-evaluate --ground-truth "$WORK/gt.tsv" "$WORK/v.tsv"
   expect_status 0
-  cat "$WORK/rank.tsv" | verify --model homography --min-inliers 4 -o "$WORK/p.tsv" || fail "from a pipe failed"
+  cat "$WORK/rank.tsv" | verify --model homography --threshold 40 --min-inliers 4 -o "$WORK/p.tsv" ||
+    fail "from a pipe failed"
   cmp -s <(grep -v '^#' "$WORK/v.tsv" | cut -f1-5) <(grep -v '^#' "$WORK/p.tsv" | cut -f1-5) ||
     fail "a pipe gives other lines than a file"
   # The other models and the options run; --with-cues on a set without cues is the same matching.
   for m in fundamental affine "essential --camera 120,120,80,60"; do
     # shellcheck disable=SC2086
-    verify -q --model $m --ratio 0.8 --top 2 "$WORK/rank.tsv" -o "$WORK/m.tsv" || fail "--model $m failed"
+    verify -q --model $m --threshold 40 --ratio 0.8 --top 2 "$WORK/rank.tsv" -o "$WORK/m.tsv" || fail "--model $m failed"
     [ "$(grep -vc '^#' "$WORK/m.tsv")" -ge 111 ] || fail "--model $m: a query is missing"
   done
-  verify -q --model homography --min-inliers 4 --with-cues --score fraction "$WORK/rank.tsv" -o "$WORK/c.tsv" ||
+  verify -q --model homography --threshold 40 --min-inliers 4 --with-cues --score fraction "$WORK/rank.tsv" -o "$WORK/c.tsv" ||
     fail "--with-cues failed"
   cmp -s <(grep -v '^#' "$WORK/v.tsv" | cut -f1,3,5) <(grep -v '^#' "$WORK/c.tsv" | cut -f1,3,5) ||
     fail "--with-cues without cues changed the matches"
@@ -114,8 +121,8 @@ PYEOF
 
 case_threads_agree() {
   corridor_ranking
-  verify -q -t 1 --seed 3 "$WORK/rank.tsv" -o "$WORK/t1.tsv" || fail "-t 1 failed"
-  verify -q -t 3 --seed 3 "$WORK/rank.tsv" -o "$WORK/t3.tsv" || fail "-t 3 failed"
+  verify -q -t 1 --seed 3 --threshold 40 "$WORK/rank.tsv" -o "$WORK/t1.tsv" || fail "-t 1 failed"
+  verify -q -t 3 --seed 3 --threshold 40 "$WORK/rank.tsv" -o "$WORK/t3.tsv" || fail "-t 3 failed"
   cmp -s <(grep -v '^#' "$WORK/t1.tsv" | cut -f1-5) <(grep -v '^#' "$WORK/t3.tsv" | cut -f1-5) ||
     fail "-t 3 verifies differently from -t 1"
   cmp -s <(grep -v "^#" "$WORK/t3.tsv" | cut -f1 | uniq) <(grep -v "^#" "$DATA/corridor/query.txt") ||
@@ -126,7 +133,7 @@ case_threads_agree() {
 case_errors() {
   corridor_ranking
   # An image of the ranking absent from a set.
-  sed 's#\tref/0000003.jpg\t#\tref/nope.jpg\t#' "$WORK/rank.tsv" >"$WORK/absent.tsv"
+  sed "s#\t$(first_reference)\t#\tref/nope.jpg\t#" "$WORK/rank.tsv" >"$WORK/absent.tsv"
   grep -q 'ref/nope.jpg' "$WORK/absent.tsv" || fail "no reference replaced"
   run verify "$WORK/absent.tsv" -o "$WORK/v.tsv"
   expect_status 1

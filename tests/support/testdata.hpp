@@ -31,11 +31,11 @@ void randomize_row(BitMatrix& m, std::size_t r, std::mt19937_64& rng);
 // Two views of a textured plane under a known homography (geometric verification's known answer).
 struct PlanarPairShape {
   std::array<double, 9> h{1, 0, 0, 0, 1, 0, 0, 0, 1};  // query -> reference, row-major 3x3
-  std::size_t inliers = 200;      // query keypoints seen in the reference at H x (+ noise)
-  std::size_t outliers = 100;     // query keypoints whose descriptor reappears at a random place
-  std::size_t distractors = 100;  // unrelated keypoints in each image
-  double noise_px = 0.5;          // uniform position noise in [-noise, noise] of the inliers
-  std::uint32_t flips = 8;        // bits flipped in every reappearing descriptor
+  std::size_t inliers = 200;                           // query keypoints seen in the reference at H x (+ noise)
+  std::size_t outliers = 100;                          // query keypoints whose descriptor reappears at a random place
+  std::size_t distractors = 100;                       // unrelated keypoints in each image
+  double noise_px = 0.5;                               // uniform position noise in [-noise, noise] of the inliers
+  std::uint32_t flips = 8;                             // bits flipped in every reappearing descriptor
   float width = 640, height = 480;
   std::uint64_t seed = 1;
 };

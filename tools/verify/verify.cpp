@@ -101,8 +101,8 @@ int RunVerify(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--estimator", o.estimator, "robust estimator: usac (OpenCV's USAC framework) or ransac")
       ->capture_default_str();
-  CLI::Option* threshold =
-      app.add_option("--threshold", o.threshold, "descriptors match when their distance is <= T (overrides --threshold-ratio)");
+  CLI::Option* threshold = app.add_option(
+      "--threshold", o.threshold, "descriptors match when their distance is <= T (overrides --threshold-ratio)");
   app.add_option("--threshold-ratio", o.threshold_ratio,
                  "match threshold as a fraction R of the compared length D (base bits, or the augmented length with "
                  "--with-cues): distance < floor(R * D), as in vpr-query")
@@ -119,9 +119,10 @@ int RunVerify(int argc, char** argv) {
   app.add_option("--camera", o.camera, "with --model essential: the pinhole camera of both sets, fx,fy,cx,cy (pixels)");
   app.add_option("--score", o.score, "verified score: inliers, or fraction (inliers / query descriptors)")
       ->capture_default_str();
-  app.add_option("--min-inliers", o.min_inliers,
-                 "drop references with fewer inliers (the acceptance rule of a loop-closure detector: DLoopDetector 12, "
-                 "ORB-SLAM and RTAB-Map about 20)")
+  app.add_option(
+         "--min-inliers", o.min_inliers,
+         "drop references with fewer inliers (the acceptance rule of a loop-closure detector: DLoopDetector 12, "
+         "ORB-SLAM and RTAB-Map about 20)")
       ->capture_default_str();
   app.add_option("--label", o.label, "name of this run in legends and tables (metadata key 'label')");
   app.add_option("-o,--output", tool.common().output, "verified ranking TSV ('-' = stdout)")->capture_default_str();
@@ -199,8 +200,8 @@ int RunVerify(int argc, char** argv) {
             const verify::PairResult r =
                 verify::verify_pair(matcher, qr, q.rows[w.query], db.records[ref], db.rows[ref], opt, s);
             if (r.estimate.inliers < o.min_inliers) continue;
-            scored.push_back({{w.input.items[k].rank, w.input.items[k].reference, r.score, r.estimate.inliers},
-                              r.estimate.inliers});
+            scored.push_back(
+                {{w.input.items[k].rank, w.input.items[k].reference, r.score, r.estimate.inliers}, r.estimate.inliers});
           }
           // Best verified score first; ties keep the input's order.
           std::stable_sort(scored.begin(), scored.end(),

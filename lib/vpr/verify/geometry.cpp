@@ -52,10 +52,14 @@ Model parse_model(const std::string& text, const std::string& what) {
 
 std::string to_string(Model model) {
   switch (model) {
-    case Model::homography: return "homography";
-    case Model::fundamental: return "fundamental";
-    case Model::essential: return "essential";
-    case Model::affine: return "affine";
+    case Model::homography:
+      return "homography";
+    case Model::fundamental:
+      return "fundamental";
+    case Model::essential:
+      return "essential";
+    case Model::affine:
+      return "affine";
   }
   return "?";
 }
@@ -74,10 +78,14 @@ std::string to_string(Score score) { return score == Score::inliers ? "inliers" 
 
 std::size_t minimal_sample(Model model) {
   switch (model) {
-    case Model::homography: return 4;
-    case Model::fundamental: return 7;
-    case Model::essential: return 5;
-    case Model::affine: return 3;
+    case Model::homography:
+      return 4;
+    case Model::fundamental:
+      return 7;
+    case Model::essential:
+      return 5;
+    case Model::affine:
+      return 3;
   }
   return 0;
 }
@@ -153,8 +161,8 @@ Estimate estimate(const std::vector<std::array<float, 2>>& query, const std::vec
         break;
       }
       case Model::affine:
-        m = ransac ? cv::estimateAffine2D(a, b, mask, cv::RANSAC, o.inlier_px, static_cast<std::size_t>(o.max_iterations),
-                                          o.confidence)
+        m = ransac ? cv::estimateAffine2D(a, b, mask, cv::RANSAC, o.inlier_px,
+                                          static_cast<std::size_t>(o.max_iterations), o.confidence)
                    : cv::estimateAffine2D(a, b, mask, usac);
         break;
     }

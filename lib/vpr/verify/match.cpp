@@ -18,8 +18,10 @@ constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
 Matcher::Matcher(const Header& layout, bool with_cues)
     : layout_(layout),
       metric_(layout),
-      with_cues_(with_cues), distance_bits_(with_cues ? layout.augmented_bits() : layout.base_bits) {
-  if (!with_cues && layout.base_bits == 0) throw FormatError("descriptor layout " + layout.layout_string() + " has no base bits");
+      with_cues_(with_cues),
+      distance_bits_(with_cues ? layout.augmented_bits() : layout.base_bits) {
+  if (!with_cues && layout.base_bits == 0)
+    throw FormatError("descriptor layout " + layout.layout_string() + " has no base bits");
 }
 
 BitMatrix Matcher::pack(const ImageRecord& record) const {

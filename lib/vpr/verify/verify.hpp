@@ -95,7 +95,7 @@ void check(const ModelOptions& options);
 
 struct Estimate {
   std::size_t inliers = 0;
-  std::vector<bool> inlier;           // per correspondence
+  std::vector<bool> inlier;                    // per correspondence
   std::optional<std::array<double, 9>> model;  // row-major 3x3 (affine: last row 0 0 1); none if failed
 };
 

@@ -558,7 +558,7 @@ TEST_CASE("ranking: the four-column form of other systems, and the optional colu
   CHECK_FALSE(four.timed);
   const auto ev = evaluate(gt, four, {});
   CHECK(ev.metrics["map"].get<double>() == Approx(1.0));
-  CHECK(ev.metrics["mean_seconds_per_image"].is_null());  // no seconds column: no time
+  CHECK(ev.metrics["mean_seconds_per_image"].is_null());      // no seconds column: no time
   const std::string table = metrics_table({{"other", &ev}});  // shown as "-", not "nan"
   CHECK_THAT(table, Catch::Matchers::EndsWith("1.0000         -\n"));
   CHECK_THAT(table, !Catch::Matchers::Contains("nan"));
@@ -631,8 +631,9 @@ TEST_CASE("metrics: every value lies in [0, 1] over random rankings", "[eval][pr
 }
 
 TEST_CASE("ranking: read one query at a time, as it streams", "[eval][ranking]") {
-  const std::string text = "#! {\"method\": \"bf\"}\n" + kHead +
-                           "q1\t1\tb\t1\t1\t0.5\nq1\t0\ta\t2\t2\t0.5\n# a comment\nq2\t0\t-\t\t\t0.25\nq3\t0\tc\t3\t3\t0\n";
+  const std::string text =
+      "#! {\"method\": \"bf\"}\n" + kHead +
+      "q1\t1\tb\t1\t1\t0.5\nq1\t0\ta\t2\t2\t0.5\n# a comment\nq2\t0\t-\t\t\t0.25\nq3\t0\tc\t3\t3\t0\n";
   RankingReader reader(std::make_unique<vpr::io::ByteSource>(vpr::io::ByteSource::InMemory{}, text, "s.tsv"));
   CHECK(reader.meta()["method"] == "bf");
   CHECK(reader.timed());
@@ -652,12 +653,12 @@ TEST_CASE("ranking: read one query at a time, as it streams", "[eval][ranking]")
   CHECK(!reader.next(q));
   CHECK(reader.lines() == 4);
   // A query that comes back fails when it does, after the earlier ones were handed out.
-  RankingReader back(std::make_unique<vpr::io::ByteSource>(vpr::io::ByteSource::InMemory{},
-                                                      kHead + "q\t0\ta\t1\t1\t0\np\t0\ta\t1\t1\t0\nq\t1\tb\t1\t1\t0\n",
-                                                      "b.tsv"));
+  RankingReader back(std::make_unique<vpr::io::ByteSource>(
+      vpr::io::ByteSource::InMemory{}, kHead + "q\t0\ta\t1\t1\t0\np\t0\ta\t1\t1\t0\nq\t1\tb\t1\t1\t0\n", "b.tsv"));
   REQUIRE(back.next(q));
   REQUIRE(back.next(q));
   CHECK_THROWS_WITH(back.next(q), Contains("b.tsv: line 4: the lines of query 'q' are not contiguous"));
-  CHECK_THROWS_WITH(RankingReader(std::make_unique<vpr::io::ByteSource>(vpr::io::ByteSource::InMemory{}, "#! {}\n", "h.tsv")),
-                    Contains("h.tsv: no column header"));
+  CHECK_THROWS_WITH(
+      RankingReader(std::make_unique<vpr::io::ByteSource>(vpr::io::ByteSource::InMemory{}, "#! {}\n", "h.tsv")),
+      Contains("h.tsv: no column header"));
 }

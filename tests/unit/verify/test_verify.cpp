@@ -78,8 +78,10 @@ TEST_CASE("verify: mutual nearest neighbours equal a naive double loop, ratio te
         std::uint32_t best = UINT32_MAX, second = UINT32_MAX, arg = 0;
         for (std::size_t j = 0; j < b.size(); ++j) {
           const auto d = test::naive_search_distance(set.header, a, i, b, j);
-          if (d < best) second = best, best = d, arg = static_cast<std::uint32_t>(j);
-          else if (d < second) second = d;
+          if (d < best)
+            second = best, best = d, arg = static_cast<std::uint32_t>(j);
+          else if (d < second)
+            second = d;
         }
         std::uint32_t back = UINT32_MAX, back_arg = 0;
         for (std::size_t k = 0; k < a.size(); ++k) {
@@ -225,8 +227,9 @@ TEST_CASE("verify: real images, a plane under its known homography and unrelated
   o.match.threshold = 64;
   o.model.inlier_px = 3.0;
   const PairResult r = verify_pair(m, graf[0], m.pack(graf[0]), graf[1], m.pack(graf[1]), o, s);
-  const std::array<double, 9> h13{7.6285898e-01, -2.9922929e-01, 2.2567123e+02, 3.3443473e-01, 1.0143901e+00,
-                                  -7.6999973e+01, 3.4663091e-04, -1.4364524e-05, 1.0};
+  const std::array<double, 9> h13{7.6285898e-01, -2.9922929e-01, 2.2567123e+02,
+                                  3.3443473e-01, 1.0143901e+00,  -7.6999973e+01,
+                                  3.4663091e-04, -1.4364524e-05, 1.0};
   REQUIRE(r.estimate.model);
   CHECK(r.estimate.inliers >= 30);
   // Inliers agree with the true homography.
@@ -241,12 +244,12 @@ TEST_CASE("verify: real images, a plane under its known homography and unrelated
   }
   CHECK(agree >= r.estimate.inliers * 9 / 10);
   // A corridor image against a ukbench object: unrelated, few inliers whatever the model.
-  const auto corridor = test::orb_records("corridor/ref.txt");
+  const auto corridor = test::orb_records("corridor", {"ref/0000000.jpg"});
   const auto ukbench = test::orb_records("ukbench_first56", {"images/ukbench00000.jpg"});
   for (const Model model : {Model::homography, Model::fundamental}) {
     CAPTURE(to_string(model));
-    const PairResult u = verify_pair(m, corridor[0], m.pack(corridor[0]), ukbench[0], m.pack(ukbench[0]),
-                                     options_for(model), s);
+    const PairResult u =
+        verify_pair(m, corridor[0], m.pack(corridor[0]), ukbench[0], m.pack(ukbench[0]), options_for(model), s);
     CHECK(u.estimate.inliers < 12);  // below DLoopDetector's acceptance (12)
   }
 }
