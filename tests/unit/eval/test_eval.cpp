@@ -558,7 +558,7 @@ TEST_CASE("ranking: the four-column form of other systems, and the optional colu
   CHECK_FALSE(four.timed);
   const auto ev = evaluate(gt, four, {});
   CHECK(ev.metrics["map"].get<double>() == Approx(1.0));
-  CHECK(ev.metrics["mean_seconds_per_image"].is_null());      // no seconds column: no time
+  CHECK(ev.metrics["mean_seconds_per_image"].is_null());  // no seconds column: no time
   const std::string table = metrics_table({{"other", &ev}});  // shown as "-", not "nan"
   CHECK_THAT(table, Catch::Matchers::EndsWith("1.0000         -\n"));
   CHECK_THAT(table, !Catch::Matchers::Contains("nan"));
