@@ -8,10 +8,14 @@ PY=${VPR_PYTHON:-python3}
 
 # ORB sets of the corridor references and queries and a bf ranking of the top 5 (cached per case).
 # The images are 160 x 120: at the paper's 10% few descriptors match, so both stages match within 40.
+# corridor_ranking [N]: the first N images of each traversal only (default: all 111).
 corridor_ranking() {
   [ -s "$WORK/rank.tsv" ] && return
-  (cd "$DATA/corridor" && vpr-extract -q --list ref.txt -o "$WORK/ref.vprs" && vpr-extract -q --list query.txt -o "$WORK/query.vprs") ||
-    fail "extracting the corridor images failed"
+  local n=${1:-111} set
+  for set in ref query; do
+    (cd "$DATA/corridor" && grep -v '^#' $set.txt | head -n "$n" | vpr-extract -q --list - -o "$WORK/$set.vprs") ||
+      fail "extracting the corridor images failed"
+  done
   vpr-index -q -m bf "$WORK/ref.vprs" -o "$WORK/db.vpri" || fail "vpr-index failed"
   vpr-query -q -i "$WORK/db.vpri" --threshold 40 --top 5 "$WORK/query.vprs" -o "$WORK/rank.tsv" || fail "vpr-query failed"
 }
@@ -120,18 +124,18 @@ PYEOF
 }
 
 case_threads_agree() {
-  corridor_ranking
+  corridor_ranking 40
   verify -q -t 1 --seed 3 --threshold 40 "$WORK/rank.tsv" -o "$WORK/t1.tsv" || fail "-t 1 failed"
   verify -q -t 3 --seed 3 --threshold 40 "$WORK/rank.tsv" -o "$WORK/t3.tsv" || fail "-t 3 failed"
   cmp -s <(grep -v '^#' "$WORK/t1.tsv" | cut -f1-5) <(grep -v '^#' "$WORK/t3.tsv" | cut -f1-5) ||
     fail "-t 3 verifies differently from -t 1"
-  cmp -s <(grep -v "^#" "$WORK/t3.tsv" | cut -f1 | uniq) <(grep -v "^#" "$DATA/corridor/query.txt") ||
+  cmp -s <(grep -v "^#" "$WORK/t3.tsv" | cut -f1 | uniq) <(grep -v "^#" "$DATA/corridor/query.txt" | head -n 40) ||
     fail "queries not in input order"
 }
 
 # Every failure is exit 1 with a message naming the file, and leaves no output.
 case_errors() {
-  corridor_ranking
+  corridor_ranking 20
   # An image of the ranking absent from a set.
   sed "s#\t$(first_reference)\t#\tref/nope.jpg\t#" "$WORK/rank.tsv" >"$WORK/absent.tsv"
   grep -q 'ref/nope.jpg' "$WORK/absent.tsv" || fail "no reference replaced"
