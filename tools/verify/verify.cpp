@@ -190,27 +190,19 @@ int RunVerify(int argc, char** argv) {
           const auto t0 = std::chrono::steady_clock::now();
           verify::Matcher::Scratch s;
           const ImageRecord& qr = q.records[w.query];
-          struct Scored {
-            eval::RankedItem item;
-            std::size_t inliers;
-          };
-          std::vector<Scored> scored;
+          std::vector<eval::RankedItem> scored;
           for (std::size_t k = 0; k < w.references.size(); ++k) {
             const std::size_t ref = w.references[k];
             const verify::PairResult r =
                 verify::verify_pair(matcher, qr, q.rows[w.query], db.records[ref], db.rows[ref], opt, s);
             if (r.estimate.inliers < o.min_inliers) continue;
-            scored.push_back(
-                {{w.input.items[k].rank, w.input.items[k].reference, r.score, r.estimate.inliers}, r.estimate.inliers});
+            scored.push_back({w.input.items[k].rank, w.input.items[k].reference, r.score, r.estimate.inliers});
           }
-          // Best verified score first; ties keep the input's order.
+          // Best verified score first; ties keep the input's order. Ranks are renumbered from 0.
           std::stable_sort(scored.begin(), scored.end(),
-                           [](const Scored& a, const Scored& b) { return a.item.score > b.item.score; });
-          w.output.query = w.input.query;
-          for (std::size_t r = 0; r < scored.size(); ++r) {
-            scored[r].item.rank = r;
-            w.output.items.push_back(scored[r].item);
-          }
+                           [](const eval::RankedItem& a, const eval::RankedItem& b) { return a.score > b.score; });
+          for (std::size_t r = 0; r < scored.size(); ++r) scored[r].rank = r;
+          w.output = {w.input.query, std::move(scored), 0};
           w.output.seconds = w.input.seconds + since(t0);
         },
         [&](Work&& w) {
