@@ -36,9 +36,11 @@ set_target_properties(bench_augment PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJEC
 
 # vpr_bench_data: shared benchmark data, a KITTI-scale sequence (454 x 1000) of real ORB descriptors of
 # the repository's images extended by jittered copies (bench_data.hpp).
-add_library(vpr_bench_data STATIC bench_data.cpp)
+# loop_sequence.cpp: the loop sequence of real warped images (issue 21) and its quality measures;
+# reference_vocabulary.cpp: the DBoW2-as-described vocabulary trainer, bench_bow's quality yardstick.
+add_library(vpr_bench_data STATIC bench_data.cpp loop_sequence.cpp reference_vocabulary.cpp)
 target_include_directories(vpr_bench_data PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(vpr_bench_data PUBLIC vpr::features vpr::search PRIVATE vpr_warnings)
+target_link_libraries(vpr_bench_data PUBLIC vpr::features vpr::search vpr::eval opencv_imgproc PRIVATE vpr_warnings)
 target_compile_definitions(vpr_bench_data PRIVATE VPR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # bench_hbst: HBST on the paper's incremental protocol at KITTI scale (ms per frame, completeness
@@ -66,6 +68,12 @@ set_target_properties(bench_lsh PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BI
 add_executable(bench_bow bench_bow.cpp)
 target_link_libraries(bench_bow PRIVATE vpr_bench_data vpr::search vpr_warnings)
 set_target_properties(bench_bow PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+
+# loop_sequence: writes the loop sequence's frames, image list and ground truth (loop_sequence.hpp)
+# for the real tools.
+add_executable(loop_sequence loop_sequence_main.cpp)
+target_link_libraries(loop_sequence PRIVATE vpr_bench_data opencv_imgcodecs vpr_warnings)
+set_target_properties(loop_sequence PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
 
 # scale_data: the generated database (10,000 images x 1,000 random 256-bit descriptors by default)
 # and planted near-duplicate queries of the scale test, tests/bench/scale.sh, which indexes and

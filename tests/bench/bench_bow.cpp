@@ -1,21 +1,27 @@
 // bench_bow: bag of binary words (lib/vpr/search/bow) at the paper's KITTI scale (REFERENCE.md sec.
-// 4-5) on the 454 x 1000 real-ORB sequence of bench_data.hpp:
-//   - vocabulary training (k=10, L=6) on all descriptors with 1 and 2 threads (the trees must be
-//     identical), saving and loading it, and loading a synthetic full k=10, L=6 vocabulary (1M words);
-//   - the incremental protocol (per frame: query against every earlier frame, add, train) with the
-//     pre-trained vocabulary (vocabulary=FILE; train() is then a no-op), ms per frame for the score
-//     `vocabulary` (l1) and `associations`; and with the vocabulary trained by the index itself
-//     (the doubling rule of bow.cpp);
-//   - quality: the share of frames with an earlier frame copied from the same real image (an "easy"
-//     pair, bench_data.hpp `source`) whose best hit is such a frame.
-// Against DBoW2 measured on this machine kind: 3.4 ms per frame, 43 s training. Targets: <= 1.5 ms
-// per frame, training <= 10 s on two threads.
+// 4-5) on the loop sequence of real warped images (loop_sequence.hpp: 454 frames of 640 x 480, 1000
+// ORB keypoints each), all on one thread unless said:
+//   - vocabulary training (k=10, L=6) on all descriptors: ours with 1 and 2 threads (the trees must be
+//     identical), and the reference trainer (reference_vocabulary.hpp: DBoW2's algorithm as its paper
+//     describes it, k-means to convergence), the quality yardstick measured in the same run;
+//   - the paper's incremental protocol with minimum gap T = 24 (per frame: query against the frames at
+//     least T earlier, add, train) with a pre-trained vocabulary (vocabulary=FILE; train() is then a
+//     no-op): ms per frame, max F1 and recall at 100% precision over the loop pairs, for the reference
+//     vocabulary (through the text import, as DBoW2's own would be loaded) and ours; and with the
+//     vocabulary trained by the index itself (the doubling rule of bow.cpp);
+//   - saving and loading the vocabulary, and loading a synthetic full k=10, L=6 vocabulary (1M words).
+// DBoW2 itself is not built here: its figures (issue 21, one run on another 454-frame loop sequence of
+// real warped frames: 2.82 ms per frame, 27.5 s training, max F1 0.993 and recall at 100% precision
+// 0.982 for our scoring on its vocabulary) are quoted, never measured. Targets: our vocabulary within
+// 0.01 of the reference's max F1 and recall at 100% precision, trained in <= 6.5 s on one thread.
 #include <unistd.h>
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
 #include <random>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -25,47 +31,14 @@
 #include <vpr/search/index.hpp>
 #include <vpr/search/registry.hpp>
 
-#include "bench_data.hpp"
+#include "loop_sequence.hpp"
+#include "reference_vocabulary.hpp"
 
 namespace {
 
-constexpr double kPeerMsPerFrame = 3.4;  // DBoW2 k10 L6 (REFERENCE.md sec. 5)
-constexpr double kPeerTrainS = 43.0;
-constexpr double kTargetMs = 1.5;
-constexpr double kTargetTrainS = 10.0;
+constexpr double kTargetTrainS = 6.5;  // issue 21: a quarter of DBoW2's 27.5 s, one thread
 
 double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
-
-struct Result {
-  double query_ms = 0, add_ms = 0, train_ms = 0;
-  std::size_t easy = 0, found = 0;
-  std::string stats;
-};
-
-Result run(const vpr::bench::Sequence& seq, const std::string& spec, const std::string& score,
-           std::uint32_t threshold) {
-  auto index = vpr::search::create_index(spec, seq.header);
-  vpr::search::QueryOptions o;
-  o.score = score;
-  o.threshold = threshold;
-  Result r;
-  vpr::bench::StepTimes times;
-  for (std::size_t f = 0; f < seq.images.size(); ++f) {
-    std::vector<vpr::search::Hit> hits = vpr::bench::incremental_step(*index, seq.images[f], o, times);
-    bool has_easy = false;
-    for (std::size_t p = 0; p < f; ++p) has_easy = has_easy || seq.source[p] == seq.source[f];
-    if (!has_easy) continue;
-    ++r.easy;
-    vpr::search::rank_hits(hits, 1);
-    if (!hits.empty() && seq.source[hits.front().image] == seq.source[f]) ++r.found;
-  }
-  const double n = static_cast<double>(seq.images.size());
-  r.query_ms = 1e3 * times.query / n;
-  r.add_ms = 1e3 * times.add / n;
-  r.train_ms = 1e3 * times.train / n;
-  r.stats = index->stats().dump();
-  return r;
-}
 
 // A full k = 10, L = 6 tree (1111111 nodes, 10^6 words) with random descriptors, written by the
 // rules of formats/vocabulary.md sec. 2.
@@ -118,51 +91,89 @@ void write_full_vocabulary(const std::string& path, const std::string& layout) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::size_t frames = 454;
+  vpr::bench::LoopOptions lo;
+  std::size_t min_gap = 24;
+  bool reference = true, inside = true;
+  vpr::search::bow::TrainOptions base;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--frames" && i + 1 < argc) {
-      frames = static_cast<std::size_t>(std::max(10L, std::atol(argv[++i])));
+      lo.frames = static_cast<std::size_t>(std::max(30L, std::atol(argv[++i])));
+    } else if (a == "--seed" && i + 1 < argc) {
+      lo.seed = std::strtoull(argv[++i], nullptr, 10);
+    } else if (a == "--vocabulary-seed" && i + 1 < argc) {
+      base.seed = std::strtoull(argv[++i], nullptr, 10);
+    } else if (a == "--iterations" && i + 1 < argc) {
+      base.max_iterations = static_cast<std::uint32_t>(std::atol(argv[++i]));
+    } else if (a == "--no-reference") {
+      reference = false;
+    } else if (a == "--no-inside") {
+      inside = false;
     } else {
-      std::fprintf(stderr, "usage: bench_bow [--frames F]\n");
+      std::fprintf(stderr,
+                   "usage: bench_bow [--frames F] [--seed S] [--vocabulary-seed S] [--iterations N] [--no-reference] "
+                   "[--no-inside]\n");
       return 2;
     }
   }
-  const vpr::bench::Sequence seq = vpr::bench::kitti_scale_sequence(frames, 1000, 1);
+  double t0 = now();
+  const vpr::bench::LoopData data = vpr::bench::loop_scale_sequence(lo);
+  const vpr::bench::Sequence& seq = data.sequence;
+  const double make_s = now() - t0;
   const std::uint32_t threshold = vpr::search::threshold_from_ratio(0.1, seq.header.augmented_bits());
   const vpr::search::Metric metric(seq.header);
   const std::string layout = seq.header.layout_string();
-  std::printf("bench_bow: %zu frames x 1000 %s-%u descriptors, kernel %s, association threshold %u\n\n",
-              seq.images.size(), seq.header.descriptor.c_str(), seq.header.descriptor_bits, vpr::hamming::active().name,
-              threshold);
-
-  // Vocabulary training on every descriptor.
   vpr::BitMatrix rows(metric.row_words() * 64);
   std::vector<std::uint64_t> offsets{0};
+  std::size_t fewest = 1U << 30;
   for (const auto& im : seq.images) {
     metric.append(im, rows);
     offsets.push_back(rows.rows());
+    fewest = std::min(fewest, im.size());
   }
+  std::printf(
+      "bench_bow: loop sequence seed %llu, %zu frames of %dx%d, %zu %s-%u descriptors (%zu to 1000 per frame), made "
+      "and described in %.1f s; kernel %s, association threshold %u, minimum gap %zu\n\n",
+      static_cast<unsigned long long>(lo.seed), seq.images.size(), lo.width, lo.height, rows.rows(),
+      seq.header.descriptor.c_str(), seq.header.descriptor_bits, fewest, make_s, vpr::hamming::active().name, threshold,
+      min_gap);
+
+  // Vocabulary training on every descriptor.
   vpr::search::bow::Vocabulary voc[2];
   double train_s[2] = {0, 0};
   for (unsigned t = 1; t <= 2; ++t) {
-    vpr::search::bow::TrainOptions o;
+    vpr::search::bow::TrainOptions o = base;
     o.threads = t;
-    const double t0 = now();
+    t0 = now();
     voc[t - 1] = vpr::search::bow::Vocabulary::train(metric, layout, rows.data(), rows.rows(), offsets, o);
     train_s[t - 1] = now() - t0;
     std::printf("training k=10 L=6 on %zu descriptors, %u thread%s: %.2f s (%zu nodes, %zu words)\n", rows.rows(), t,
                 t == 1 ? "" : "s", train_s[t - 1], voc[t - 1].nodes(), voc[t - 1].words());
   }
-  std::printf(
-      "  identical trees for 1 and 2 threads: %s; vs DBoW2's %.0f s: %.1fx faster on 2 threads; target <= %.0f s: %s\n",
-      voc[0] == voc[1] ? "yes" : "NO", kPeerTrainS, kPeerTrainS / train_s[1], kTargetTrainS,
-      train_s[1] <= kTargetTrainS ? "met" : "NOT met");
+  std::printf("  identical trees for 1 and 2 threads: %s; target <= %.1f s on one thread: %s\n",
+              voc[0] == voc[1] ? "yes" : "NO", kTargetTrainS, train_s[0] <= kTargetTrainS ? "met" : "NOT met");
   const std::string path = "/tmp/bench_bow." + std::to_string(::getpid()) + ".voc";
-  voc[1].save(path);
-  double t0 = now();
+  voc[0].save(path);
+  t0 = now();
   const auto loaded = vpr::search::bow::Vocabulary::load(path, metric, layout);
   std::printf("  saved and loaded it (binary) in %.1f ms\n", 1e3 * (now() - t0));
+  const std::string ref_path = path + ".txt";
+  double ref_s = 0;
+  if (reference) {
+    vpr::bench::ReferenceOptions ro;
+    ro.seed = base.seed;
+    std::uint32_t most = 0;
+    t0 = now();
+    const std::string text = vpr::bench::reference_vocabulary_text(rows.data(), rows.rows(), metric.row_words(),
+                                                                   seq.header.descriptor_bits, offsets, ro, &most);
+    ref_s = now() - t0;
+    std::ofstream(ref_path) << text;
+    const auto rv = vpr::search::bow::Vocabulary::load(ref_path, metric, layout);
+    std::printf(
+        "reference trainer (DBoW2's algorithm as described, to convergence): %.2f s (%zu nodes, %zu words, at most %u "
+        "Lloyd iterations in a node); ours on one thread is %.1fx faster\n",
+        ref_s, rv.nodes(), rv.words(), most, ref_s / train_s[0]);
+  }
   const std::string big = path + ".full";
   write_full_vocabulary(big, layout);
   t0 = now();
@@ -171,26 +182,47 @@ int main(int argc, char** argv) {
               1e3 * (now() - t0));
   std::remove(big.c_str());
 
-  std::printf("%-40s %-13s %9s %8s %8s %8s %12s\n", "spec", "score", "ms/frame", "query", "add", "train", "easy found");
-  bool met = true;
-  const std::string file_spec = "bow:vocabulary=" + path;
-  for (const auto& [spec, score] : std::vector<std::pair<std::string, std::string>>{
-           {file_spec, "vocabulary"}, {file_spec, "associations"}, {"bow", "vocabulary"}}) {
-    const Result r = run(seq, spec, score, threshold);
-    const double ms = r.query_ms + r.add_ms + r.train_ms;
-    std::printf("%-40s %-13s %9.3f %8.3f %8.3f %8.3f %5zu of %zu (%.3f)\n",
-                spec == file_spec ? "bow:vocabulary=<trained above>" : spec.c_str(), score.c_str(), ms, r.query_ms,
-                r.add_ms, r.train_ms, r.found, r.easy,
-                static_cast<double>(r.found) / static_cast<double>(std::max<std::size_t>(1, r.easy)));
-    if (spec == file_spec && score == "vocabulary") {
-      std::printf("  vs DBoW2's %.1f ms/frame: %.2fx faster; target <= %.1f ms: %s\n", kPeerMsPerFrame,
-                  kPeerMsPerFrame / ms, kTargetMs, ms <= kTargetMs ? "met" : "NOT met");
-      met = met && ms <= kTargetMs;
-    }
-    std::printf("  %s\n", r.stats.c_str());
+  struct Row {
+    std::string label, spec, score;
+    double train_s;
+  };
+  std::vector<Row> table;
+  if (reference)
+    table.push_back({"reference vocabulary (text import)", "bow:vocabulary=" + ref_path, "vocabulary", ref_s});
+  table.push_back({"our vocabulary (vpr-index's training)", "bow:vocabulary=" + path, "vocabulary", train_s[0]});
+  table.push_back({"our vocabulary, associations", "bow:vocabulary=" + path, "associations", train_s[0]});
+  if (inside) table.push_back({"vocabulary trained inside the protocol", "bow", "vocabulary", -1});
+  std::printf("%-40s %9s %8s %8s %8s %7s %9s %10s\n", "vocabulary (score)", "ms/frame", "query", "add", "train",
+              "max F1", "R@100%P", "training");
+  std::vector<vpr::bench::LoopQuality> quality;
+  for (const Row& row : table) {
+    auto index = vpr::search::create_index(row.spec, seq.header);
+    vpr::search::QueryOptions o;
+    o.score = row.score;
+    o.threshold = threshold;
+    const vpr::bench::IncrementalRun r = vpr::bench::run_incremental(*index, seq.images, o, min_gap);
+    const vpr::bench::LoopQuality q = vpr::bench::loop_quality(data.truth, min_gap, r.hits);
+    quality.push_back(q);
+    const double n = static_cast<double>(seq.images.size());
+    char training[32] = "-";
+    if (row.train_s >= 0) std::snprintf(training, sizeof training, "%.2f s", row.train_s);
+    std::printf("%-40s %9.3f %8.3f %8.3f %8.3f %7.3f %9.3f %10s\n", row.label.c_str(), r.ms_per_frame(),
+                1e3 * r.query_s / n, 1e3 * r.add_s / n, 1e3 * r.train_s / n, q.max_f1, q.recall_at_full_precision,
+                training);
+  }
+  std::printf(
+      "  %zu loop pairs; DBoW2 (quoted from issue 21, another sequence): 2.82 ms/frame, max F1 0.993, R@100%%P "
+      "0.982 on its vocabulary, 27.5 s training\n",
+      quality.front().loop_pairs);
+  bool met = train_s[0] <= kTargetTrainS;
+  if (reference) {
+    const bool q = quality[1].max_f1 >= quality[0].max_f1 - 0.01 &&
+                   quality[1].recall_at_full_precision >= quality[0].recall_at_full_precision - 0.01;
+    std::printf("  our vocabulary within 0.01 of the reference's max F1 and R@100%%P: %s\n", q ? "yes" : "NO");
+    met = met && q;
   }
   std::remove(path.c_str());
-  met = met && train_s[1] <= kTargetTrainS;
+  std::remove(ref_path.c_str());
   std::printf("\ntarget %s\n", met ? "met" : "NOT met");
   return 0;
 }
