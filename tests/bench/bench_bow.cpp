@@ -94,6 +94,7 @@ int main(int argc, char** argv) {
   vpr::bench::LoopOptions lo;
   std::size_t min_gap = 24;
   bool reference = true, inside = true;
+  std::uint64_t seeds = 0;
   vpr::search::bow::TrainOptions base;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -105,13 +106,20 @@ int main(int argc, char** argv) {
       base.seed = std::strtoull(argv[++i], nullptr, 10);
     } else if (a == "--iterations" && i + 1 < argc) {
       base.max_iterations = static_cast<std::uint32_t>(std::atol(argv[++i]));
+    } else if (a == "--levels" && i + 1 < argc) {
+      base.levels = static_cast<std::uint32_t>(std::atol(argv[++i]));
+    } else if (a == "--min-split" && i + 1 < argc) {
+      base.min_split = static_cast<std::uint32_t>(std::atol(argv[++i]));
+    } else if (a == "--seeds" && i + 1 < argc) {
+      seeds = std::strtoull(argv[++i], nullptr, 10);
     } else if (a == "--no-reference") {
       reference = false;
     } else if (a == "--no-inside") {
       inside = false;
     } else {
       std::fprintf(stderr,
-                   "usage: bench_bow [--frames F] [--seed S] [--vocabulary-seed S] [--iterations N] [--no-reference] "
+                   "usage: bench_bow [--frames F] [--seed S] [--vocabulary-seed S] [--iterations N] [--levels L] "
+                   "[--min-split M] [--seeds N] [--no-reference] "
                    "[--no-inside]\n");
       return 2;
     }
@@ -192,6 +200,15 @@ int main(int argc, char** argv) {
   table.push_back({"our vocabulary (vpr-index's training)", "bow:vocabulary=" + path, "vocabulary", train_s[0]});
   table.push_back({"our vocabulary, associations", "bow:vocabulary=" + path, "associations", train_s[0]});
   if (inside) table.push_back({"vocabulary trained inside the protocol", "bow", "vocabulary", -1});
+  // A vocabulary that has not seen the later frames: trained on the first half only.
+  const std::string half_path = path + ".half";
+  {
+    const std::size_t half = offsets[seq.images.size() / 2];
+    std::vector<std::uint64_t> half_offsets(offsets.begin(),
+                                            offsets.begin() + static_cast<std::ptrdiff_t>(seq.images.size() / 2 + 1));
+    vpr::search::bow::Vocabulary::train(metric, layout, rows.data(), half, half_offsets, base).save(half_path);
+    table.push_back({"our vocabulary of the first half's frames", "bow:vocabulary=" + half_path, "vocabulary", -1});
+  }
   std::printf("%-40s %9s %8s %8s %8s %7s %9s %10s\n", "vocabulary (score)", "ms/frame", "query", "add", "train",
               "max F1", "R@100%P", "training");
   std::vector<vpr::bench::LoopQuality> quality;
@@ -221,7 +238,37 @@ int main(int argc, char** argv) {
     std::printf("  our vocabulary within 0.01 of the reference's max F1 and R@100%%P: %s\n", q ? "yes" : "NO");
     met = met && q;
   }
+  // --seeds N: the spread over the vocabulary seeds 0..N-1 (ours, and the reference unless --no-reference).
+  for (std::uint64_t sd = 0; sd < seeds; ++sd) {
+    vpr::search::bow::TrainOptions o = base;
+    o.seed = sd;
+    t0 = now();
+    vpr::search::bow::Vocabulary::train(metric, layout, rows.data(), rows.rows(), offsets, o).save(path);
+    const double ours_s = now() - t0;
+    const auto quality_of = [&](const std::string& file) {
+      auto index = vpr::search::create_index("bow:vocabulary=" + file, seq.header);
+      vpr::search::QueryOptions qo;
+      qo.threshold = threshold;
+      return vpr::bench::loop_quality(data.truth, min_gap,
+                                      vpr::bench::run_incremental(*index, seq.images, qo, min_gap).hits);
+    };
+    const vpr::bench::LoopQuality q = quality_of(path);
+    std::printf("seed %llu: ours max F1 %.3f R@100%%P %.3f (%.2f s)", static_cast<unsigned long long>(sd), q.max_f1,
+                q.recall_at_full_precision, ours_s);
+    if (reference) {
+      vpr::bench::ReferenceOptions ro;
+      ro.seed = sd;
+      t0 = now();
+      std::ofstream(ref_path) << vpr::bench::reference_vocabulary_text(rows.data(), rows.rows(), metric.row_words(),
+                                                                       seq.header.descriptor_bits, offsets, ro);
+      const double rs = now() - t0;
+      const vpr::bench::LoopQuality r = quality_of(ref_path);
+      std::printf("; reference max F1 %.3f R@100%%P %.3f (%.2f s)", r.max_f1, r.recall_at_full_precision, rs);
+    }
+    std::printf("\n");
+  }
   std::remove(path.c_str());
+  std::remove(half_path.c_str());
   std::remove(ref_path.c_str());
   std::printf("\ntarget %s\n", met ? "met" : "NOT met");
   return 0;

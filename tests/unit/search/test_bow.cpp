@@ -145,6 +145,46 @@ TEST_CASE("bow: the tree recovers generated clusters", "[bow]") {
   for (const auto& s : top) CHECK(s.size() == 1);
 }
 
+TEST_CASE("bow: a node of at most k descriptors is a word (min_split)", "[bow]") {
+  // Three random centres, each with two copies one bit apart: 9 distinct rows in 3 tight clusters.
+  std::mt19937_64 rng(5);
+  BitMatrix centres(256), rows(256);
+  centres.resize(3);
+  rows.resize(9);
+  for (std::size_t j = 0; j < 3; ++j) {
+    test::randomize_row(centres, j, rng);
+    for (std::size_t m = 0; m < 3; ++m) {
+      std::copy_n(centres.row(j), 4, rows.row(3 * j + m));
+      if (m > 0) rows.set(3 * j + m, 10 * m, !rows.get(3 * j + m, 10 * m));
+    }
+  }
+  const Header h = plain_header();
+  const search::Metric m(h);
+  const std::vector<std::uint64_t> offsets{0, 3, 6, 9};
+  TrainOptions o;
+  o.k = 3;
+  o.levels = 3;
+  // Default (min_split = k + 1): the root splits into the clusters, each of 3 <= k rows stays a word.
+  const Vocabulary v = Vocabulary::train(m, h.layout_string(), rows.data(), rows.rows(), offsets, o);
+  CHECK(v.words() == 3);
+  CHECK(v.nodes() == 4);
+  std::set<std::uint32_t> words;
+  for (std::size_t j = 0; j < 3; ++j) {
+    const std::uint32_t w = v.word(m, rows.row(3 * j));
+    for (std::size_t r = 1; r < 3; ++r) CHECK(v.word(m, rows.row(3 * j + r)) == w);
+    CHECK(v.word_weight(w) == Approx(std::log(3.0)));  // one image of 3 holds each word
+    words.insert(w);
+  }
+  CHECK(words.size() == 3);
+  // min_split = 2 (split down to single rows, as DBoW2 does): every row is its own word.
+  o.min_split = 2;
+  const Vocabulary fine = Vocabulary::train(m, h.layout_string(), rows.data(), rows.rows(), offsets, o);
+  CHECK(fine.words() == 9);
+  std::set<std::uint32_t> each;
+  for (std::size_t r = 0; r < 9; ++r) each.insert(fine.word(m, rows.row(r)));
+  CHECK(each.size() == 9);
+}
+
 TEST_CASE("bow: training is deterministic for a seed and any thread count", "[bow]") {
   test::TempDir dir;
   const Clustered c = clustered(40, 1000, 30, 11);  // 40000 rows: the root is clustered with inner parallelism

@@ -1,12 +1,14 @@
 // The vocabulary tree (vocabulary.hpp; formats/vocabulary.md).
 //
-// Training works level by level (breadth first): every node of a level that holds at least two
-// distinct descriptors is clustered by k-means (k-means++ seeding from its own std::mt19937_64 seeded
-// by the training seed and the node's index, then at most max_iterations rounds of assignment and
-// bitwise-majority centres, stopping early when no assignment changes). The descriptors live in one
-// buffer permuted so that every node's descriptors are one contiguous range; clustering a node
-// reorders its range by child. Nodes therefore come out in breadth-first order with contiguous
-// children, which is the order of the binary file. Large nodes (the top levels) parallelise their
+// Training works level by level (breadth first): every node of a level that holds at least
+// min_split descriptors (default k + 1; the root always) and two distinct ones is clustered by k-means (k-means++
+// seeding from its own std::mt19937_64 seeded by the training seed and the node's index, then at most max_iterations
+// rounds of assignment and bitwise-majority centres, stopping early when no assignment changes). The descriptors live
+// in one buffer permuted so that every node's descriptors are one contiguous range; clustering a node reorders its
+// range by child. A node of at most k descriptors stays a word: splitting it would give every training descriptor its
+// own word (DBoW2 does so), words that only the training descriptors themselves fall into, which costs the vocabulary
+// its recall on descriptors it was not trained on (docs/performance.md, bow). Nodes therefore come out in breadth-first
+// order with contiguous children, which is the order of the binary file. Large nodes (the top levels) parallelise their
 // seeding, assignments and bit counts over fixed chunks; the smaller nodes of a level are clustered
 // in parallel, one per worker. All sums are integers and every chunk's result lands in a fixed slot,
 // so the tree is the same for every thread count.
@@ -404,7 +406,8 @@ Vocabulary Vocabulary::train(const Metric& metric, const std::string& layout, co
     }
   };
 
-  std::vector<std::uint32_t> level{0};
+  const std::size_t min_split = std::max<std::size_t>(2, opt.min_split == 0 ? std::size_t{opt.k} + 1 : opt.min_split);
+  std::vector<std::uint32_t> level{0};  // the root is always clustered (if it has two distinct rows)
   for (std::uint32_t depth = 0; depth < opt.levels && !level.empty(); ++depth) {
     std::vector<std::vector<Trainer::Child>> result(level.size());
     std::vector<std::size_t> small;
@@ -436,7 +439,7 @@ Vocabulary Vocabulary::train(const Metric& metric, const std::string& layout, co
         v.count_.push_back(0);
         v.desc_.insert(v.desc_.end(), ch.centre.begin(), ch.centre.end());
         range.emplace_back(ch.begin, ch.end);
-        if (ch.end - ch.begin >= 2) next.push_back(id);
+        if (ch.end - ch.begin >= min_split) next.push_back(id);
       }
     }
     level = std::move(next);

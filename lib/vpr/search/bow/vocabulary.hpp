@@ -56,7 +56,10 @@ struct TrainOptions {
   std::uint64_t seed = 0;
   unsigned threads = 1;
   std::uint32_t max_iterations = 10;  // k-means iterations per node after the seeding
-  ProgressFn progress;                // units: descriptors clustered, summed over the levels
+  // A node is clustered only if it holds at least min_split descriptors (0: k + 1); smaller nodes are
+  // leaves (words), however shallow.
+  std::uint32_t min_split = 0;
+  ProgressFn progress;  // units: descriptors clustered, summed over the levels
 };
 
 class Vocabulary {
