@@ -62,9 +62,10 @@ add_executable(bench_lsh bench_lsh.cpp)
 target_link_libraries(bench_lsh PRIVATE vpr_bench_data vpr::search opencv_core opencv_features2d opencv_flann vpr_warnings)
 set_target_properties(bench_lsh PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
 
-# bench_bow: bag of binary words on the paper's incremental protocol at KITTI scale (ms per frame with
-# a pre-trained vocabulary, vocabulary training time on 1 and 2 threads, loading a 1M-word
-# vocabulary) vs DBoW2's numbers measured on this machine kind.
+# bench_bow: bag of binary words on the paper's incremental protocol (minimum gap 24) on the loop
+# sequence of real warped images: ms per frame, max F1 and recall at 100% precision with our
+# vocabulary against the reference trainer's (DBoW2's algorithm as described) in the same run,
+# training time on 1 and 2 threads, loading a 1M-word vocabulary; DBoW2's own figures are quoted.
 add_executable(bench_bow bench_bow.cpp)
 target_link_libraries(bench_bow PRIVATE vpr_bench_data vpr::search vpr_warnings)
 set_target_properties(bench_bow PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
