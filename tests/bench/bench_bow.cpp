@@ -99,19 +99,19 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--frames" && i + 1 < argc) {
-      lo.frames = static_cast<std::size_t>(std::max(30L, std::atol(argv[++i])));
+      lo.frames = std::max<std::size_t>(30, vpr::bench::count_argument("bench_bow", argv[++i]));
     } else if (a == "--seed" && i + 1 < argc) {
-      lo.seed = std::strtoull(argv[++i], nullptr, 10);
+      lo.seed = vpr::bench::count_argument("bench_bow", argv[++i]);
     } else if (a == "--vocabulary-seed" && i + 1 < argc) {
-      base.seed = std::strtoull(argv[++i], nullptr, 10);
+      base.seed = vpr::bench::count_argument("bench_bow", argv[++i]);
     } else if (a == "--iterations" && i + 1 < argc) {
-      base.max_iterations = static_cast<std::uint32_t>(std::atol(argv[++i]));
+      base.max_iterations = static_cast<std::uint32_t>(vpr::bench::count_argument("bench_bow", argv[++i]));
     } else if (a == "--levels" && i + 1 < argc) {
-      base.levels = static_cast<std::uint32_t>(std::atol(argv[++i]));
+      base.levels = static_cast<std::uint32_t>(vpr::bench::count_argument("bench_bow", argv[++i]));
     } else if (a == "--min-split" && i + 1 < argc) {
-      base.min_split = static_cast<std::uint32_t>(std::atol(argv[++i]));
+      base.min_split = static_cast<std::uint32_t>(vpr::bench::count_argument("bench_bow", argv[++i]));
     } else if (a == "--seeds" && i + 1 < argc) {
-      seeds = std::strtoull(argv[++i], nullptr, 10);
+      seeds = vpr::bench::count_argument("bench_bow", argv[++i]);
     } else if (a == "--no-reference") {
       reference = false;
     } else if (a == "--no-inside") {

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <memory>
@@ -13,7 +14,7 @@
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include <vpr/core/parallel.hpp>
+#include <vpr/core/number.hpp>
 #include <vpr/eval/metrics.hpp>
 #include <vpr/features/extractor.hpp>
 #include <vpr/features/image.hpp>
@@ -281,6 +282,15 @@ IncrementalRun run_incremental(vpr::search::Index& index, const std::vector<vpr:
   run.add_s = times.add;
   run.train_s = times.train;
   return run;
+}
+
+std::uint64_t count_argument(const char* program, const char* text) {
+  const auto v = parse_number<std::uint64_t>(text);
+  if (!v) {
+    std::fprintf(stderr, "%s: '%s' is not a count\n", program, text);
+    std::exit(2);
+  }
+  return *v;
 }
 
 }  // namespace vpr::bench

@@ -100,4 +100,8 @@ struct IncrementalRun {
 IncrementalRun run_incremental(vpr::search::Index& index, const std::vector<vpr::ImageRecord>& frames,
                                const vpr::search::QueryOptions& options, std::size_t min_gap);
 
+// A command-line count of loop_sequence and bench_bow (core/number.hpp parse_number): the value, or
+// a message naming `program` and exit status 2.
+std::uint64_t count_argument(const char* program, const char* text);
+
 }  // namespace vpr::bench

@@ -26,11 +26,11 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--frames" && i + 1 < argc) {
-      o.frames = std::strtoull(argv[++i], nullptr, 10);
+      o.frames = vpr::bench::count_argument("loop_sequence", argv[++i]);
     } else if (a == "--seed" && i + 1 < argc) {
-      o.seed = std::strtoull(argv[++i], nullptr, 10);
+      o.seed = vpr::bench::count_argument("loop_sequence", argv[++i]);
     } else if (a == "--min-gap" && i + 1 < argc) {
-      min_gap = std::strtoull(argv[++i], nullptr, 10);
+      min_gap = vpr::bench::count_argument("loop_sequence", argv[++i]);
     } else if (a == "--stats") {
       stats = true;
     } else if (out.empty() && !a.empty() && a[0] != '-') {
