@@ -460,7 +460,7 @@ TEST_CASE("bow: ranking quality on ukbench_first56", "[bow][real]") {
               << " (chance mAP about 0.06)\n";
     return map;
   };
-  CHECK(evaluate("bow", "vocabulary", 0) > 0.85);  // 0.54 before a node of <= k descriptors stayed a word
+  CHECK(evaluate("bow", "vocabulary", 0) > 0.85);     // 0.54 before a node of <= k descriptors stayed a word
   CHECK(evaluate("bow", "associations", 50) > 0.85);  // 0.66 before
 }
 
