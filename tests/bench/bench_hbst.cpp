@@ -11,7 +11,9 @@
 //   - bytes per stored descriptor (memory_bytes() / descriptors()) and the tree's shape;
 // and prints them against the original HBST library measured on this machine kind (REFERENCE.md
 // sec. 5: 5.5 ms per frame, completeness 0.27 at leaf 50). Target: <= 2.5 ms per frame at
-// completeness >= 0.27.
+// completeness >= 0.27. With --loop the data is the loop sequence of real warped images
+// (loop_sequence.hpp; "different real images" then means different places), and each leaf size
+// also reports max F1 and recall at 100% precision over its loop pairs (minimum gap 24).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -24,17 +26,19 @@
 #include <vpr/search/registry.hpp>
 
 #include "bench_data.hpp"
+#include "loop_sequence.hpp"
 
 namespace {
 
 constexpr double kPeerMsPerFrame = 5.5;     // HBST library, leaf 50 (REFERENCE.md sec. 5)
 constexpr double kPeerCompleteness = 0.27;  // its fraction of the exact matches
 constexpr double kTargetMs = 2.5;
+constexpr std::size_t kLoopGap = 24;  // --loop: the minimum gap of the loop pairs
 
 double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
 [[noreturn]] void usage() {
-  std::fprintf(stderr, "usage: bench_hbst [--runs R] [--every N] [--frames F]\n");
+  std::fprintf(stderr, "usage: bench_hbst [--runs R] [--every N] [--frames F] [--loop]\n");
   std::exit(2);
 }
 
@@ -123,8 +127,13 @@ Result run_protocol(const vpr::bench::Sequence& seq, const std::string& spec, st
 int main(int argc, char** argv) {
   int runs = 3;
   std::size_t every = 10, frames = 454;
+  bool loop = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
+    if (a == "--loop") {
+      loop = true;
+      continue;
+    }
     if (i + 1 >= argc) usage();
     if (a == "--runs")
       runs = std::max(1, std::atoi(argv[++i]));
@@ -137,7 +146,15 @@ int main(int argc, char** argv) {
   }
 
   double t0 = now();
-  const vpr::bench::Sequence seq = vpr::bench::kitti_scale_sequence(frames, 1000, 1);
+  vpr::bench::LoopData data;
+  if (loop) {
+    vpr::bench::LoopOptions lo;
+    lo.frames = frames;
+    data = vpr::bench::loop_scale_sequence(lo);
+  } else {
+    data.sequence = vpr::bench::kitti_scale_sequence(frames, 1000, 1);
+  }
+  const vpr::bench::Sequence& seq = data.sequence;
   const double build_s = now() - t0;
   const std::uint32_t threshold = vpr::search::threshold_from_ratio(0.1, seq.header.augmented_bits());
   std::printf(
@@ -145,9 +162,10 @@ int main(int argc, char** argv) {
       "threshold %u (distance <= %u), one thread, kernel %s\n",
       seq.images.size(), seq.header.descriptor.c_str(), seq.header.descriptor_bits, threshold, threshold,
       vpr::hamming::active().name);
-  std::printf(
-      "sequence: real ORB of tests/data (corridor, ukbench_first56, graffiti) with jittered copies, built in %.2f s\n",
-      build_s);
+  std::printf("sequence: %s, built in %.2f s\n",
+              loop ? "the loop sequence of real warped images (loop_sequence.hpp)"
+                   : "real ORB of tests/data (corridor, ukbench_first56, graffiti) with jittered copies",
+              build_s);
 
   std::vector<std::size_t> sampled;
   for (std::size_t f = every; f < seq.images.size(); f += every) sampled.push_back(f);
@@ -185,6 +203,15 @@ int main(int argc, char** argv) {
         static_cast<unsigned long long>(m.exact_cross),
         static_cast<double>(m.found_cross) / static_cast<double>(std::max<std::uint64_t>(1, m.exact_cross)),
         m.stats.c_str());
+    if (loop) {  // the incremental protocol with minimum gap 24 on the loop pairs (bench_bow's measure)
+      auto index = vpr::search::create_index(spec, seq.header);
+      vpr::search::QueryOptions o;
+      o.threshold = threshold;
+      const vpr::bench::IncrementalRun run = vpr::bench::run_incremental(*index, seq.images, o, kLoopGap);
+      const vpr::bench::LoopQuality q = vpr::bench::loop_quality(data.truth, kLoopGap, run.hits);
+      std::printf("  loop pairs (min gap %zu, %zu pairs): max F1 %.3f, recall at 100%% precision %.3f, %.3f ms/frame\n",
+                  kLoopGap, q.loop_pairs, q.max_f1, q.recall_at_full_precision, run.ms_per_frame());
+    }
     if (leaf == 50) {
       std::printf(
           "  vs the HBST library at leaf 50 (%.1f ms/frame, completeness %.2f): %.2fx faster, completeness "
