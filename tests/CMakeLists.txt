@@ -63,6 +63,7 @@ vpr_add_test(test_search SOURCES unit/search/test_index.cpp unit/search/test_bf.
 vpr_add_test(test_hbst SOURCES unit/search/test_hbst.cpp DEPS vpr::search vpr_testdata vpr_real_data)
 vpr_add_test(test_bow SOURCES unit/search/test_bow.cpp DEPS vpr::search vpr_testdata vpr_real_data)
 vpr_add_test(test_lsh SOURCES unit/search/test_lsh.cpp DEPS vpr::search vpr_testdata vpr_real_data)
+vpr_add_test(test_mih SOURCES unit/search/test_mih.cpp DEPS vpr::search vpr_testdata vpr_real_data)
 vpr_add_test(test_cli
   SOURCES unit/cli/test_tool.cpp
   DEPS vpr::cli vpr_testdata)

@@ -192,6 +192,14 @@ def bf_payload(db, rows=None, r=None):
     return struct.pack("<QI", n, row_words(db.lay) if r is None else r) + b"".join(all_rows)
 
 
+def mih_payload(db, widths, picked, r=None, rows=None, m=None):
+    """index.md sec. 4.5: row words, substring count and widths, the count auto picked for, the rows."""
+    all_rows = [row(db.lay, d, c) for img in db.images for d, c in zip(img["desc"], cues_of(db, img))]
+    n = len(all_rows) if rows is None else rows
+    return (struct.pack("<II", row_words(db.lay) if r is None else r, len(widths) if m is None else m) +
+            b"".join(struct.pack("<I", w) for w in widths) + struct.pack("<QQ", picked, n) + b"".join(all_rows))
+
+
 def cues_of(db, img):
     return img["cue"] if db.lay["cue_bits"] else [b""] * len(img["desc"])
 
@@ -645,6 +653,14 @@ def main():
     good("bf-weight-zero-cue.vpri", *bf_weight_zero_cue(rng))
     good("hbst-weighted-cue.vpri", *hbst_weighted_cue(rng))
     good("hbst-empty.vpri", *hbst_empty())
+    # mih (index 1.2): bf's databases and queries, so bf's counts; auto widths, and unequal fixed ones.
+    e = dict(expected["bf-tiny.vpri"], version="1.2", method="mih", spec="mih:substrings=auto")
+    good("mih-tiny.vpri", index_file(header_json("mih", {"substrings": "auto"}, ORB, 3, n_tiny_db(tiny)), image_table(tiny),
+                                     mih_payload(tiny, [16] * 16, 9), version=(1, 2)), e)
+    e = dict(expected["bf-weighted-cue.vpri"], version="1.2", method="mih", spec="mih:substrings=5")
+    good("mih-weighted-cue.vpri",
+         index_file(header_json("mih", {"substrings": "5"}, ORB_LABEL, 2, n_tiny_db(weighted)), image_table(weighted),
+                    mih_payload(weighted, [60, 60, 60, 60, 16], 0), version=(1, 2)), e)
     with open(os.path.join(VALID, "EXPECTED.json"), "w") as out:
         json.dump({"files": expected}, out, indent=1, sort_keys=True)
         out.write("\n")
@@ -681,8 +697,8 @@ def main():
     bad("empty-file.vpri", b"", "truncated", "input ends inside magic")
     bad("bad-magic.vpri", b"\x89VPRIY\r\n" + tiny_data[8:], "format", "not an index file (wrong magic bytes)")
     bad("descriptor-set-magic.vpri", b"\x89VPRDS\r\n" + tiny_data[8:], "format", "not an index file")
-    bad("newer-major.vpri", tiny_file(version=(2, 0)), "version", "2.0 is newer than this program reads (1.1)")
-    bad("newer-major-2.3.vpri", tiny_file(version=(2, 3)), "version", "2.3 is newer than this program reads (1.1)")
+    bad("newer-major.vpri", tiny_file(version=(2, 0)), "version", "2.0 is newer than this program reads (1.2)")
+    bad("newer-major-2.3.vpri", tiny_file(version=(2, 3)), "version", "2.3 is newer than this program reads (1.2)")
     bad("version-0.vpri", tiny_file(version=(0, 9)), "format", "0.9 does not exist")
     header_start = 16
     bad("truncated-preamble.vpri", tiny_data[:14], "truncated", "input ends inside header length")
@@ -831,10 +847,41 @@ def main():
         index_file(header_json("hbst", {"delta": 0.1, "leaf": 4}, ODD, 2, 3), image_table(odd),
                    hbst_payload(odd_leaf, ODD)), "format", "entry 2: padding bits are set")
 
+    # mih payload (index.md sec. 4.5), on bf-weighted-cue's database (10-bit cue: padding bits)
+    mh_header = header_json("mih", {"substrings": "auto"}, ORB_LABEL, 2, n_tiny_db(weighted))
+    mh_table = image_table(weighted)
+
+    def mh_file(widths=(64, 64, 64, 64), picked=6, header=mh_header, **kw):
+        return index_file(header, mh_table, mih_payload(weighted, list(widths), picked, **kw), version=(1, 2))
+    bad("mih-row-words.vpri", mh_file(r=4), "format", "mih payload: row words 4, the layout needs 5")
+    bad("mih-no-substrings.vpri", mh_file(widths=()), "format", "mih payload: 0 substrings of 256 descriptor bits")
+    bad("mih-width-zero.vpri", mh_file(widths=(64, 64, 64, 0, 64)), "format", "substring 3 of 0 bits")
+    bad("mih-width-65.vpri", mh_file(widths=(65, 63, 64, 64)), "format", "substring 0 of 65 bits")
+    bad("mih-widths-sum.vpri", mh_file(widths=(64, 64, 64, 63)), "format",
+        "substrings of 255 bits in all, the descriptor has 256")
+    bad("mih-count-mismatch.vpri", mh_file(header=header_json("mih", {"substrings": "5"}, ORB_LABEL, 2, 6)), "format",
+        "4 substrings, the parameters say 5")
+    bad("mih-bad-parameter.vpri", mh_file(header=header_json("mih", {"substrings": "3"}, ORB_LABEL, 2, 6)), "format",
+        "mih: substrings=3: must be auto or a whole number in [4, 256]")
+    bad("mih-picked-too-big.vpri", mh_file(picked=7), "format", "substrings picked for 7 of 6 rows")
+    bad("mih-fixed-picked.vpri", mh_file(header=header_json("mih", {"substrings": "4"}, ORB_LABEL, 2, 6)), "format",
+        "a fixed substring count picked for 6 rows")
+    bad("mih-row-count.vpri", mh_file(rows=5), "format", "mih payload: 5 rows, the image table has 6 descriptors")
+    bad("mih-truncated.vpri", mh_file()[:-16 - 20], "truncated", "mih payload rows")
+    w_rows = mih_payload(weighted, [64, 64, 64, 64], 6)
+    at = 8 + 16 + 8 + 8 + 5 * 8 * 2 + 4 * 8  # row 2, cue word: its bit 12 is padding
+    w_rows = w_rows[:at + 1] + bytes([w_rows[at + 1] | 0x10]) + w_rows[at + 2:]
+    bad("mih-padding-bit.vpri", index_file(mh_header, mh_table, w_rows, version=(1, 2)), "format",
+        "mih payload: row 2 has padding bits set")
+
     with open(os.path.join(INVALID, "EXPECTED.tsv"), "w") as out:
         out.write("# file\terror kind (truncated|version|format)\ta substring of the message\n")
         for r in sorted(rows):
             out.write("\t".join(r) + "\n")
+
+
+def n_tiny_db(db):
+    return sum(db.counts())
 
 
 def json_copy(nodes):

@@ -25,7 +25,7 @@ vpr_cli_cases(evaluate help bad_option missing_file pipeline_corridor svg_parses
 vpr_cli_cases(docs help_matches_docs)
 vpr_cli_cases(search
   help bad_usage corridor_end_to_end pipes_and_files_agree streams_per_query layout_mismatch corrupt_index inspect_index
-  incremental seed_option train_vocabulary threads_agree)
+  incremental seed_option train_vocabulary threads_agree mih_equals_bf)
 vpr_cli_cases(segment help bad_usage unreadable no_leftovers builtin_maps onnx_model corridor_augment damaged_images)
 vpr_cli_cases(experiments paper_rules_small kitti_incremental_synthetic)
 vpr_cli_cases(slurm sweep_usage cluster_sweeps_equal_local cluster_sweep_fails)

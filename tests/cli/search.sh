@@ -251,6 +251,32 @@ PYEOF
   done
 }
 
+# mih is exact: its rankings (query, rank, reference, score, matches) are bf's, from an index file
+# (both scores, -t 2) and in the incremental protocol; its index shows the substrings in vpr-inspect.
+case_mih_equals_bf() {
+  corridor_sets
+  local m
+  for m in bf mih; do
+    vpr-index -q -m $m "$WORK/ref.vprs" -o "$WORK/$m.vpri" || fail "vpr-index -m $m failed"
+    vpr-query -q -t 2 -i "$WORK/$m.vpri" --threshold 24 -o "$WORK/$m.tsv" "$WORK/query.vprs" || fail "vpr-query $m failed"
+    vpr-query -q -i "$WORK/$m.vpri" --threshold 40 --score nearest -o "$WORK/$m.near.tsv" "$WORK/query.vprs" ||
+      fail "vpr-query --score nearest $m failed"
+    vpr-query -q --incremental -m $m --every 2 --min-gap 10 --threshold 24 "$WORK/ref.vprs" -o "$WORK/$m.inc.tsv" ||
+      fail "vpr-query --incremental -m $m failed"
+  done
+  local f
+  for f in tsv near.tsv inc.tsv; do
+    [ "$(grep -vc '^#' "$WORK/bf.$f")" -gt 100 ] || fail "bf.$f: too few lines"
+    cmp -s <(grep -v '^#' "$WORK/bf.$f" | cut -f1-5) <(grep -v '^#' "$WORK/mih.$f" | cut -f1-5) ||
+      fail "mih ranks differently from bf ($f)"
+  done
+  run vpr-inspect "$WORK/mih.vpri"
+  expect_status 0
+  for key in "method:              mih:substrings=auto" substrings widths radii largest_bucket; do
+    expect_out_contains "$key"
+  done
+}
+
 # --seed feeds a method's seed parameter that the spec leaves at 0; a seed in the spec wins.
 case_seed_option() {
   corridor_sets

@@ -9,6 +9,7 @@ vpr_add_library(search
     bf/bf.cpp
     hbst/hbst.cpp
     lsh/lsh.cpp
+    mih/mih.cpp
     bow/vocabulary.cpp
     bow/bow.cpp
   PUBLIC_DEPS vpr::io)

@@ -111,7 +111,11 @@ LoadedIndex load_index(io::ByteSource& source) {
   }
   if (images > std::numeric_limits<std::uint32_t>::max()) in.fail("header: image count out of range");
   const nlohmann::json params = check_params(*method, loaded.info.value("params", nlohmann::json::object()), name);
-  loaded.index = method->create(params, loaded.header);
+  try {
+    loaded.index = method->create(params, loaded.header);
+  } catch (const UsageError& e) {  // parameters the table accepts but the layout does not (lsh's key, mih's substrings)
+    in.fail(std::string("header: ") + e.what());
+  }
 
   std::vector<ImageInfo> table;
   std::uint64_t counted = 0;

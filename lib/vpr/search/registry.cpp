@@ -6,6 +6,7 @@
 #include <vpr/search/bow/bow.hpp>
 #include <vpr/search/hbst/hbst.hpp>
 #include <vpr/search/lsh/lsh.hpp>
+#include <vpr/search/mih/mih.hpp>
 
 namespace vpr::search {
 
@@ -20,7 +21,7 @@ std::string known_methods() {
 }  // namespace
 
 const std::vector<Method>& methods() {
-  static const std::vector<Method> all{bf::method(), hbst::method(), lsh::method(), bow::method()};
+  static const std::vector<Method> all{bf::method(), hbst::method(), lsh::method(), bow::method(), mih::method()};
   return all;
 }
 

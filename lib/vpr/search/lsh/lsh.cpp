@@ -9,13 +9,10 @@
 // once per query descriptor (a per-thread stamp array) with the exact distance; the query descriptor
 // votes once for every database image (position < limit) with a candidate within the threshold.
 //
-// Storage: the packed rows once (as bf), the image of every row, and per table an open-addressing
-// hash map (linear probing, 12-byte slots: key, start, size) whose buckets are runs of u32 row ids in
-// one pool per table. A bucket of size s owns bit_ceil(s) pool entries; when full it moves to the end
-// of the pool with twice the room, and the pool is compacted when more than half of it is abandoned
-// runs, so adding is amortised O(tables) per descriptor and never rebuilds the tables. Ids are
-// appended in increasing order, so every bucket is sorted and the image limit ends a bucket's scan.
-// An occupancy bitset per table rejects most probed keys (empty buckets) without touching the slots.
+// Storage: the packed rows once (as bf), the image of every row, and per table a BucketMap
+// (search/buckets.hpp: open addressing, 12-byte slots, buckets as sorted runs of u32 row ids in one
+// pool, an occupancy filter), so adding is amortised O(tables) per descriptor and never rebuilds the
+// tables, and the image limit ends a bucket's scan.
 //
 // Query cost is memory latency (random slots, pools and rows): per query descriptor the probes are
 // filtered, their slots prefetched, then their buckets prefetched, then the new candidates' rows
@@ -24,190 +21,34 @@
 #include <vpr/search/lsh/lsh.hpp>
 
 #include <algorithm>
-#include <bit>
-#include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <memory>
-#include <new>
 #include <random>
 #include <string>
 #include <vector>
 
 #include <vpr/core/error.hpp>
 #include <vpr/core/hamming.hpp>
+#include <vpr/search/buckets.hpp>
 #include <vpr/search/payload.hpp>
 #include <vpr/search/votes.hpp>
-
-#if defined(__linux__)
-#include <sys/mman.h>
-#endif
 
 namespace vpr::search::lsh {
 
 namespace {
 
-// Allocates blocks of 2 MiB or more 2 MiB-aligned and asks Linux for transparent huge pages before
-// they are touched: queries access the rows, slots and pools at random, and with 4 KiB pages nearly
-// every access of a large index also misses the TLB (about a quarter of the query time at KITTI scale).
-template <class T>
-struct HugeAlloc {
-  using value_type = T;
-  HugeAlloc() = default;
-  template <class U>
-  HugeAlloc(const HugeAlloc<U>&) {}  // NOLINT(google-explicit-constructor)
-  static constexpr std::size_t kHuge = std::size_t{2} << 20;
-  T* allocate(std::size_t n) {
-    if (n > std::numeric_limits<std::size_t>::max() / sizeof(T) - kHuge) throw std::bad_alloc();
-    const std::size_t bytes = n * sizeof(T);
-    void* p = nullptr;
-    if (bytes >= kHuge) {
-      const std::size_t rounded = (bytes + kHuge - 1) / kHuge * kHuge;
-      p = std::aligned_alloc(kHuge, rounded);
-#if defined(__linux__) && defined(MADV_HUGEPAGE)
-      if (p != nullptr) madvise(p, rounded, MADV_HUGEPAGE);  // advice only: failure changes nothing
-#endif
-    } else {
-      p = std::malloc(std::max<std::size_t>(1, bytes));
-    }
-    if (p == nullptr) throw std::bad_alloc();
-    return static_cast<T*>(p);
-  }
-  void deallocate(T* p, std::size_t) noexcept { std::free(p); }
-  template <class U>
-  bool operator==(const HugeAlloc<U>&) const {
-    return true;
-  }
-};
-template <class T>
-using HugeVector = std::vector<T, HugeAlloc<T>>;
-
-// Packed rows of a fixed stride in one huge-page vector.
-struct Rows {
-  std::size_t stride = 0;
-  HugeVector<std::uint64_t> words;
-  std::size_t rows() const { return stride == 0 ? 0 : words.size() / stride; }
-  const std::uint64_t* row(std::size_t r) const { return words.data() + r * stride; }
-  const std::uint64_t* data() const { return words.data(); }
-};
-
-constexpr std::uint32_t kEmpty = std::numeric_limits<std::uint32_t>::max();
-constexpr std::size_t kFilterLog = 22;  // at most 2^22 filter bits (512 KiB) per table
-
-struct Slot {
-  std::uint32_t key = 0;
-  std::uint32_t start = kEmpty;  // first pool entry of the bucket; kEmpty = free slot
-  std::uint32_t size = 0;        // ids in the bucket (0 only after an add was rolled back)
-};
-
-std::uint32_t room(std::uint32_t size) { return size == 0 ? 1U : std::bit_ceil(size); }
-
+// One hash table: the row bits of its key (LSB first) and its buckets (search/buckets.hpp).
 struct Table {
   std::vector<std::uint32_t> word;   // per key bit: row word of its position
   std::vector<std::uint32_t> shift;  // per key bit: bit within the word
-  HugeVector<Slot> slots;            // power-of-two capacity
-  unsigned log_capacity = 0;
-  std::size_t used = 0;  // occupied slots
-  HugeVector<std::uint32_t> pool;
-  std::size_t live = 0;  // pool entries owned by buckets (the rest is abandoned)
-  // Occupancy filter: bit f(key) is set for every key that has a bucket, f(key) = key for keys of at
-  // most kFilterLog bits, else a hash. Most probed buckets are empty; the filter (128 KiB per table at
-  // 20-bit keys, in cache) rejects them without touching the slots.
-  std::vector<std::uint64_t> filter;
-  unsigned filter_log = 0;
-
-  void init_filter(std::size_t key_bits) {
-    filter_log = static_cast<unsigned>(std::min<std::size_t>(key_bits, kFilterLog));
-    filter.assign(std::max<std::size_t>(1, (std::size_t{1} << filter_log) / 64), 0);
-  }
-  std::size_t filter_bit(std::uint32_t key) const {
-    if (filter_log == word.size()) return key;
-    return static_cast<std::size_t>((std::uint64_t{key} * 0xD6E8FEB86659FD93ULL) >> (64 - filter_log));
-  }
-  bool maybe_has(std::uint32_t key) const {
-    const std::size_t b = filter_bit(key);
-    return ((filter[b >> 6] >> (b & 63U)) & 1U) != 0;
-  }
+  BucketMap<std::uint32_t> map;
 
   std::uint32_t key_of(const std::uint64_t* row) const {
     std::uint32_t key = 0;
     for (std::size_t k = 0; k < word.size(); ++k)
       key |= static_cast<std::uint32_t>((row[word[k]] >> shift[k]) & 1U) << k;
     return key;
-  }
-  std::size_t home(std::uint32_t key) const {
-    return static_cast<std::size_t>((std::uint64_t{key} * 0x9E3779B97F4A7C15ULL) >> (64 - log_capacity));
-  }
-  const Slot* find(std::uint32_t key) const {
-    if (slots.empty()) return nullptr;
-    const std::size_t mask = slots.size() - 1;
-    for (std::size_t h = home(key);; h = (h + 1) & mask) {
-      const Slot& s = slots[h];
-      if (s.start == kEmpty) return nullptr;
-      if (s.key == key) return &s;
-    }
-  }
-  Slot& find_or_claim(std::uint32_t key) {
-    const std::size_t mask = slots.size() - 1;
-    for (std::size_t h = home(key);; h = (h + 1) & mask) {
-      Slot& s = slots[h];
-      if (s.start == kEmpty || s.key == key) return s;
-    }
-  }
-  // Room for one more bucket at a load factor of at most 0.7.
-  void reserve_one() {
-    if ((used + 1) * 10 <= slots.size() * 7) return;
-    const unsigned log = slots.empty() ? 4U : log_capacity + 1;
-    HugeVector<Slot> old(std::size_t{1} << log);
-    old.swap(slots);
-    log_capacity = log;
-    for (const Slot& s : old)
-      if (s.start != kEmpty) find_or_claim(s.key) = s;
-  }
-  void insert(std::uint32_t key, std::uint32_t id) {
-    reserve_one();
-    Slot& s = find_or_claim(key);
-    if (s.start == kEmpty || s.size == room(s.size)) {  // new bucket, or a full one: a run of twice the room
-      const std::uint32_t need = s.start == kEmpty ? 1U : 2 * room(s.size);
-      if (pool.size() + need > kEmpty) throw UsageError("lsh: a hash table's bucket pool exceeds 2^32 entries");
-      const auto at = static_cast<std::uint32_t>(pool.size());
-      pool.resize(pool.size() + need);
-      if (s.start == kEmpty) {
-        s.key = key;
-        s.size = 0;
-        ++used;
-        const std::size_t b = filter_bit(key);
-        filter[b >> 6] |= std::uint64_t{1} << (b & 63U);
-      } else {
-        std::copy_n(pool.data() + s.start, s.size, pool.data() + at);
-        live -= room(s.size);
-      }
-      s.start = at;
-      live += need;
-    }
-    pool[s.start + s.size++] = id;
-  }
-  // Drops the abandoned runs when they are more than half of the pool.
-  void maybe_compact() {
-    if (pool.size() <= 2 * live + 4096) return;
-    HugeVector<std::uint32_t> fresh;
-    fresh.reserve(live);
-    for (Slot& s : slots) {
-      if (s.start == kEmpty) continue;
-      const auto at = static_cast<std::uint32_t>(fresh.size());
-      fresh.insert(fresh.end(), pool.begin() + s.start, pool.begin() + s.start + s.size);
-      fresh.resize(fresh.size() + (room(s.size) - s.size));
-      s.start = at;
-    }
-    pool.swap(fresh);
-  }
-  void clear_buckets() {
-    std::fill(filter.begin(), filter.end(), 0);
-    slots.clear();
-    log_capacity = 0;
-    used = 0;
-    pool.clear();
-    live = 0;
   }
 };
 
@@ -331,9 +172,7 @@ class LshIndex final : public Index {
                           image_of_.capacity() * sizeof(std::uint32_t) + offsets_.capacity() * sizeof(std::uint64_t) +
                           masks_.capacity() * sizeof(std::uint32_t);
     for (const Table& t : tables_data_)
-      bytes += t.slots.capacity() * sizeof(Slot) + t.pool.capacity() * sizeof(std::uint32_t) +
-               (t.word.capacity() + t.shift.capacity()) * sizeof(std::uint32_t) +
-               t.filter.capacity() * sizeof(std::uint64_t);
+      bytes += t.map.memory_bytes() + (t.word.capacity() + t.shift.capacity()) * sizeof(std::uint32_t);
     return bytes;
   }
 
@@ -341,15 +180,11 @@ class LshIndex final : public Index {
     nlohmann::json buckets = nlohmann::json::array();
     std::uint64_t nonempty = 0, total = 0, max = 0;
     for (const Table& t : tables_data_) {
-      std::uint64_t b = 0;
-      for (const Slot& s : t.slots) {
-        if (s.start == kEmpty || s.size == 0) continue;
-        ++b;
-        total += s.size;
-        max = std::max<std::uint64_t>(max, s.size);
-      }
-      buckets.push_back(b);
-      nonempty += b;
+      const auto c = t.map.counts();
+      buckets.push_back(c.buckets);
+      nonempty += c.buckets;
+      total += c.ids;
+      max = std::max(max, c.largest);
     }
     return {
         {"tables", tables_},
@@ -387,9 +222,7 @@ class LshIndex final : public Index {
       offsets_.push_back(base + n);
       insert_rows(base, base + n);
     } catch (...) {  // out of memory: leave the index as it was (Index::add drops the image)
-      for (Table& t : tables_data_)
-        for (Slot& s : t.slots)
-          while (s.start != kEmpty && s.size > 0 && t.pool[s.start + s.size - 1] >= base) --s.size;
+      for (Table& t : tables_data_) t.map.drop_from(static_cast<std::uint32_t>(base));
       if (offsets_.size() > images().size()) offsets_.resize(images().size());  // images() still holds the new one
       image_of_.resize(base);
       rows_.words.resize(base * rows_.stride);
@@ -405,13 +238,14 @@ class LshIndex final : public Index {
         tables_data_[t].word.push_back(p / 64);
         tables_data_[t].shift.push_back(p % 64);
       }
-    for (Table& t : tables_data_) t.init_filter(key_);
+    for (Table& t : tables_data_) t.map = BucketMap<std::uint32_t>(key_);
   }
 
   void insert_rows(std::size_t from, std::size_t to) {
     for (Table& t : tables_data_) {
-      for (std::size_t r = from; r < to; ++r) t.insert(t.key_of(rows_.row(r)), static_cast<std::uint32_t>(r));
-      t.maybe_compact();
+      for (std::size_t r = from; r < to; ++r)
+        t.map.insert(t.key_of(rows_.row(r)), static_cast<std::uint32_t>(r), "lsh");
+      t.map.maybe_compact();
     }
   }
 
@@ -464,17 +298,17 @@ std::vector<Hit> LshIndex::query(const ImageRecord& q, const QueryOptions& optio
       const std::uint32_t key = tab.key_of(row);
       for (std::uint32_t mask : masks_) {
         const std::uint32_t k = key ^ mask;
-        if (!tab.maybe_has(k)) continue;
-        __builtin_prefetch(tab.slots.data() + tab.home(k));
+        if (!tab.map.maybe_has(k)) continue;
+        __builtin_prefetch(tab.map.slots.data() + tab.map.home(k));
         s.probes.push_back({t, k});
       }
     }
     s.buckets.clear();
     for (const auto& [t, k] : s.probes) {
       const Table& tab = tables_data_[t];
-      const Slot* slot = tab.find(k);
+      const auto* slot = tab.map.find(k);
       if (slot == nullptr || slot->size == 0) continue;
-      const std::uint32_t* ids = tab.pool.data() + slot->start;
+      const std::uint32_t* ids = tab.map.pool.data() + slot->start;
       __builtin_prefetch(ids);
       s.buckets.push_back({ids, slot->size});
     }

@@ -1,0 +1,417 @@
+// Multi-index hashing (formats/index.md sec. 4.5; docs/vpr-index.md explains why it is exact).
+//
+// The descriptor string of every stored row (segment 0 of the metric's rows: the descriptor with its
+// append-mode cue copies) is cut into M disjoint substrings of at most 64 bits, substring i with a
+// hash table (search/buckets.hpp) from its value to the ids of the rows that have it. A query with
+// threshold T gives substring i the radius r_i (sum of r_i + 1 = T + 1): if a row is within T of the
+// query, some substring differs in at most r_i bits (else the distance would be at least T + 1), so
+// probing, in every table, each value within r_i bits of the query's substring finds every such row.
+// Weighted-mode cues only add to the distance (d + W * d_cue >= d), so the descriptor part bounds it
+// from below and the same candidates suffice. Candidates are deduplicated (a bitset over the rows)
+// and verified with the full metric: the result is exactly the set of pairs within T, from which
+// the scores follow as bf's (mutual: the cross-checked nearest neighbour with ties to the lowest
+// index in both directions; nearest). When the probes would outnumber the rows (T near D/2), every
+// row is a candidate instead: the same answer at the cost of brute force.
+//
+// `substrings=auto` picks M from the descriptor length and the database size, and picks again (and
+// rebuilds the tables) whenever the database has doubled since; otherwise adding appends to the
+// tables. Queries split their descriptors over options.threads workers.
+#include <vpr/search/mih/mih.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <string>
+
+#include <vpr/core/error.hpp>
+#include <vpr/core/number.hpp>
+#include <vpr/core/parallel.hpp>
+#include <vpr/search/buckets.hpp>
+#include <vpr/search/payload.hpp>
+
+namespace vpr::search::mih {
+
+namespace {
+
+constexpr std::uint32_t kAuto = 0;
+
+// Bits [first, first + bits) of a packed row (bits <= 64, within the descriptor segment).
+std::uint64_t substring_of(const std::uint64_t* row, std::uint32_t first, std::uint32_t bits) {
+  const std::uint32_t w = first / 64, o = first % 64;
+  std::uint64_t v = row[w] >> o;
+  if (o != 0 && o + bits > 64) v |= row[w + 1] << (64 - o);
+  return bits == 64 ? v : v & ((std::uint64_t{1} << bits) - 1);
+}
+
+// Calls f(key ^ mask) for every mask of at most `left` bits among bits [from, bits), each once.
+template <class F>
+void within(std::uint64_t key, std::uint32_t from, std::uint32_t bits, int left, F& f) {
+  f(key);
+  if (left <= 0) return;
+  for (std::uint32_t b = from; b < bits; ++b) within(key ^ (std::uint64_t{1} << b), b + 1, bits, left - 1, f);
+}
+
+// sum over k <= r of C(n, k), in double (a cost estimate).
+double ball(std::uint32_t n, int r) {
+  double term = 1, sum = 1;
+  for (int k = 1; k <= r; ++k) {
+    term = term * static_cast<double>(n - static_cast<std::uint32_t>(k) + 1) / k;
+    sum += term;
+  }
+  return r < 0 ? 0 : sum;
+}
+
+// One pair within the threshold: database row, distance, query descriptor; `best` = the query
+// descriptor is the row's nearest among the query's (lowest index on ties).
+struct Pair {
+  std::uint32_t row = 0, dist = 0, query = 0;
+  bool best = false;
+};
+
+// Per-worker buffers of one query.
+struct Scratch {
+  std::vector<std::uint64_t> seen;  // per database row: already a candidate of this query descriptor
+  std::vector<std::uint32_t> candidates;
+  std::vector<Pair> pairs;
+};
+
+// The substring count as the parameter gives it: kAuto or M.
+std::uint32_t parse_substrings(const std::string& text, std::uint32_t bits) {
+  if (text == "auto") return kAuto;
+  const auto m = parse_number<std::uint32_t>(text);
+  const std::uint32_t lowest = (bits + 63) / 64;
+  if (!m || *m < lowest || *m > bits)
+    throw UsageError("mih: substrings=" + text + ": must be auto or a whole number in [" + std::to_string(lowest) +
+                     ", " + std::to_string(bits) + "] (substrings of 1 to 64 of the " + std::to_string(bits) +
+                     " descriptor bits)");
+  return *m;
+}
+
+class MultiIndex final : public Index {
+ public:
+  MultiIndex(const Header& layout, const std::string& substrings)
+      : Index("mih", layout), bits_(metric().segments().front().bits) {
+    fixed_ = parse_substrings(substrings, bits_);
+    text_ = fixed_ == kAuto ? "auto" : std::to_string(fixed_);  // canonical ("07" is 7)
+    rows_.stride = metric().row_words();
+    set_widths(substring_widths(bits_, fixed_ == kAuto ? auto_substrings(bits_, 0) : fixed_));
+  }
+
+  nlohmann::json params() const override { return {{"substrings", text_}}; }
+  std::vector<std::string> scores() const override { return {"mutual", "nearest"}; }
+
+  std::vector<Hit> query(const ImageRecord& q, const QueryOptions& options) const override;
+
+  std::uint64_t memory_bytes() const override {
+    std::uint64_t bytes = rows_.words.capacity() * sizeof(std::uint64_t) +
+                          image_of_.capacity() * sizeof(std::uint32_t) + offsets_.capacity() * sizeof(std::uint64_t);
+    for (const auto& t : tables_) bytes += t.memory_bytes();
+    return bytes;
+  }
+
+  nlohmann::json stats() const override {
+    nlohmann::json tables = nlohmann::json::array();
+    std::uint64_t largest = 0;
+    for (std::size_t t = 0; t < tables_.size(); ++t) {
+      const auto c = tables_[t].counts();
+      tables.push_back(
+          {{"first_bit", first_[t]}, {"bits", widths_[t]}, {"buckets", c.buckets}, {"largest", c.largest}});
+      largest = std::max(largest, c.largest);
+    }
+    const std::uint32_t t0 = threshold_from_ratio(0.1, metric().max_distance());
+    return {{"substrings", widths_.size()},   {"widths", widths_},
+            {"picked_for_rows", picked_for_}, {"radii", {{"threshold", t0}, {"radius", substring_radii(widths_, t0)}}},
+            {"rows", rows_.rows()},           {"tables", tables},
+            {"largest_bucket", largest},      {"kernel", metric().kernel().name}};
+  }
+
+  void save_payload(PayloadWriter& out) const override {
+    out.put(static_cast<std::uint32_t>(metric().row_words()));
+    out.put(static_cast<std::uint32_t>(widths_.size()));
+    for (std::uint32_t w : widths_) out.put(w);
+    out.put(picked_for_);
+    out.put(static_cast<std::uint64_t>(rows_.rows()));
+    out.write(rows_.words.data(), rows_.words.size() * sizeof(std::uint64_t));
+  }
+
+  void load_payload(PayloadReader& in) override;
+
+ protected:
+  void add_rows(std::uint32_t image, const BitMatrix& rows) override {
+    const std::size_t base = rows_.rows();
+    const std::size_t n = rows.rows();
+    if (base + n > std::numeric_limits<std::uint32_t>::max())
+      throw UsageError("mih: an index holds at most 2^32 - 1 descriptors");
+    if (rows.stride_words() != rows_.stride) throw FormatError("mih: rows of another width than the layout's");
+    const std::vector<std::uint32_t> widths = widths_;
+    const std::uint64_t picked = picked_for_;
+    rows_.words.insert(rows_.words.end(), rows.data(), rows.data() + n * rows_.stride);
+    try {
+      image_of_.resize(base + n, image);
+      offsets_.push_back(base + n);
+      if (fixed_ == kAuto && base + n >= 2 * picked_for_ && n > 0) {
+        picked_for_ = base + n;
+        const auto m = auto_substrings(bits_, picked_for_);
+        if (m != widths_.size()) {
+          set_widths(substring_widths(bits_, m));
+          insert_rows(0, base + n);
+          return;
+        }
+      }
+      insert_rows(base, base + n);
+    } catch (...) {  // out of memory: leave the index as it was (Index::add drops the image)
+      if (widths != widths_) {
+        set_widths(widths);
+        insert_rows(0, base);  // NOLINT: may throw again; the index is then unusable either way
+      } else {
+        for (auto& t : tables_) t.drop_from(static_cast<std::uint32_t>(base));
+      }
+      picked_for_ = picked;
+      if (offsets_.size() > images().size()) offsets_.resize(images().size());  // images() still holds the new one
+      image_of_.resize(base);
+      rows_.words.resize(base * rows_.stride);
+      throw;
+    }
+  }
+
+ private:
+  void set_widths(const std::vector<std::uint32_t>& widths) {
+    widths_ = widths;
+    first_.clear();
+    tables_.clear();
+    std::uint32_t first = 0;
+    for (std::uint32_t w : widths_) {
+      first_.push_back(first);
+      first += w;
+      tables_.emplace_back(w);
+    }
+  }
+
+  void insert_rows(std::size_t from, std::size_t to) {
+    for (std::size_t t = 0; t < tables_.size(); ++t) {
+      for (std::size_t r = from; r < to; ++r)
+        tables_[t].insert(substring_of(rows_.row(r), first_[t], widths_[t]), static_cast<std::uint32_t>(r), "mih");
+      tables_[t].maybe_compact();
+    }
+  }
+
+  // The pairs within the threshold of query descriptor i (row `qrow`), rows below id_limit.
+  void pairs_of(const std::uint64_t* qrow, std::uint32_t i, const std::vector<int>& radii, bool scan,
+                std::uint64_t id_limit, std::uint32_t threshold, Scratch& s) const;
+
+  std::string text_;              // the parameter as given
+  std::uint32_t bits_;            // descriptor bits (segment 0)
+  std::uint32_t fixed_ = kAuto;   // M, or kAuto
+  std::uint64_t picked_for_ = 0;  // auto: the row count M was last picked for
+  std::vector<std::uint32_t> widths_, first_;
+  std::vector<BucketMap<std::uint64_t>> tables_;
+  Rows rows_;
+  std::vector<std::uint32_t> image_of_;    // per row: its image position
+  std::vector<std::uint64_t> offsets_{0};  // image p's rows are [offsets_[p], offsets_[p + 1])
+};
+
+void MultiIndex::pairs_of(const std::uint64_t* qrow, std::uint32_t i, const std::vector<int>& radii, bool scan,
+                          std::uint64_t id_limit, std::uint32_t threshold, Scratch& s) const {
+  const Metric& m = metric();
+  const auto verify = [&](std::uint32_t id) {
+    const std::uint32_t d = m.distance(qrow, rows_.row(id));
+    if (d <= threshold) s.pairs.push_back({id, d, i, false});
+  };
+  if (scan) {
+    for (std::uint64_t id = 0; id < id_limit; ++id) verify(static_cast<std::uint32_t>(id));
+    return;
+  }
+  std::uint64_t* seen = s.seen.data();
+  s.candidates.clear();
+  for (std::size_t t = 0; t < tables_.size(); ++t) {
+    if (radii[t] < 0) continue;
+    const BucketMap<std::uint64_t>& table = tables_[t];
+    auto probe = [&](std::uint64_t key) {
+      if (!table.maybe_has(key)) return;
+      const auto* slot = table.find(key);
+      if (slot == nullptr) return;
+      const std::uint32_t* ids = table.pool.data() + slot->start;
+      for (std::uint32_t j = 0; j < slot->size; ++j) {
+        const std::uint32_t id = ids[j];
+        if (id >= id_limit) break;  // buckets are sorted
+        std::uint64_t& w = seen[id >> 6];
+        const std::uint64_t bit = std::uint64_t{1} << (id & 63U);
+        if ((w & bit) != 0) continue;
+        w |= bit;
+        s.candidates.push_back(id);
+      }
+    };
+    within(substring_of(qrow, first_[t], widths_[t]), 0, widths_[t], radii[t], probe);
+  }
+  for (std::uint32_t id : s.candidates) {
+    verify(id);
+    seen[id >> 6] &= ~(std::uint64_t{1} << (id & 63U));
+  }
+}
+
+std::vector<Hit> MultiIndex::query(const ImageRecord& q, const QueryOptions& options) const {
+  const bool mutual = resolve_score(options.score) == "mutual";
+  const BitMatrix rows = metric().pack(q);
+  const std::size_t nq = rows.rows();
+  const std::size_t limit = std::min(options.limit, images().size());
+  if (nq == 0 || limit == 0) return {};
+  const std::uint64_t id_limit = offsets_[limit];
+  if (id_limit == 0) return {};
+
+  const std::vector<int> radii = substring_radii(widths_, options.threshold);
+  double probes = 0;
+  for (std::size_t t = 0; t < widths_.size(); ++t) probes += ball(widths_[t], radii[t]);
+  const bool scan = probes >= static_cast<double>(id_limit);
+
+  // Workers take blocks of query descriptors; each collects its pairs.
+  constexpr std::size_t kBlock = 16;
+  const std::size_t blocks = (nq + kBlock - 1) / kBlock;
+  const unsigned threads = std::max(1U, std::min<unsigned>(options.threads, static_cast<unsigned>(blocks)));
+  std::vector<Scratch> scratch(threads);
+  if (!scan)
+    for (Scratch& s : scratch) s.seen.assign((id_limit + 63) / 64, 0);
+  parallel_for(blocks, threads, [&](std::size_t b, unsigned worker) {
+    for (std::size_t i = b * kBlock; i < std::min(nq, (b + 1) * kBlock); ++i)
+      pairs_of(rows.row(i), static_cast<std::uint32_t>(i), radii, scan, id_limit, options.threshold, scratch[worker]);
+  });
+  std::vector<Pair> pairs = std::move(scratch.front().pairs);
+  for (std::size_t w = 1; w < scratch.size(); ++w)
+    pairs.insert(pairs.end(), scratch[w].pairs.begin(), scratch[w].pairs.end());
+
+  // A row's nearest query descriptor within the threshold: the lowest distance, then the lowest index.
+  if (mutual) {
+    std::sort(pairs.begin(), pairs.end(), [](const Pair& a, const Pair& b) {
+      return a.row != b.row ? a.row < b.row : a.dist != b.dist ? a.dist < b.dist : a.query < b.query;
+    });
+    for (std::size_t k = 0; k < pairs.size(); ++k) pairs[k].best = k == 0 || pairs[k - 1].row != pairs[k].row;
+  }
+  // A query descriptor's nearest row in each image: the lowest distance, then the lowest row.
+  std::sort(pairs.begin(), pairs.end(),
+            [](const Pair& a, const Pair& b) { return a.query != b.query ? a.query < b.query : a.row < b.row; });
+  std::vector<std::uint32_t> counts(limit, 0);
+  for (std::size_t k = 0; k < pairs.size();) {
+    const std::uint32_t image = image_of_[pairs[k].row];
+    std::size_t nearest = k;
+    std::size_t e = k + 1;
+    for (; e < pairs.size() && pairs[e].query == pairs[k].query && image_of_[pairs[e].row] == image; ++e)
+      if (pairs[e].dist < pairs[nearest].dist) nearest = e;
+    if (!mutual || pairs[nearest].best) ++counts[image];
+    k = e;
+  }
+  std::vector<Hit> hits;
+  for (std::size_t p = 0; p < limit; ++p)
+    if (counts[p] > 0)
+      hits.push_back(
+          {static_cast<std::uint32_t>(p), static_cast<double>(counts[p]) / static_cast<double>(nq), counts[p]});
+  return hits;
+}
+
+void MultiIndex::load_payload(PayloadReader& in) {
+  const std::string what = "mih payload";
+  const auto r = in.get<std::uint32_t>(what);
+  if (r != metric().row_words())
+    in.fail(what + ": row words " + std::to_string(r) + ", the layout needs " + std::to_string(metric().row_words()));
+  const auto m = in.get<std::uint32_t>(what);
+  if (m == 0 || m > bits_)
+    in.fail(what + ": " + std::to_string(m) + " substrings of " + std::to_string(bits_) + " descriptor bits");
+  if (fixed_ != kAuto && m != fixed_)
+    in.fail(what + ": " + std::to_string(m) + " substrings, the parameters say " + std::to_string(fixed_));
+  std::vector<std::uint32_t> widths;
+  std::uint64_t sum = 0;
+  for (std::uint32_t t = 0; t < m; ++t) {
+    const auto w = in.get<std::uint32_t>(what + " substring widths");
+    if (w == 0 || w > 64) in.fail(what + ": substring " + std::to_string(t) + " of " + std::to_string(w) + " bits");
+    widths.push_back(w);
+    sum += w;
+  }
+  if (sum != bits_)
+    in.fail(what + ": substrings of " + std::to_string(sum) + " bits in all, the descriptor has " +
+            std::to_string(bits_));
+  const auto picked = in.get<std::uint64_t>(what);
+  const auto count = in.get<std::uint64_t>(what);
+  if (count != descriptors())
+    in.fail(what + ": " + std::to_string(count) + " rows, the image table has " + std::to_string(descriptors()) +
+            " descriptors");
+  if (count > std::numeric_limits<std::uint32_t>::max()) in.fail(what + ": more than 2^32 - 1 rows");
+  if (picked > count)
+    in.fail(what + ": substrings picked for " + std::to_string(picked) + " of " + std::to_string(count) + " rows");
+  if (fixed_ != kAuto && picked != 0)
+    in.fail(what + ": a fixed substring count picked for " + std::to_string(picked) + " rows");
+  Rows loaded;
+  loaded.stride = metric().row_words();
+  in.get_vector(loaded.words, count * loaded.stride, what + " rows");
+  for (const Segment& seg : metric().segments()) {
+    if (seg.bits % 64 == 0) continue;
+    const std::uint64_t pad = ~((std::uint64_t{1} << (seg.bits % 64)) - 1);
+    const std::size_t w = seg.word + seg.words - 1;
+    for (std::size_t i = 0; i < loaded.rows(); ++i)
+      if ((loaded.row(i)[w] & pad) != 0) in.fail(what + ": row " + std::to_string(i) + " has padding bits set");
+  }
+
+  // The tables are rebuilt from the rows (ids in row order, as incremental adds made them).
+  rows_ = std::move(loaded);
+  picked_for_ = picked;
+  set_widths(widths);
+  offsets_.assign(1, 0);
+  image_of_.clear();
+  image_of_.reserve(rows_.rows());
+  for (std::size_t p = 0; p < images().size(); ++p) {
+    offsets_.push_back(offsets_.back() + images()[p].descriptors);
+    image_of_.resize(offsets_.back(), static_cast<std::uint32_t>(p));
+  }
+  insert_rows(0, rows_.rows());
+}
+
+}  // namespace
+
+std::uint32_t auto_substrings(std::uint32_t bits, std::uint64_t rows) {
+  // Norouzi's rule: substrings of about log2(N) bits, so that a bucket holds about one row of random
+  // codes. At least 16 bits: below that, buckets of small databases are mostly full anyway.
+  const double width =
+      std::clamp(std::round(std::log2(static_cast<double>(std::max<std::uint64_t>(rows, 2)))), 16.0, 64.0);
+  const auto m = static_cast<std::uint32_t>(std::lround(static_cast<double>(bits) / width));
+  return std::clamp(m, std::max(1U, (bits + 63) / 64), bits);
+}
+
+std::vector<std::uint32_t> substring_widths(std::uint32_t bits, std::uint32_t m) {
+  std::vector<std::uint32_t> w(m, bits / m);
+  for (std::uint32_t i = 0; i < bits % m; ++i) ++w[i];
+  return w;
+}
+
+std::vector<int> substring_radii(const std::vector<std::uint32_t>& widths, std::uint32_t threshold) {
+  const std::uint64_t budget = std::uint64_t{threshold} + 1, m = widths.size();
+  std::vector<int> radii(widths.size());
+  for (std::size_t i = 0; i < widths.size(); ++i) {
+    const std::uint64_t units = budget / m + (i < budget % m ? 1 : 0);
+    radii[i] = static_cast<int>(std::min<std::uint64_t>(units, std::uint64_t{widths[i]} + 1)) - 1;
+  }
+  return radii;
+}
+
+Method method() {
+  Method m;
+  m.name = "mih";
+  m.summary =
+      "multi-index hashing (Norouzi et al. 2012): substring hash tables probed within radii that cannot miss a "
+      "pair within the threshold, candidates verified; exact, the answer of bf (scores: mutual, nearest)";
+  m.params = {
+      {"substrings",
+       Param::Type::text,
+       0,
+       0,
+       0,
+       false,
+       "auto (from descriptor length and database size, re-picked when the database doubles) or the number M of "
+       "substrings",
+       {},
+       "auto"},
+  };
+  m.create = [](const nlohmann::json& params, const Header& layout) -> std::unique_ptr<Index> {
+    return std::make_unique<MultiIndex>(layout, params.at("substrings").get<std::string>());
+  };
+  return m;
+}
+
+}  // namespace vpr::search::mih
