@@ -74,6 +74,22 @@ add_executable(scale_data scale_data.cpp)
 target_link_libraries(scale_data PRIVATE vpr::io vpr_warnings)
 set_target_properties(scale_data PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
 
+# bench_mih: multi-index hashing vs bf in the same run: the incremental protocol at KITTI scale and one
+# query image against 10^4 .. 10^7 stored descriptors (with hbst's time and completeness), identical
+# answers asserted; FAISS IndexBinaryMultiHash as a peer when libfaiss-dev is installed.
+add_executable(bench_mih bench_mih.cpp)
+target_link_libraries(bench_mih PRIVATE vpr_bench_data vpr::search vpr::eval vpr_warnings)
+find_path(VPR_FAISS_INCLUDE faiss/IndexBinaryHash.h)
+find_library(VPR_FAISS_LIBRARY faiss)
+if(VPR_FAISS_INCLUDE AND VPR_FAISS_LIBRARY)
+  target_compile_definitions(bench_mih PRIVATE VPR_HAVE_FAISS)
+  target_include_directories(bench_mih SYSTEM PRIVATE ${VPR_FAISS_INCLUDE})
+  target_link_libraries(bench_mih PRIVATE ${VPR_FAISS_LIBRARY})
+else()
+  message(STATUS "bench_mih: libfaiss-dev not found, the FAISS peer is left out")
+endif()
+set_target_properties(bench_mih PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+
 # bench_startup: CPU seconds per start of vpr-augment --cue kc:9x9 and vpr-evaluate (no PNG) against
 # vpr-query, and vpr-extract of one image for contrast, from getrusage of the children (issue 22:
 # a tool pays for image decoding only when it decodes an image; target under 0.03 s).

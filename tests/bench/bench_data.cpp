@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -56,22 +57,21 @@ void jittered_copy(const BitMatrix& src, std::size_t from, BitMatrix& dst, std::
 
 }  // namespace
 
-Sequence kitti_scale_sequence(std::size_t images, std::size_t per_image, std::uint64_t seed) {
+namespace {
+
+// The real images padded (or cut) to per_image descriptors (jitter from rng), and their header.
+std::vector<ImageRecord> base_images(std::size_t per_image, std::mt19937_64& rng, Header& header) {
   features::ExtractorOptions options;
   options.descriptor = "orb";
   options.max_features = 1000;
   const features::Extractor extractor(options);
-  Sequence seq;
-  seq.header = extractor.header();
-  std::mt19937_64 rng(seed);
-
-  // Real images padded (or cut) to per_image descriptors.
+  header = extractor.header();
   std::vector<ImageRecord> base;
   for (const std::string& path : real_image_paths()) {
     const ImageRecord r = extractor.extract(features::load_gray(path));
     const std::size_t n = r.size();
     if (n == 0) continue;
-    ImageRecord b = ImageRecord::empty_for(seq.header);
+    ImageRecord b = ImageRecord::empty_for(header);
     b.width = r.width;
     b.height = r.height;
     b.descriptors.resize(per_image);
@@ -87,13 +87,17 @@ Sequence kitti_scale_sequence(std::size_t images, std::size_t per_image, std::ui
     base.push_back(std::move(b));
   }
   if (base.empty()) throw std::runtime_error("bench data: no real image has keypoints");
+  return base;
+}
 
-  seq.images.reserve(images);
+// Frames f = 0 .. images - 1, frame f a jittered copy of base image f * base.size() / images; `each`
+// gets (frame, its base image) and returns false to stop.
+void frames(const std::vector<ImageRecord>& base, const Header& header, std::size_t images, std::size_t per_image,
+            std::mt19937_64& rng, const std::function<bool(ImageRecord&&, std::size_t)>& each) {
   for (std::size_t f = 0; f < images; ++f) {
     const std::size_t s = f * base.size() / images;
     const ImageRecord& src = base[s];
-    seq.source.push_back(s);
-    ImageRecord frame = ImageRecord::empty_for(seq.header);
+    ImageRecord frame = ImageRecord::empty_for(header);
     frame.id = f;
     char name[32];
     std::snprintf(name, sizeof name, "frame/%06zu", f);
@@ -103,10 +107,40 @@ Sequence kitti_scale_sequence(std::size_t images, std::size_t per_image, std::ui
     frame.keypoints = src.keypoints;
     frame.descriptors.resize(per_image);
     for (std::size_t k = 0; k < per_image; ++k) jittered_copy(src.descriptors, k, frame.descriptors, k, rng);
-    validate(frame, seq.header, "bench data " + frame.name);
-    seq.images.push_back(std::move(frame));
+    validate(frame, header, "bench data " + frame.name);
+    if (!each(std::move(frame), s)) return;
   }
+}
+
+}  // namespace
+
+Sequence kitti_scale_sequence(std::size_t images, std::size_t per_image, std::uint64_t seed) {
+  Sequence seq;
+  std::mt19937_64 rng(seed);
+  const std::vector<ImageRecord> base = base_images(per_image, rng, seq.header);
+  seq.images.reserve(images);
+  frames(base, seq.header, images, per_image, rng, [&](ImageRecord&& frame, std::size_t s) {
+    seq.source.push_back(s);
+    seq.images.push_back(std::move(frame));
+    return true;
+  });
   return seq;
+}
+
+ScaleData scale_data(std::size_t images, std::size_t per_image, std::uint64_t seed) {
+  ScaleData out;
+  std::mt19937_64 rng(seed);
+  out.base = base_images(per_image, rng, out.header);
+  out.images = images;
+  out.per_image = per_image;
+  out.seed = seed;
+  return out;
+}
+
+void for_each_frame(const ScaleData& data, const std::function<bool(ImageRecord&&, std::size_t)>& each,
+                    std::uint64_t seed) {
+  std::mt19937_64 rng(seed == 0 ? data.seed : seed);
+  frames(data.base, data.header, data.images, data.per_image, rng, each);
 }
 
 std::vector<vpr::search::Hit> incremental_step(vpr::search::Index& index, const vpr::ImageRecord& frame,

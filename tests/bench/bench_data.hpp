@@ -4,6 +4,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include <vpr/core/descriptor_set.hpp>
@@ -26,6 +27,21 @@ struct Sequence {
   std::vector<std::size_t> source;  // per frame: the real image it copies (frames sharing one are "easy" pairs)
 };
 Sequence kitti_scale_sequence(std::size_t images = 454, std::size_t per_image = 1000, std::uint64_t seed = 1);
+
+// The same frames for database-scale runs (10^7 descriptors and more), generated on demand instead
+// of held: scale_data extracts the real images once (padded to per_image with jitter from `seed`),
+// for_each_frame makes frames 0 .. images - 1 as kitti_scale_sequence would (jitter from `seed`, or
+// from `other_seed` when non-zero: other frames of the same places, e.g. queries) and hands each to
+// `each` with its real image; `each` returns false to stop.
+struct ScaleData {
+  vpr::Header header;
+  std::vector<vpr::ImageRecord> base;  // the real images, per_image descriptors each
+  std::size_t images = 0, per_image = 0;
+  std::uint64_t seed = 1;
+};
+ScaleData scale_data(std::size_t images, std::size_t per_image = 1000, std::uint64_t seed = 1);
+void for_each_frame(const ScaleData& data, const std::function<bool(vpr::ImageRecord&&, std::size_t)>& each,
+                    std::uint64_t other_seed = 0);
 
 // Seconds spent in each step of the paper's incremental protocol, summed over frames.
 struct StepTimes {

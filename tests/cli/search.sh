@@ -261,7 +261,7 @@ case_mih_equals_bf() {
     vpr-query -q -t 2 -i "$WORK/$m.vpri" --threshold 24 -o "$WORK/$m.tsv" "$WORK/query.vprs" || fail "vpr-query $m failed"
     vpr-query -q -i "$WORK/$m.vpri" --threshold 40 --score nearest -o "$WORK/$m.near.tsv" "$WORK/query.vprs" ||
       fail "vpr-query --score nearest $m failed"
-    vpr-query -q --incremental -m $m --every 2 --min-gap 10 --threshold 24 "$WORK/ref.vprs" -o "$WORK/$m.inc.tsv" ||
+    vpr-query -q -t 2 --incremental -m $m --every 2 --min-gap 10 --threshold 24 "$WORK/ref.vprs" -o "$WORK/$m.inc.tsv" ||
       fail "vpr-query --incremental -m $m failed"
   done
   local f
@@ -270,9 +270,9 @@ case_mih_equals_bf() {
     cmp -s <(grep -v '^#' "$WORK/bf.$f" | cut -f1-5) <(grep -v '^#' "$WORK/mih.$f" | cut -f1-5) ||
       fail "mih ranks differently from bf ($f)"
   done
-  run vpr-inspect "$WORK/mih.vpri"
+  run vpr-inspect --summary "$WORK/mih.vpri"
   expect_status 0
-  for key in "method:              mih:substrings=auto" substrings widths radii largest_bucket; do
+  for key in "method:              mih:substrings=auto" "substrings:          1" widths radii buckets largest_bucket; do
     expect_out_contains "$key"
   done
 }

@@ -110,20 +110,25 @@ class MultiIndex final : public Index {
     return bytes;
   }
 
+  // vpr-inspect: M, the widths, the radii at the paper's threshold (floor(0.1 x bits) - 1), per table
+  // the non-empty buckets and the largest bucket, the largest of all.
   nlohmann::json stats() const override {
-    nlohmann::json tables = nlohmann::json::array();
-    std::uint64_t largest = 0;
-    for (std::size_t t = 0; t < tables_.size(); ++t) {
-      const auto c = tables_[t].counts();
-      tables.push_back(
-          {{"first_bit", first_[t]}, {"bits", widths_[t]}, {"buckets", c.buckets}, {"largest", c.largest}});
-      largest = std::max(largest, c.largest);
+    std::vector<std::uint64_t> buckets, largest;
+    for (const auto& t : tables_) {
+      const auto c = t.counts();
+      buckets.push_back(c.buckets);
+      largest.push_back(c.largest);
     }
     const std::uint32_t t0 = threshold_from_ratio(0.1, metric().max_distance());
-    return {{"substrings", widths_.size()},   {"widths", widths_},
-            {"picked_for_rows", picked_for_}, {"radii", {{"threshold", t0}, {"radius", substring_radii(widths_, t0)}}},
-            {"rows", rows_.rows()},           {"tables", tables},
-            {"largest_bucket", largest},      {"kernel", metric().kernel().name}};
+    return {{"substrings", widths_.size()},
+            {"widths", widths_},
+            {"radii", {{"threshold", t0}, {"radius", substring_radii(widths_, t0)}}},
+            {"picked_for_rows", picked_for_},
+            {"rows", rows_.rows()},
+            {"buckets", buckets},
+            {"largest_buckets", largest},
+            {"largest_bucket", largest.empty() ? 0 : *std::max_element(largest.begin(), largest.end())},
+            {"kernel", metric().kernel().name}};
   }
 
   void save_payload(PayloadWriter& out) const override {
