@@ -160,7 +160,8 @@ Point scale(std::size_t n, const std::string& spec, std::uint32_t threshold, std
                   best / bf_query, bf_query / best, build / bf_build, bytes / bf_bytes);
     } else {
       p.hbst_ms = 1e3 * best;
-      p.hbst_completeness = static_cast<double>(matches(hits)) / static_cast<double>(std::max<std::uint64_t>(1, matches(bf_nearest)));
+      p.hbst_completeness =
+          static_cast<double>(matches(hits)) / static_cast<double>(std::max<std::uint64_t>(1, matches(bf_nearest)));
       std::printf("  hbst completeness %.3f (its matches / bf's nearest-neighbour matches within T)\n",
                   p.hbst_completeness);
     }
@@ -193,22 +194,23 @@ Point scale(std::size_t n, const std::string& spec, std::uint32_t threshold, std
     double t0 = now();
     faiss::IndexBinaryMultiHash index(256, 16, 16);
     index.nflip = 1;
-    index.add(static_cast<faiss::idx_t>(nb), codes.data());
+    index.add(static_cast<faiss::IndexBinary::idx_t>(nb), codes.data());
     const double build = now() - t0;
     double best = 1e300;
     std::uint64_t found = 0;
     for (int r = 0; r < 3; ++r) {
-      faiss::RangeSearchResult result(static_cast<faiss::idx_t>(nq));
+      faiss::RangeSearchResult result(static_cast<faiss::IndexBinary::idx_t>(nq));
       t0 = now();
-      index.range_search(static_cast<faiss::idx_t>(nq), q.data(), static_cast<int>(threshold) + 1, &result);
+      index.range_search(static_cast<faiss::IndexBinary::idx_t>(nq), q.data(), static_cast<int>(threshold) + 1, &result);
       best = std::min(best, now() - t0);
       found = result.lims[nq];
     }
-    std::printf("  FAISS IndexBinaryMultiHash(256, 16, 16), nflip 1: range search %.2f ms (mih / FAISS %.3f), build "
-                "%.2f s, %llu of %llu exact pairs (%.4f)\n",
-                1e3 * best, p.mih_ms / (1e3 * best), build, static_cast<unsigned long long>(found),
-                static_cast<unsigned long long>(exact),
-                exact == 0 ? 1.0 : static_cast<double>(found) / static_cast<double>(exact));
+    std::printf(
+        "  FAISS IndexBinaryMultiHash(256, 16, 16), nflip 1: range search %.2f ms (mih / FAISS %.3f), build "
+        "%.2f s, %llu of %llu exact pairs (%.4f)\n",
+        1e3 * best, p.mih_ms / (1e3 * best), build, static_cast<unsigned long long>(found),
+        static_cast<unsigned long long>(exact),
+        exact == 0 ? 1.0 : static_cast<double>(found) / static_cast<double>(exact));
   }
 #else
   std::printf("  FAISS peer: not built (libfaiss-dev was not found when this benchmark was configured)\n");
@@ -261,9 +263,10 @@ int main(int argc, char** argv) {
     }
   }
   const std::uint32_t threshold = vpr::search::threshold_from_ratio(0.1, 256);
-  std::printf("bench_mih: real ORB-256 descriptors of tests/data with jittered copies, threshold %u, one thread, "
-              "kernel %s\n",
-              threshold, vpr::hamming::active().name);
+  std::printf(
+      "bench_mih: real ORB-256 descriptors of tests/data with jittered copies, threshold %u, one thread, "
+      "kernel %s\n",
+      threshold, vpr::hamming::active().name);
   if (run_kitti) {
     std::printf("KITTI scale: incremental protocol, %zu frames x 1000\n", frames);
     kitti(frames, spec, threshold);

@@ -16,7 +16,7 @@ BUILD=$(cd "${1:-build}" && pwd)
 IMAGES=${IMAGES:-10000}
 PER_IMAGE=${PER_IMAGE:-1000}
 QUERIES=${QUERIES:-10}
-METHODS=${METHODS:-bf hbst}
+METHODS=${METHODS:-bf mih hbst}
 THREADS=${THREADS:-2}
 OUT=${OUT:-${TMPDIR:-/tmp}/vpr-scale}
 KEEP=${KEEP:-}
@@ -54,9 +54,9 @@ for method in $METHODS; do
     -k 5 -o "$OUT/rank.$method.tsv" 2>"$OUT/query.$method.log"
   sed -n 's/^vpr-query: /  /p' "$OUT/query.$method.log"
   # Query q/NNNN must rank db/<planted(q)> first, with every descriptor matched by the exact bf and
-  # at least half by the approximate methods (hbst finds about 0.7 of them).
+  # mih and at least half by the approximate methods (hbst finds about 0.7 of them).
   if ! awk -F'\t' -v images="$IMAGES" -v queries="$QUERIES" -v per="$PER_IMAGE" -v m="$method" \
-      -v least="$([ "$method" = bf ] && echo 1 || echo 0.5)" '
+      -v least="$(case "$method" in bf | mih*) echo 1 ;; *) echo 0.5 ;; esac)" '
       /^#/ { next }
       $2 == 0 {
         q = substr($1, 3) + 0; want = sprintf("db/%07d", int(q * images / queries) + q % 7); seen[q] = 1

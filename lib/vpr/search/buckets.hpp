@@ -1,5 +1,6 @@
-// Append-only hash tables from keys to sorted runs of row ids, shared by the hashing methods (lsh:
-// keys of sampled bits; mih: substrings), with packed rows on transparent huge pages.
+// What the hashing methods share (lsh: keys of sampled bits; mih: substrings): append-only hash tables
+// from keys to sorted runs of row ids, and the packed rows with their images, on transparent huge
+// pages.
 //
 // A BucketMap is an open-addressing hash map (linear probing, load factor <= 0.7) whose buckets are
 // runs of u32 row ids in one pool. A bucket of size s owns bit_ceil(s) pool entries; when full it
@@ -19,7 +20,10 @@
 #include <string>
 #include <vector>
 
+#include <vpr/core/bits.hpp>
 #include <vpr/core/error.hpp>
+#include <vpr/search/index.hpp>
+#include <vpr/search/payload.hpp>
 
 #if defined(__linux__)
 #include <sys/mman.h>
@@ -62,13 +66,66 @@ struct HugeAlloc {
 template <class T>
 using HugeVector = std::vector<T, HugeAlloc<T>>;
 
-// Packed rows of a fixed stride in one huge-page vector.
+// The rows of a hashing method (formats/index.md sec. 4: the rows of every image, in table order, as
+// bf stores them), packed at a fixed stride in one huge-page vector, with every row's image.
 struct Rows {
   std::size_t stride = 0;
   HugeVector<std::uint64_t> words;
+  std::vector<std::uint32_t> image_of;    // per row: its image position
+  std::vector<std::uint64_t> offsets{0};  // image p's rows are [offsets[p], offsets[p + 1])
+
   std::size_t rows() const { return stride == 0 ? 0 : words.size() / stride; }
   const std::uint64_t* row(std::size_t r) const { return words.data() + r * stride; }
   const std::uint64_t* data() const { return words.data(); }
+  std::uint64_t memory_bytes() const {
+    return words.capacity() * sizeof(std::uint64_t) + image_of.capacity() * sizeof(std::uint32_t) +
+           offsets.capacity() * sizeof(std::uint64_t);
+  }
+
+  // Appends the rows of the image at position `image` (Index::add_rows); `what` names the method.
+  // Throws UsageError beyond 2^32 - 1 rows; on any failure nothing was appended.
+  void append(std::uint32_t image, const BitMatrix& m, const char* what) {
+    const std::size_t base = rows(), n = m.rows();
+    if (base + n > std::numeric_limits<std::uint32_t>::max())
+      throw UsageError(std::string(what) + ": an index holds at most 2^32 - 1 descriptors");
+    if (m.stride_words() != stride) throw FormatError(std::string(what) + ": rows of another width than the layout's");
+    words.insert(words.end(), m.data(), m.data() + n * stride);
+    try {
+      image_of.resize(base + n, image);
+      offsets.push_back(base + n);
+    } catch (...) {
+      truncate(image);
+      throw;
+    }
+  }
+  // Drops the image at position `image` and every row of it and after it (an add rolled back).
+  void truncate(std::uint32_t image) {
+    const std::size_t base = image < offsets.size() ? offsets[image] : rows();
+    offsets.resize(std::min<std::size_t>(offsets.size(), std::size_t{image} + 1));
+    image_of.resize(std::min(image_of.size(), base));
+    words.resize(std::min(words.size(), base * stride));
+  }
+  // Reads `count` rows of the metric's layout (FormatError "<what>: row i has padding bits set" for a
+  // padding bit that is set) and gives them to the images of `images` in order.
+  void load(PayloadReader& in, const Metric& metric, std::uint64_t count, const std::vector<ImageInfo>& images,
+            const std::string& what) {
+    stride = metric.row_words();
+    in.get_vector(words, count * stride, what + " rows");
+    for (const Segment& seg : metric.segments()) {
+      if (seg.bits % 64 == 0) continue;
+      const std::uint64_t pad = ~((std::uint64_t{1} << (seg.bits % 64)) - 1);
+      const std::size_t w = seg.word + seg.words - 1;
+      for (std::size_t i = 0; i < rows(); ++i)
+        if ((row(i)[w] & pad) != 0) in.fail(what + ": row " + std::to_string(i) + " has padding bits set");
+    }
+    offsets.assign(1, 0);
+    image_of.clear();
+    image_of.reserve(rows());
+    for (std::size_t p = 0; p < images.size(); ++p) {
+      offsets.push_back(offsets.back() + images[p].descriptors);
+      image_of.resize(offsets.back(), static_cast<std::uint32_t>(p));
+    }
+  }
 };
 
 inline constexpr std::uint32_t kNoBucket = std::numeric_limits<std::uint32_t>::max();

@@ -103,9 +103,10 @@ TEST_CASE("mih: registry entry, parameter, substrings and radii", "[mih]") {
     }
   CHECK(search::mih::substring_radii({20, 20, 20}, 24) == std::vector<int>{8, 7, 7});
   CHECK(search::mih::substring_radii({20, 20, 20}, 1) == std::vector<int>{0, 0, -1});
-  // auto: about log2(N)-bit substrings, at least 16 bits, at most 64.
+  // auto: substrings of about log2(N) + 3 bits, at least 16, at most 64.
   CHECK(search::mih::auto_substrings(256, 1000) == 16);
-  CHECK(search::mih::auto_substrings(256, 1U << 20) == 13);
+  CHECK(search::mih::auto_substrings(256, 454000) == 12);
+  CHECK(search::mih::auto_substrings(256, 1U << 20) == 11);
   CHECK(search::mih::auto_substrings(1024, 10) == 64);
   CHECK(search::mih::auto_substrings(64, 10) == 4);
   CHECK(search::mih::auto_substrings(8, 10) == 1);

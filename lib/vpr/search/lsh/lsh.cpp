@@ -168,9 +168,7 @@ class LshIndex final : public Index {
   std::vector<Hit> query(const ImageRecord& q, const QueryOptions& options) const override;
 
   std::uint64_t memory_bytes() const override {
-    std::uint64_t bytes = rows_.words.capacity() * sizeof(std::uint64_t) +
-                          image_of_.capacity() * sizeof(std::uint32_t) + offsets_.capacity() * sizeof(std::uint64_t) +
-                          masks_.capacity() * sizeof(std::uint32_t);
+    std::uint64_t bytes = rows_.memory_bytes() + masks_.capacity() * sizeof(std::uint32_t);
     for (const Table& t : tables_data_)
       bytes += t.map.memory_bytes() + (t.word.capacity() + t.shift.capacity()) * sizeof(std::uint32_t);
     return bytes;
@@ -212,20 +210,12 @@ class LshIndex final : public Index {
  protected:
   void add_rows(std::uint32_t image, const BitMatrix& rows) override {
     const std::size_t base = rows_.rows();
-    const std::size_t n = rows.rows();
-    if (base + n > std::numeric_limits<std::uint32_t>::max())
-      throw UsageError("lsh: an index holds at most 2^32 - 1 descriptors");
-    if (rows.stride_words() != rows_.stride) throw FormatError("lsh: rows of another width than the layout's");
-    rows_.words.insert(rows_.words.end(), rows.data(), rows.data() + n * rows_.stride);
+    rows_.append(image, rows, "lsh");
     try {
-      image_of_.resize(base + n, image);
-      offsets_.push_back(base + n);
-      insert_rows(base, base + n);
+      insert_rows(base, rows_.rows());
     } catch (...) {  // out of memory: leave the index as it was (Index::add drops the image)
       for (Table& t : tables_data_) t.map.drop_from(static_cast<std::uint32_t>(base));
-      if (offsets_.size() > images().size()) offsets_.resize(images().size());  // images() still holds the new one
-      image_of_.resize(base);
-      rows_.words.resize(base * rows_.stride);
+      rows_.truncate(image);
       throw;
     }
   }
@@ -255,8 +245,6 @@ class LshIndex final : public Index {
   std::vector<std::uint32_t> masks_;  // probe masks
   std::vector<Table> tables_data_;
   Rows rows_;
-  std::vector<std::uint32_t> image_of_;    // per row: its image position
-  std::vector<std::uint64_t> offsets_{0};  // image p's rows are [offsets_[p], offsets_[p + 1])
 };
 
 std::vector<Hit> LshIndex::query(const ImageRecord& q, const QueryOptions& options) const {
@@ -265,8 +253,8 @@ std::vector<Hit> LshIndex::query(const ImageRecord& q, const QueryOptions& optio
   const std::size_t nq = rows.rows();
   const std::size_t limit = std::min(options.limit, images().size());
   if (nq == 0 || limit == 0) return {};
-  // Rows of images < limit are the ids below offsets_[limit].
-  const std::uint64_t id_limit = offsets_[limit];
+  // Rows of images < limit are the ids below rows_.offsets[limit].
+  const std::uint64_t id_limit = rows_.offsets[limit];
 
   thread_local Scratch tls;
   Scratch& s = tls;
@@ -282,7 +270,7 @@ std::vector<Hit> LshIndex::query(const ImageRecord& q, const QueryOptions& optio
   const bool popcnt = m.plain() && std::strcmp(m.kernel().name, "generic") != 0;
   const std::size_t words = m.row_words();
   const std::uint32_t threshold = options.threshold;
-  const std::uint32_t* image_of = image_of_.data();
+  const std::uint32_t* image_of = rows_.image_of.data();
   std::uint64_t* seen = s.seen.data();
 
   // Per query descriptor: (1) the filter-positive probe keys of every table, their home slots
@@ -367,26 +355,11 @@ void LshIndex::load_payload(PayloadReader& in) {
             " descriptors");
   if (count > std::numeric_limits<std::uint32_t>::max()) in.fail(what + ": more than 2^32 - 1 rows");
   Rows rows;
-  rows.stride = metric().row_words();
-  in.get_vector(rows.words, count * rows.stride, what + " rows");
-  for (const Segment& seg : metric().segments()) {
-    if (seg.bits % 64 == 0) continue;
-    const std::uint64_t pad = ~((std::uint64_t{1} << (seg.bits % 64)) - 1);
-    const std::size_t w = seg.word + seg.words - 1;
-    for (std::size_t i = 0; i < rows.rows(); ++i)
-      if ((rows.row(i)[w] & pad) != 0) in.fail(what + ": row " + std::to_string(i) + " has padding bits set");
-  }
+  rows.load(in, metric(), count, images(), what);
 
   // The tables are rebuilt from the rows (ids in row order, as incremental adds made them).
   set_positions(positions);
   rows_ = std::move(rows);
-  offsets_.assign(1, 0);
-  image_of_.clear();
-  image_of_.reserve(rows_.rows());
-  for (std::size_t p = 0; p < images().size(); ++p) {
-    offsets_.push_back(offsets_.back() + images()[p].descriptors);
-    image_of_.resize(offsets_.back(), static_cast<std::uint32_t>(p));
-  }
   insert_rows(0, rows_.rows());
 }
 

@@ -69,10 +69,17 @@ struct Pair {
   bool best = false;
 };
 
+struct Probe {
+  std::uint32_t table = 0;
+  std::uint64_t key = 0;
+};
+
 // Per-worker buffers of one query.
 struct Scratch {
   std::vector<std::uint64_t> seen;  // per database row: already a candidate of this query descriptor
-  std::vector<std::uint32_t> candidates;
+  std::vector<Probe> probes;        // of one query descriptor
+  std::vector<std::pair<const std::uint32_t*, std::uint32_t>> buckets;  // their non-empty buckets
+  std::vector<std::uint32_t> candidates;                                // new row ids
   std::vector<Pair> pairs;
 };
 
@@ -104,8 +111,7 @@ class MultiIndex final : public Index {
   std::vector<Hit> query(const ImageRecord& q, const QueryOptions& options) const override;
 
   std::uint64_t memory_bytes() const override {
-    std::uint64_t bytes = rows_.words.capacity() * sizeof(std::uint64_t) +
-                          image_of_.capacity() * sizeof(std::uint32_t) + offsets_.capacity() * sizeof(std::uint64_t);
+    std::uint64_t bytes = rows_.memory_bytes();
     for (const auto& t : tables_) bytes += t.memory_bytes();
     return bytes;
   }
@@ -145,37 +151,30 @@ class MultiIndex final : public Index {
  protected:
   void add_rows(std::uint32_t image, const BitMatrix& rows) override {
     const std::size_t base = rows_.rows();
-    const std::size_t n = rows.rows();
-    if (base + n > std::numeric_limits<std::uint32_t>::max())
-      throw UsageError("mih: an index holds at most 2^32 - 1 descriptors");
-    if (rows.stride_words() != rows_.stride) throw FormatError("mih: rows of another width than the layout's");
     const std::vector<std::uint32_t> widths = widths_;
     const std::uint64_t picked = picked_for_;
-    rows_.words.insert(rows_.words.end(), rows.data(), rows.data() + n * rows_.stride);
+    rows_.append(image, rows, "mih");
+    const std::size_t end = rows_.rows();
     try {
-      image_of_.resize(base + n, image);
-      offsets_.push_back(base + n);
-      if (fixed_ == kAuto && base + n >= 2 * picked_for_ && n > 0) {
-        picked_for_ = base + n;
+      if (fixed_ == kAuto && end > base && end >= 2 * picked_for_) {
+        picked_for_ = end;
         const auto m = auto_substrings(bits_, picked_for_);
         if (m != widths_.size()) {
           set_widths(substring_widths(bits_, m));
-          insert_rows(0, base + n);
+          insert_rows(0, end);
           return;
         }
       }
-      insert_rows(base, base + n);
+      insert_rows(base, end);
     } catch (...) {  // out of memory: leave the index as it was (Index::add drops the image)
+      picked_for_ = picked;
+      rows_.truncate(image);
       if (widths != widths_) {
         set_widths(widths);
-        insert_rows(0, base);  // NOLINT: may throw again; the index is then unusable either way
+        insert_rows(0, base);  // may throw again: the index is then unusable either way
       } else {
         for (auto& t : tables_) t.drop_from(static_cast<std::uint32_t>(base));
       }
-      picked_for_ = picked;
-      if (offsets_.size() > images().size()) offsets_.resize(images().size());  // images() still holds the new one
-      image_of_.resize(base);
-      rows_.words.resize(base * rows_.stride);
       throw;
     }
   }
@@ -212,8 +211,6 @@ class MultiIndex final : public Index {
   std::vector<std::uint32_t> widths_, first_;
   std::vector<BucketMap<std::uint64_t>> tables_;
   Rows rows_;
-  std::vector<std::uint32_t> image_of_;    // per row: its image position
-  std::vector<std::uint64_t> offsets_{0};  // image p's rows are [offsets_[p], offsets_[p + 1])
 };
 
 void MultiIndex::pairs_of(const std::uint64_t* qrow, std::uint32_t i, const std::vector<int>& radii, bool scan,
@@ -227,29 +224,54 @@ void MultiIndex::pairs_of(const std::uint64_t* qrow, std::uint32_t i, const std:
     for (std::uint64_t id = 0; id < id_limit; ++id) verify(static_cast<std::uint32_t>(id));
     return;
   }
-  std::uint64_t* seen = s.seen.data();
-  s.candidates.clear();
+  // In stages, so that the random accesses of one stage overlap (memory latency is the cost): (1)
+  // every probe key of every table, its filter word prefetched; (2) the filter-positive ones, their
+  // home slots prefetched; (3) their buckets, prefetched; (4) the new ids among them (a bitset over the
+  // rows), rows prefetched a few candidates ahead of (5) the exact distances.
+  s.probes.clear();
   for (std::size_t t = 0; t < tables_.size(); ++t) {
     if (radii[t] < 0) continue;
     const BucketMap<std::uint64_t>& table = tables_[t];
-    auto probe = [&](std::uint64_t key) {
-      if (!table.maybe_has(key)) return;
-      const auto* slot = table.find(key);
-      if (slot == nullptr) return;
-      const std::uint32_t* ids = table.pool.data() + slot->start;
-      for (std::uint32_t j = 0; j < slot->size; ++j) {
-        const std::uint32_t id = ids[j];
-        if (id >= id_limit) break;  // buckets are sorted
-        std::uint64_t& w = seen[id >> 6];
-        const std::uint64_t bit = std::uint64_t{1} << (id & 63U);
-        if ((w & bit) != 0) continue;
-        w |= bit;
-        s.candidates.push_back(id);
-      }
+    auto add = [&](std::uint64_t key) {
+      __builtin_prefetch(table.filter.data() + (table.filter_bit(key) >> 6));
+      s.probes.push_back({static_cast<std::uint32_t>(t), key});
     };
-    within(substring_of(qrow, first_[t], widths_[t]), 0, widths_[t], radii[t], probe);
+    within(substring_of(qrow, first_[t], widths_[t]), 0, widths_[t], radii[t], add);
   }
-  for (std::uint32_t id : s.candidates) {
+  std::size_t kept = 0;
+  for (const Probe& p : s.probes) {
+    const BucketMap<std::uint64_t>& table = tables_[p.table];
+    if (!table.maybe_has(p.key)) continue;
+    __builtin_prefetch(table.slots.data() + table.home(p.key));
+    s.probes[kept++] = p;
+  }
+  s.buckets.clear();
+  for (std::size_t k = 0; k < kept; ++k) {
+    const BucketMap<std::uint64_t>& table = tables_[s.probes[k].table];
+    const auto* slot = table.find(s.probes[k].key);
+    if (slot == nullptr || slot->size == 0) continue;
+    const std::uint32_t* ids = table.pool.data() + slot->start;
+    __builtin_prefetch(ids);
+    s.buckets.push_back({ids, slot->size});
+  }
+  std::uint64_t* seen = s.seen.data();
+  s.candidates.clear();
+  for (const auto& [ids, size] : s.buckets)
+    for (std::uint32_t j = 0; j < size; ++j) {
+      const std::uint32_t id = ids[j];
+      if (id >= id_limit) break;  // buckets are sorted
+      std::uint64_t& w = seen[id >> 6];
+      const std::uint64_t bit = std::uint64_t{1} << (id & 63U);
+      if ((w & bit) != 0) continue;
+      w |= bit;
+      s.candidates.push_back(id);
+    }
+  constexpr std::size_t kAhead = 16;
+  const std::size_t nc = s.candidates.size();
+  for (std::size_t j = 0; j < std::min(nc, kAhead); ++j) __builtin_prefetch(rows_.row(s.candidates[j]));
+  for (std::size_t j = 0; j < nc; ++j) {
+    if (j + kAhead < nc) __builtin_prefetch(rows_.row(s.candidates[j + kAhead]));
+    const std::uint32_t id = s.candidates[j];
     verify(id);
     seen[id >> 6] &= ~(std::uint64_t{1} << (id & 63U));
   }
@@ -261,7 +283,7 @@ std::vector<Hit> MultiIndex::query(const ImageRecord& q, const QueryOptions& opt
   const std::size_t nq = rows.rows();
   const std::size_t limit = std::min(options.limit, images().size());
   if (nq == 0 || limit == 0) return {};
-  const std::uint64_t id_limit = offsets_[limit];
+  const std::uint64_t id_limit = rows_.offsets[limit];
   if (id_limit == 0) return {};
 
   const std::vector<int> radii = substring_radii(widths_, options.threshold);
@@ -296,10 +318,10 @@ std::vector<Hit> MultiIndex::query(const ImageRecord& q, const QueryOptions& opt
             [](const Pair& a, const Pair& b) { return a.query != b.query ? a.query < b.query : a.row < b.row; });
   std::vector<std::uint32_t> counts(limit, 0);
   for (std::size_t k = 0; k < pairs.size();) {
-    const std::uint32_t image = image_of_[pairs[k].row];
+    const std::uint32_t image = rows_.image_of[pairs[k].row];
     std::size_t nearest = k;
     std::size_t e = k + 1;
-    for (; e < pairs.size() && pairs[e].query == pairs[k].query && image_of_[pairs[e].row] == image; ++e)
+    for (; e < pairs.size() && pairs[e].query == pairs[k].query && rows_.image_of[pairs[e].row] == image; ++e)
       if (pairs[e].dist < pairs[nearest].dist) nearest = e;
     if (!mutual || pairs[nearest].best) ++counts[image];
     k = e;
@@ -344,37 +366,25 @@ void MultiIndex::load_payload(PayloadReader& in) {
   if (fixed_ != kAuto && picked != 0)
     in.fail(what + ": a fixed substring count picked for " + std::to_string(picked) + " rows");
   Rows loaded;
-  loaded.stride = metric().row_words();
-  in.get_vector(loaded.words, count * loaded.stride, what + " rows");
-  for (const Segment& seg : metric().segments()) {
-    if (seg.bits % 64 == 0) continue;
-    const std::uint64_t pad = ~((std::uint64_t{1} << (seg.bits % 64)) - 1);
-    const std::size_t w = seg.word + seg.words - 1;
-    for (std::size_t i = 0; i < loaded.rows(); ++i)
-      if ((loaded.row(i)[w] & pad) != 0) in.fail(what + ": row " + std::to_string(i) + " has padding bits set");
-  }
+  loaded.load(in, metric(), count, images(), what);
 
   // The tables are rebuilt from the rows (ids in row order, as incremental adds made them).
   rows_ = std::move(loaded);
   picked_for_ = picked;
   set_widths(widths);
-  offsets_.assign(1, 0);
-  image_of_.clear();
-  image_of_.reserve(rows_.rows());
-  for (std::size_t p = 0; p < images().size(); ++p) {
-    offsets_.push_back(offsets_.back() + images()[p].descriptors);
-    image_of_.resize(offsets_.back(), static_cast<std::uint32_t>(p));
-  }
   insert_rows(0, rows_.rows());
 }
 
 }  // namespace
 
 std::uint32_t auto_substrings(std::uint32_t bits, std::uint64_t rows) {
-  // Norouzi's rule: substrings of about log2(N) bits, so that a bucket holds about one row of random
-  // codes. At least 16 bits: below that, buckets of small databases are mostly full anyway.
-  const double width =
-      std::clamp(std::round(std::log2(static_cast<double>(std::max<std::uint64_t>(rows, 2)))), 16.0, 64.0);
+  // Norouzi's rule is substrings of about log2(N) bits, so that a bucket of random codes holds about
+  // one row. Real descriptors' substrings have far less entropy (correlated, unbalanced bits, many
+  // similar descriptors), and buckets grow: on the real-derived ORB data of tests/bench (bench_mih,
+  // docs/performance.md) 3 bits more than log2(N) was fastest (M = 12 of 256 bits at 454,000 rows;
+  // M = 10, 14, 18 and 24 were slower). At least 16 bits, at most 64.
+  const double log2n = std::log2(static_cast<double>(std::max<std::uint64_t>(rows, 2)));
+  const double width = std::clamp(std::round(log2n) + 3.0, 16.0, 64.0);
   const auto m = static_cast<std::uint32_t>(std::lround(static_cast<double>(bits) / width));
   return std::clamp(m, std::max(1U, (bits + 63) / 64), bits);
 }
