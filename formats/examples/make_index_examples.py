@@ -659,7 +659,7 @@ def main():
                                      mih_payload(tiny, [16] * 16, 9), version=(1, 2)), e)
     e = dict(expected["bf-weighted-cue.vpri"], version="1.2", method="mih", spec="mih:substrings=5")
     good("mih-weighted-cue.vpri",
-         index_file(header_json("mih", {"substrings": "5"}, ORB_LABEL, 2, n_tiny_db(weighted)), image_table(weighted),
+         index_file(header_json("mih", {"substrings": 5}, ORB_LABEL, 2, n_tiny_db(weighted)), image_table(weighted),
                     mih_payload(weighted, [60, 60, 60, 60, 16], 0), version=(1, 2)), e)
     with open(os.path.join(VALID, "EXPECTED.json"), "w") as out:
         json.dump({"files": expected}, out, indent=1, sort_keys=True)
@@ -859,12 +859,12 @@ def main():
     bad("mih-width-65.vpri", mh_file(widths=(65, 63, 64, 64)), "format", "substring 0 of 65 bits")
     bad("mih-widths-sum.vpri", mh_file(widths=(64, 64, 64, 63)), "format",
         "substrings of 255 bits in all, the descriptor has 256")
-    bad("mih-count-mismatch.vpri", mh_file(header=header_json("mih", {"substrings": "5"}, ORB_LABEL, 2, 6)), "format",
+    bad("mih-count-mismatch.vpri", mh_file(header=header_json("mih", {"substrings": 5}, ORB_LABEL, 2, 6)), "format",
         "4 substrings, the parameters say 5")
-    bad("mih-bad-parameter.vpri", mh_file(header=header_json("mih", {"substrings": "3"}, ORB_LABEL, 2, 6)), "format",
-        "mih: substrings=3: must be auto or a whole number in [4, 256]")
+    bad("mih-bad-parameter.vpri", mh_file(header=header_json("mih", {"substrings": "many"}, ORB_LABEL, 2, 6)),
+        "format", "parameter substrings is not a number")
     bad("mih-picked-too-big.vpri", mh_file(picked=7), "format", "substrings picked for 7 of 6 rows")
-    bad("mih-fixed-picked.vpri", mh_file(header=header_json("mih", {"substrings": "4"}, ORB_LABEL, 2, 6)), "format",
+    bad("mih-fixed-picked.vpri", mh_file(header=header_json("mih", {"substrings": 4}, ORB_LABEL, 2, 6)), "format",
         "a fixed substring count picked for 6 rows")
     bad("mih-row-count.vpri", mh_file(rows=5), "format", "mih payload: 5 rows, the image table has 6 descriptors")
     bad("mih-truncated.vpri", mh_file()[:-16 - 20], "truncated", "mih payload rows")

@@ -89,6 +89,10 @@ std::string range_problem(const Param& p, double v) {
 std::string check_scalar(const Param& p, const std::string& text, nlohmann::json& value) {
   switch (p.type) {
     case Param::Type::integer: {
+      if (std::find(p.choices.begin(), p.choices.end(), text) != p.choices.end()) {  // a word it also takes
+        value = text;
+        return "";
+      }
       const auto v = parse_number<std::int64_t>(text);
       if (!v) return number_problem<std::int64_t>(text);
       value = *v;
@@ -128,13 +132,14 @@ std::string check_text(const Param& p, const std::string& text, nlohmann::json& 
 }
 
 nlohmann::json default_value(const Param& p) {
+  if (!p.text_fallback.empty()) return p.text_fallback;  // a choice, text, or the word of an integer
   if (p.type == Param::Type::integer) return static_cast<std::int64_t>(p.fallback);
   if (p.type == Param::Type::real) return p.fallback;
   return p.text_fallback;
 }
 
 std::string default_text(const Param& p) {
-  return is_number(p.type) ? number_text(p.fallback, p.type) : p.text_fallback;
+  return is_number(p.type) && p.text_fallback.empty() ? number_text(p.fallback, p.type) : p.text_fallback;
 }
 
 std::string known_params(const std::vector<Param>& table) {
@@ -174,6 +179,7 @@ std::string type_text(const Param& p) {
   if (is_number(p.type)) {
     const std::string range = range_text(p);
     if (!range.empty()) t += " " + range;
+    if (!p.choices.empty()) t += ", or " + join(p.choices);
   }
   if (p.list)
     t = t + ", or " + (p.type == Param::Type::integer ? "integers" : "values") + " separated by '" + p.list + "'";
@@ -254,6 +260,8 @@ nlohmann::json check_params(const std::vector<Param>& table, const nlohmann::jso
     const auto fail = [&](const std::string& why) { throw FormatError(what + ": parameter " + p.key + " " + why); };
     const auto check_one = [&](const nlohmann::json& e) -> nlohmann::json {
       if (is_number(p.type)) {
+        if (e.is_string() && std::find(p.choices.begin(), p.choices.end(), e.get<std::string>()) != p.choices.end())
+          return e;  // a word the number parameter also takes
         if (!e.is_number()) fail("is not a number");
         const double d = e.get<double>();
         if (!std::isfinite(d)) fail("is not a finite number");

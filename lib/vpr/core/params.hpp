@@ -55,8 +55,9 @@ struct Param {
   double max = 0;
   bool min_exclusive = false;
   std::string help;
-  std::vector<std::string> choices;  // choice: the accepted values
-  std::string text_fallback;         // default of choice, text and path
+  // choice: the accepted values; integer: words it takes besides numbers (`auto`), kept as strings
+  std::vector<std::string> choices;
+  std::string text_fallback;  // default of choice, text and path; of an integer: one of its words, if any
   Need need = Need::fallback;
   bool positional = false;  // the ARG of NAME:ARG (`label:12`), at most one per table
   char list = 0;            // a list of values of `type` separated by this ('x': `intervals=4x8`): a JSON array

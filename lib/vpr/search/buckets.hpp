@@ -105,6 +105,11 @@ struct Rows {
     image_of.resize(std::min(image_of.size(), base));
     words.resize(std::min(words.size(), base * stride));
   }
+  // Writes the row count (u64) and the rows.
+  void save(PayloadWriter& out) const {
+    out.put(static_cast<std::uint64_t>(rows()));
+    out.write(words.data(), words.size() * sizeof(std::uint64_t));
+  }
   // Reads `count` rows of the metric's layout (FormatError "<what>: row i has padding bits set" for a
   // padding bit that is set) and gives them to the images of `images` in order.
   void load(PayloadReader& in, const Metric& metric, std::uint64_t count, const std::vector<ImageInfo>& images,

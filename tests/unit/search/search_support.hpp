@@ -116,14 +116,22 @@ inline std::unique_ptr<search::Index> build(const std::string& spec, const Descr
   return index;
 }
 
-inline std::vector<Hit> run(const search::Index& index, const ImageRecord& q, std::uint32_t threshold,
-                            std::size_t limit = SIZE_MAX) {
+// The hits of a query, ranked (score, threads and limit as QueryOptions has them).
+inline std::vector<Hit> ranked(const search::Index& index, const ImageRecord& q, std::uint32_t threshold,
+                               const std::string& score, unsigned threads = 1, std::size_t limit = SIZE_MAX) {
   search::QueryOptions o;
   o.threshold = threshold;
+  o.score = score;
+  o.threads = threads;
   o.limit = limit;
   auto hits = index.query(q, o);
   search::rank_hits(hits, 0);
   return hits;
+}
+
+inline std::vector<Hit> run(const search::Index& index, const ImageRecord& q, std::uint32_t threshold,
+                            std::size_t limit = SIZE_MAX) {
+  return ranked(index, q, threshold, "", 1, limit);
 }
 
 inline void flip(BitMatrix& m, std::size_t r, std::size_t bit) { m.set(r, bit, !m.get(r, bit)); }

@@ -25,18 +25,6 @@ using namespace vpr::searchtest;
 
 namespace {
 
-std::vector<Hit> ranked(const search::Index& index, const ImageRecord& q, std::uint32_t t, const std::string& score,
-                        unsigned threads = 1, std::size_t limit = SIZE_MAX) {
-  search::QueryOptions o;
-  o.threshold = t;
-  o.score = score;
-  o.threads = threads;
-  o.limit = limit;
-  auto hits = index.query(q, o);
-  search::rank_hits(hits, 0);
-  return hits;
-}
-
 // Every score of `mih` equals bf's on q at every threshold of `thresholds`; returns the number of
 // matches bf found (so that a test can show it compared something).
 std::uint64_t check_equal(const search::Index& bf, const search::Index& mih, const ImageRecord& q,
@@ -69,8 +57,13 @@ TEST_CASE("mih: registry entry, parameter, substrings and radii", "[mih]") {
   CHECK(index->scores() == std::vector<std::string>{"mutual", "nearest"});
   CHECK(search::create_index("mih:substrings=4", h)->stats()["substrings"] == 4);
   CHECK(search::create_index("mih:substrings=256", h)->stats()["substrings"] == 256);
-  for (const char* bad : {"mih:substrings=0", "mih:substrings=3", "mih:substrings=257", "mih:substrings=x",
-                          "mih:substrings=", "mih:substrings=-1", "mih:m=3"}) {
+  CHECK(search::create_index("mih:substrings=12", h)->spec() == "mih:substrings=12");
+  // Substrings have 1 to 64 bits: a count outside [ceil(D / 64), D] is taken to the nearest end.
+  CHECK(search::create_index("mih:substrings=3", h)->stats()["substrings"] == 4);
+  CHECK(search::create_index("mih:substrings=3", h)->spec() == "mih:substrings=3");
+  CHECK(search::create_index("mih:substrings=300", h)->stats()["substrings"] == 256);
+  for (const char* bad : {"mih:substrings=0", "mih:substrings=65537", "mih:substrings=x", "mih:substrings=",
+                          "mih:substrings=-1", "mih:substrings=2.5", "mih:substrings=Auto", "mih:m=3"}) {
     INFO(bad);
     CHECK_THROWS_AS(search::create_index(bad, h), UsageError);
   }

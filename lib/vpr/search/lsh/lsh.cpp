@@ -201,8 +201,7 @@ class LshIndex final : public Index {
     out.put(key_);
     for (const Table& t : tables_data_)
       for (std::size_t k = 0; k < key_; ++k) out.put(static_cast<std::uint32_t>(t.word[k] * 64 + t.shift[k]));
-    out.put(static_cast<std::uint64_t>(rows_.rows()));
-    out.write(rows_.words.data(), rows_.words.size() * sizeof(std::uint64_t));
+    rows_.save(out);
   }
 
   void load_payload(PayloadReader& in) override;

@@ -10,7 +10,7 @@
 // from below and the same candidates suffice. Candidates are deduplicated (a bitset over the rows)
 // and verified with the full metric: the result is exactly the set of pairs within T, from which
 // the scores follow as bf's (mutual: the cross-checked nearest neighbour with ties to the lowest
-// index in both directions; nearest). When the probes would outnumber the rows (T near D/2), every
+// index in both directions; nearest). When the probes would outnumber the rows (T near D/2) or pass 2^20, every
 // row is a candidate instead: the same answer at the cost of brute force.
 //
 // `substrings=auto` picks M from the descriptor length and the database size, and picks again (and
@@ -25,7 +25,6 @@
 #include <string>
 
 #include <vpr/core/error.hpp>
-#include <vpr/core/number.hpp>
 #include <vpr/core/parallel.hpp>
 #include <vpr/search/buckets.hpp>
 #include <vpr/search/payload.hpp>
@@ -83,29 +82,24 @@ struct Scratch {
   std::vector<Pair> pairs;
 };
 
-// The substring count as the parameter gives it: kAuto or M.
-std::uint32_t parse_substrings(const std::string& text, std::uint32_t bits) {
-  if (text == "auto") return kAuto;
-  const auto m = parse_number<std::uint32_t>(text);
-  const std::uint32_t lowest = (bits + 63) / 64;
-  if (!m || *m < lowest || *m > bits)
-    throw UsageError("mih: substrings=" + text + ": must be auto or a whole number in [" + std::to_string(lowest) +
-                     ", " + std::to_string(bits) + "] (substrings of 1 to 64 of the " + std::to_string(bits) +
-                     " descriptor bits)");
-  return *m;
+// The substring count the parameter asks for: kAuto, or M within [ceil(bits / 64), bits] (substrings
+// of 1 to 64 bits; a count outside is taken to the nearest end).
+std::uint32_t substrings_of(const nlohmann::json& param, std::uint32_t bits) {
+  if (param.is_string()) return kAuto;  // "auto", the one word the parameter takes
+  const auto m = param.get<std::int64_t>();
+  return static_cast<std::uint32_t>(std::clamp<std::int64_t>(m, std::max(1U, (bits + 63) / 64), bits));
 }
 
 class MultiIndex final : public Index {
  public:
-  MultiIndex(const Header& layout, const std::string& substrings)
-      : Index("mih", layout), bits_(metric().segments().front().bits) {
-    fixed_ = parse_substrings(substrings, bits_);
-    text_ = fixed_ == kAuto ? "auto" : std::to_string(fixed_);  // canonical ("07" is 7)
+  MultiIndex(const Header& layout, nlohmann::json substrings)
+      : Index("mih", layout), param_(std::move(substrings)), bits_(metric().segments().front().bits) {
+    fixed_ = substrings_of(param_, bits_);
     rows_.stride = metric().row_words();
     set_widths(substring_widths(bits_, fixed_ == kAuto ? auto_substrings(bits_, 0) : fixed_));
   }
 
-  nlohmann::json params() const override { return {{"substrings", text_}}; }
+  nlohmann::json params() const override { return {{"substrings", param_}}; }
   std::vector<std::string> scores() const override { return {"mutual", "nearest"}; }
 
   std::vector<Hit> query(const ImageRecord& q, const QueryOptions& options) const override;
@@ -142,8 +136,7 @@ class MultiIndex final : public Index {
     out.put(static_cast<std::uint32_t>(widths_.size()));
     for (std::uint32_t w : widths_) out.put(w);
     out.put(picked_for_);
-    out.put(static_cast<std::uint64_t>(rows_.rows()));
-    out.write(rows_.words.data(), rows_.words.size() * sizeof(std::uint64_t));
+    rows_.save(out);
   }
 
   void load_payload(PayloadReader& in) override;
@@ -204,7 +197,7 @@ class MultiIndex final : public Index {
   void pairs_of(const std::uint64_t* qrow, std::uint32_t i, const std::vector<int>& radii, bool scan,
                 std::uint64_t id_limit, std::uint32_t threshold, Scratch& s) const;
 
-  std::string text_;              // the parameter as given
+  nlohmann::json param_;          // the parameter: "auto" or a number
   std::uint32_t bits_;            // descriptor bits (segment 0)
   std::uint32_t fixed_ = kAuto;   // M, or kAuto
   std::uint64_t picked_for_ = 0;  // auto: the row count M was last picked for
@@ -289,7 +282,9 @@ std::vector<Hit> MultiIndex::query(const ImageRecord& q, const QueryOptions& opt
   const std::vector<int> radii = substring_radii(widths_, options.threshold);
   double probes = 0;
   for (std::size_t t = 0; t < widths_.size(); ++t) probes += ball(widths_[t], radii[t]);
-  const bool scan = probes >= static_cast<double>(id_limit);
+  // Scan when the probes of a query descriptor would outnumber the rows, or pass 2^20 (which bounds
+  // its probe list to 16 MiB).
+  const bool scan = probes >= static_cast<double>(id_limit) || probes > 1048576.0;
 
   // Workers take blocks of query descriptors; each collects its pairs.
   constexpr std::size_t kBlock = 16;
@@ -413,18 +408,18 @@ Method method() {
       "pair within the threshold, candidates verified; exact, the answer of bf (scores: mutual, nearest)";
   m.params = {
       {"substrings",
-       Param::Type::text,
+       Param::Type::integer,
        0,
-       0,
-       0,
+       1,
+       65536,
        false,
-       "auto (from descriptor length and database size, re-picked when the database doubles) or the number M of "
-       "substrings",
-       {},
+       "auto (from the descriptor length and the database size, picked again when the database has doubled) or "
+       "the number M of substrings (taken into [ceil(D / 64), D] for D descriptor bits)",
+       {"auto"},
        "auto"},
   };
   m.create = [](const nlohmann::json& params, const Header& layout) -> std::unique_ptr<Index> {
-    return std::make_unique<MultiIndex>(layout, params.at("substrings").get<std::string>());
+    return std::make_unique<MultiIndex>(layout, params.at("substrings"));
   };
   return m;
 }
