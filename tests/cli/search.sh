@@ -258,15 +258,15 @@ case_mih_equals_bf() {
   local m
   for m in bf mih; do
     vpr-index -q -m $m "$WORK/ref.vprs" -o "$WORK/$m.vpri" || fail "vpr-index -m $m failed"
-    vpr-query -q -t 2 -i "$WORK/$m.vpri" --threshold 24 -o "$WORK/$m.tsv" "$WORK/query.vprs" || fail "vpr-query $m failed"
-    vpr-query -q -i "$WORK/$m.vpri" --threshold 40 --score nearest -o "$WORK/$m.near.tsv" "$WORK/query.vprs" ||
+    vpr-query -q -t 2 -i "$WORK/$m.vpri" --threshold 40 -o "$WORK/$m.tsv" "$WORK/query.vprs" || fail "vpr-query $m failed"
+    vpr-query -q -i "$WORK/$m.vpri" --threshold 50 --score nearest -o "$WORK/$m.near.tsv" "$WORK/query.vprs" ||
       fail "vpr-query --score nearest $m failed"
-    vpr-query -q -t 2 --incremental -m $m --every 2 --min-gap 10 --threshold 24 "$WORK/ref.vprs" -o "$WORK/$m.inc.tsv" ||
+    vpr-query -q -t 2 --incremental -m $m --every 2 --min-gap 10 --threshold 40 "$WORK/ref.vprs" -o "$WORK/$m.inc.tsv" ||
       fail "vpr-query --incremental -m $m failed"
   done
   local f
   for f in tsv near.tsv inc.tsv; do
-    [ "$(grep -vc '^#' "$WORK/bf.$f")" -gt 100 ] || fail "bf.$f: too few lines"
+    [ "$(grep -v '^#' "$WORK/bf.$f" | grep -vc $'\t-\t')" -gt 50 ] || fail "bf.$f: too few matches"
     cmp -s <(grep -v '^#' "$WORK/bf.$f" | cut -f1-5) <(grep -v '^#' "$WORK/mih.$f" | cut -f1-5) ||
       fail "mih ranks differently from bf ($f)"
   done
