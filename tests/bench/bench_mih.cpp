@@ -201,7 +201,8 @@ Point scale(std::size_t n, const std::string& spec, std::uint32_t threshold, std
     for (int r = 0; r < 3; ++r) {
       faiss::RangeSearchResult result(static_cast<faiss::IndexBinary::idx_t>(nq));
       t0 = now();
-      index.range_search(static_cast<faiss::IndexBinary::idx_t>(nq), q.data(), static_cast<int>(threshold) + 1, &result);
+      index.range_search(static_cast<faiss::IndexBinary::idx_t>(nq), q.data(), static_cast<int>(threshold) + 1,
+                         &result);
       best = std::min(best, now() - t0);
       found = result.lims[nq];
     }

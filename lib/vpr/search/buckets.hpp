@@ -275,4 +275,24 @@ struct BucketMap {
   }
 };
 
+// A bucket found by a probe: its ids (sorted) and their count.
+using Bucket = std::pair<const std::uint32_t*, std::uint32_t>;
+
+// Appends to `out` every id below `limit` of `buckets` whose bit in `seen` (a bitset over the rows)
+// is clear, and sets it: each row once however many buckets hold it. The caller clears the bits of
+// `out` before the next query descriptor.
+inline void collect_new(const std::vector<Bucket>& buckets, std::uint64_t limit, std::uint64_t* seen,
+                        std::vector<std::uint32_t>& out) {
+  for (const auto& [ids, size] : buckets)
+    for (std::uint32_t j = 0; j < size; ++j) {
+      const std::uint32_t id = ids[j];
+      if (id >= limit) break;  // buckets are sorted
+      std::uint64_t& w = seen[id >> 6];
+      const std::uint64_t bit = std::uint64_t{1} << (id & 63U);
+      if ((w & bit) != 0) continue;
+      w |= bit;
+      out.push_back(id);
+    }
+}
+
 }  // namespace vpr::search

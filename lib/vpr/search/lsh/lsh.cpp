@@ -133,10 +133,10 @@ void near_metric(const Metric& m, const std::uint64_t* q, const std::uint64_t* r
 struct Scratch {
   std::vector<std::uint64_t> seen;  // per database row: checked for the current query descriptor
   ImageVotes votes;
-  std::vector<std::pair<std::uint32_t, std::uint32_t>> probes;          // (table, key) of one query descriptor
-  std::vector<std::pair<const std::uint32_t*, std::uint32_t>> buckets;  // their non-empty buckets
-  std::vector<std::uint32_t> candidates;                                // new row ids of one query descriptor
-  std::vector<std::uint32_t> near;                                      // those within the threshold
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> probes;  // (table, key) of one query descriptor
+  std::vector<Bucket> buckets;                                  // their non-empty buckets
+  std::vector<std::uint32_t> candidates;                        // new row ids of one query descriptor
+  std::vector<std::uint32_t> near;                              // those within the threshold
   void clear_seen() {
     for (std::uint32_t id : candidates) seen[id >> 6] &= ~(std::uint64_t{1} << (id & 63U));
     candidates.clear();
@@ -300,17 +300,7 @@ std::vector<Hit> LshIndex::query(const ImageRecord& q, const QueryOptions& optio
       s.buckets.push_back({ids, slot->size});
     }
     s.clear_seen();
-    for (const auto& [ids, size] : s.buckets) {
-      for (std::uint32_t j = 0; j < size; ++j) {
-        const std::uint32_t id = ids[j];
-        if (id >= id_limit) break;  // buckets are sorted
-        std::uint64_t& w = seen[id >> 6];
-        const std::uint64_t bit = std::uint64_t{1} << (id & 63U);
-        if ((w & bit) != 0) continue;
-        s.candidates.push_back(id);
-        w |= bit;
-      }
-    }
+    collect_new(s.buckets, id_limit, seen, s.candidates);
     s.near.clear();
     if (popcnt)
       near_plain_popcnt(row, all_rows, stride, words, s.candidates.data(), s.candidates.size(), threshold, s.near);

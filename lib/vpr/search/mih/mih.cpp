@@ -75,10 +75,10 @@ struct Probe {
 
 // Per-worker buffers of one query.
 struct Scratch {
-  std::vector<std::uint64_t> seen;  // per database row: already a candidate of this query descriptor
-  std::vector<Probe> probes;        // of one query descriptor
-  std::vector<std::pair<const std::uint32_t*, std::uint32_t>> buckets;  // their non-empty buckets
-  std::vector<std::uint32_t> candidates;                                // new row ids
+  std::vector<std::uint64_t> seen;        // per database row: already a candidate of this query descriptor
+  std::vector<Probe> probes;              // of one query descriptor
+  std::vector<Bucket> buckets;            // their non-empty buckets
+  std::vector<std::uint32_t> candidates;  // new row ids
   std::vector<Pair> pairs;
 };
 
@@ -249,16 +249,7 @@ void MultiIndex::pairs_of(const std::uint64_t* qrow, std::uint32_t i, const std:
   }
   std::uint64_t* seen = s.seen.data();
   s.candidates.clear();
-  for (const auto& [ids, size] : s.buckets)
-    for (std::uint32_t j = 0; j < size; ++j) {
-      const std::uint32_t id = ids[j];
-      if (id >= id_limit) break;  // buckets are sorted
-      std::uint64_t& w = seen[id >> 6];
-      const std::uint64_t bit = std::uint64_t{1} << (id & 63U);
-      if ((w & bit) != 0) continue;
-      w |= bit;
-      s.candidates.push_back(id);
-    }
+  collect_new(s.buckets, id_limit, seen, s.candidates);
   constexpr std::size_t kAhead = 16;
   const std::size_t nc = s.candidates.size();
   for (std::size_t j = 0; j < std::min(nc, kAhead); ++j) __builtin_prefetch(rows_.row(s.candidates[j]));
