@@ -42,6 +42,14 @@ endif()
 if(VPR_BUILD_BENCHMARKS)
   find_package(benchmark QUIET)
 endif()
+# The Python module `vpr` (python/, docs/python.md): on when pybind11 is found, for Debian's
+# interpreter (the one with Debian's numpy and pytest) unless -DPython_EXECUTABLE= says otherwise.
+if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "The Python interpreter of the module vpr")
+endif()
+set(PYBIND11_FINDPYTHON ON)
+find_package(pybind11 2.6 CONFIG QUIET)
+option(VPR_PYTHON "Build the Python module vpr (python/, docs/python.md)" ${pybind11_FOUND})
 
 include(GNUInstallDirs)
 include(cmake/VprHelpers.cmake)
@@ -56,6 +64,9 @@ install(TARGETS vpr_warnings EXPORT vprTargets)
 
 add_subdirectory(lib)
 add_subdirectory(tools)
+if(VPR_PYTHON)
+  add_subdirectory(python)
+endif()
 
 if(VPR_BUILD_TESTS)
   include(CTest)
