@@ -64,14 +64,15 @@ install(TARGETS vpr_warnings EXPORT vprTargets)
 
 add_subdirectory(lib)
 add_subdirectory(tools)
-if(VPR_PYTHON)
-  add_subdirectory(python)
-endif()
 
 if(VPR_BUILD_TESTS)
   include(CTest)
   enable_testing()
   add_subdirectory(tests)
+endif()
+# After enable_testing(): python/ registers its pytest files with ctest.
+if(VPR_PYTHON)
+  add_subdirectory(python)
 endif()
 if(VPR_BUILD_BENCHMARKS)
   add_subdirectory(tests/bench)

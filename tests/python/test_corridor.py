@@ -120,3 +120,47 @@ def test_docs_demo_example_gives_the_tools_table(demo, capsys, monkeypatch):
 
     out = capsys.readouterr().out
     assert untimed(out) == untimed(demo[2]) and len(untimed(out)) >= 5
+
+
+def _watch(call):
+    """Runs call() on a thread while this one keeps running Python: the longest pause this thread
+    saw (near the call's whole time if the call held the GIL), the call's time, and the most threads
+    the process had meanwhile (/proc/self/task)."""
+    import os
+    import time
+    done = threading.Event()
+    times = {}
+
+    def run():
+        start = time.perf_counter()
+        call()
+        times["call"] = time.perf_counter() - start
+        done.set()
+
+    base = len(os.listdir("/proc/self/task"))
+    t = threading.Thread(target=run)
+    last, gap, most = time.perf_counter(), 0.0, 0
+    t.start()
+    while not done.is_set():
+        most = max(most, len(os.listdir("/proc/self/task")))
+        now = time.perf_counter()
+        gap, last = max(gap, now - last), now
+    t.join()
+    return gap, times["call"], most - base - 1
+
+
+@pytest.mark.parametrize("what", ["query", "augment", "extract", "evaluate"])
+def test_the_gil_is_released_and_threads_are_honoured(sets, demo, what):
+    index = vpr.Index("bf").add(sets["ref"])
+    images = [str(CORRIDOR / f"ref/{k:07d}.jpg") for k in range(40)]
+    big = [str(r) for r in demo[1]] * 4
+    calls = {
+        "query": lambda t: index.query(sets["query"], threads=t),
+        "augment": lambda t: [vpr.augment(sets["ref"], ["kc:9x9"], weight=16, threads=t) for _ in range(6)],
+        "extract": lambda t: vpr.extract(images, max_features=N, threads=t),
+        "evaluate": lambda t: vpr.evaluate(big, str(demo[0] / "gt.tsv")),
+    }
+    gap, seconds, extra = _watch(lambda: calls[what](3))
+    assert seconds > 0.02 and gap < 0.5 * seconds, f"{what}: paused {gap:.3f} s of {seconds:.3f} s"
+    if what != "evaluate":  # evaluation runs on the calling thread
+        assert extra >= 2, f"{what}: {extra} worker threads for threads=3"
