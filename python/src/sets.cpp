@@ -144,7 +144,7 @@ py::array view(const py::object& owner, const T* data, std::size_t rows, std::si
   const T* p = data != nullptr ? data : &empty;
   py::array a = matrix ? py::array_t<T>({rows, cols}, {cols * sizeof(T), sizeof(T)}, p, owner)
                        : py::array_t<T>({rows}, {sizeof(T)}, p, owner);
-  py::detail::array_proxy(a.ptr())->flags &= ~py::detail::npy_api::NPY_ARRAY_WRITEABLE_;
+  a.attr("setflags")(py::arg("write") = false);
   return a;
 }
 

@@ -37,9 +37,10 @@ def random_set(images=3, per_image=5, bits=256, seed=1):
         descriptor="orb")
 
 
-@pytest.fixture
-def small_lists(tmp_path):
-    """Image lists of the first 6 corridor queries and references (names relative to the corridor folder)."""
+@pytest.fixture(scope="module")
+def small_lists(tmp_path_factory):
+    """Image lists of the first 6 corridor queries and references (named by their absolute paths)."""
+    tmp_path = tmp_path_factory.mktemp("lists")
     out = {}
     for side in ("query", "ref"):
         names = [line for line in (CORRIDOR / f"{side}.txt").read_text().splitlines()

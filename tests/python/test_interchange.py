@@ -9,9 +9,10 @@ import vpr
 from conftest import data_lines, random_set, tool
 
 
-@pytest.fixture
-def tool_sets(tmp_path, small_lists):
+@pytest.fixture(scope="module")
+def tool_sets(tmp_path_factory, small_lists):
     """The first corridor queries and references, extracted by vpr-extract (200 keypoints)."""
+    tmp_path = tmp_path_factory.mktemp("sets")
     out = {}
     for side, lst in small_lists.items():
         out[side] = tmp_path / f"{side}.vprs"
