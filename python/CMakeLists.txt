@@ -15,8 +15,11 @@ set_source_files_properties(src/sets.cpp src/search.cpp PROPERTIES COMPILE_OPTIO
 set_target_properties(vpr_python PROPERTIES OUTPUT_NAME _vpr LIBRARY_OUTPUT_DIRECTORY ${VPR_PYTHON_PACKAGE_DIR})
 configure_file(vpr/__init__.py ${VPR_PYTHON_PACKAGE_DIR}/__init__.py COPYONLY)
 
+# The interpreter's site folder relative to its prefix: Debian's lib/python3.X/dist-packages (its
+# scheme posix_local puts /usr/local's under local/, which the prefix already says), which its
+# sys.path has under both /usr/local and /usr.
 execute_process(COMMAND ${Python_EXECUTABLE} -c
-  "import sysconfig; print(sysconfig.get_path('platlib', 'posix_prefix', vars={'platbase': '', 'base': ''}).lstrip('/'))"
+  "import sysconfig; p = sysconfig.get_path('platlib', vars={'platbase': '', 'base': ''}); print((p[6:] if p.startswith('/local/') else p).lstrip('/'))"
   OUTPUT_VARIABLE vpr_site OUTPUT_STRIP_TRAILING_WHITESPACE)
 set(VPR_PYTHON_INSTALL_DIR ${vpr_site} CACHE STRING "Where `cmake --install` puts the package vpr, relative to the prefix")
 install(TARGETS vpr_python LIBRARY DESTINATION ${VPR_PYTHON_INSTALL_DIR}/vpr)
