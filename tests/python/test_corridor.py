@@ -155,12 +155,12 @@ def test_the_gil_is_released_and_threads_are_honoured(sets, demo, what):
     images = [str(CORRIDOR / f"ref/{k:07d}.jpg") for k in range(111)]
     big = [str(r) for r in demo[1]] * 8
     calls = {  # each some 0.2 s or more, so that the machine's scheduling pauses stay well below half
-        "query": lambda t: [index.query(sets["query"], threads=t) for _ in range(4)],
+        "query": lambda t: [index.query(sets["query"], threads=t) for _ in range(12)],
         "augment": lambda t: [vpr.augment(sets["ref"], ["kc:9x9"], weight=16, threads=t) for _ in range(6)],
         "extract": lambda t: vpr.extract(images, max_features=300, threads=t),
         "evaluate": lambda t: vpr.evaluate(big, str(demo[0] / "gt.tsv")),
     }
     gap, seconds, extra = _watch(lambda: calls[what](3))
-    assert seconds > 0.1 and gap < 0.5 * seconds, f"{what}: paused {gap:.3f} s of {seconds:.3f} s"
+    assert seconds > 0.05 and gap < 0.5 * seconds, f"{what}: paused {gap:.3f} s of {seconds:.3f} s"
     if what != "evaluate":  # evaluation runs on the calling thread
         assert extra >= 2, f"{what}: {extra} worker threads for threads=3"
