@@ -10,6 +10,7 @@
 
 #include <vpr/core/error.hpp>
 #include <vpr/core/name.hpp>
+#include <vpr/core/utc_time.hpp>
 #include <vpr/core/version.hpp>
 #include <vpr/eval/ground_truth.hpp>
 #include <vpr/eval/metrics.hpp>
@@ -309,12 +310,7 @@ py::object evaluate(const std::vector<std::pair<std::string, std::optional<std::
       ProvenanceEntry entry;
       entry.program = "vpr.evaluate";
       entry.version = kVersion;
-      const auto now = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
-      std::tm tm{};
-      gmtime_r(&now, &tm);
-      char time[32];
-      std::strftime(time, sizeof time, "%Y-%m-%dT%H:%M:%SZ", &tm);
-      entry.time = time;
+      entry.time = utc_now();
       doc = eval::metrics_document(gt.gt, gt.path, opt, to_json(entry, Details::kIfAny), named);
     }
   }

@@ -7,7 +7,6 @@
 
 #include <csignal>
 #include <cstdio>
-#include <ctime>
 #include <iostream>
 #include <thread>
 #include <type_traits>
@@ -15,6 +14,7 @@
 #include <vpr/core/error.hpp>
 #include <vpr/core/hamming.hpp>
 #include <vpr/core/number.hpp>
+#include <vpr/core/utc_time.hpp>
 #include <vpr/core/version.hpp>
 #include <vpr/io/byte_io.hpp>
 
@@ -45,15 +45,6 @@ void install_signal_handlers() {
   // Past a file size limit (`ulimit -f`) write() then fails with EFBIG, which is reported naming the
   // file and leaves no partial output; SIGXFSZ's default would kill the tool and keep the temporary.
   std::signal(SIGXFSZ, SIG_IGN);
-}
-
-std::string utc_now() {
-  const std::time_t now = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&now, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
 }
 
 std::string format_duration(double seconds) {

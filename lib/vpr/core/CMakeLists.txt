@@ -8,6 +8,7 @@ vpr_add_library(core
     name.cpp
     params.cpp
     summary.cpp
+    utc_time.cpp
     hamming.cpp
     hamming_generic.cpp
     hamming_popcnt.cpp
