@@ -123,9 +123,9 @@ def test_docs_demo_example_gives_the_tools_table(demo, capsys, monkeypatch):
 
 
 def _watch(call):
-    """Runs call() on a thread while this one keeps running Python: the longest pause this thread
-    saw (near the call's whole time if the call held the GIL), the call's time, and the most threads
-    the process had meanwhile (/proc/self/task)."""
+    """Runs call() (one library call) on a thread while this one keeps running Python: the longest
+    pause this thread saw (about the call's whole time if the call held the GIL), the call's time,
+    and the most threads the process had meanwhile (/proc/self/task)."""
     import os
     import time
     done = threading.Event()
@@ -149,18 +149,29 @@ def _watch(call):
     return gap, times["call"], most - base - 1
 
 
+def _tiled(s, k):
+    """The set's images k times over (names made unique), for a longer call."""
+    off = np.concatenate([[0]] + [s.offsets[1:] + i * s.size for i in range(k)])
+    images = s.images
+    return vpr.DescriptorSet.from_arrays(np.tile(s.descriptors, (k, 1)), off,
+                                         [f"{n}#{i}" for i in range(k) for n in images["name"]],
+                                         keypoints=np.tile(s.keypoints, k), widths=np.tile(images["width"], k),
+                                         heights=np.tile(images["height"], k), header=s.header)
+
+
 @pytest.mark.parametrize("what", ["query", "augment", "extract", "evaluate"])
 def test_the_gil_is_released_and_threads_are_honoured(sets, demo, what):
     index = vpr.Index("bf").add(sets["ref"])
-    images = [str(CORRIDOR / f"ref/{k:07d}.jpg") for k in range(111)]
-    big = [str(r) for r in demo[1]] * 8
-    calls = {  # each some 0.2 s or more, so that the machine's scheduling pauses stay well below half
-        "query": lambda t: [index.query(sets["query"], threads=t) for _ in range(12)],
-        "augment": lambda t: [vpr.augment(sets["ref"], ["kc:9x9"], weight=16, threads=t) for _ in range(6)],
+    queries, refs = _tiled(sets["query"], 16), _tiled(sets["ref"], 24)
+    images = [str(CORRIDOR / f"ref/{k:07d}.jpg") for k in range(111)] * 2
+    rankings = [str(r) for r in demo[1]] * 40
+    calls = {  # one call each, of some 0.2 s or more: a held GIL pauses this thread that long
+        "query": lambda t: index.query(queries, threads=t),
+        "augment": lambda t: vpr.augment(refs, ["kc:9x9"], weight=16, threads=t),
         "extract": lambda t: vpr.extract(images, max_features=300, threads=t),
-        "evaluate": lambda t: vpr.evaluate(big, str(demo[0] / "gt.tsv")),
+        "evaluate": lambda t: vpr.evaluate(rankings, str(demo[0] / "gt.tsv")),
     }
     gap, seconds, extra = _watch(lambda: calls[what](3))
-    assert seconds > 0.05 and gap < 0.5 * seconds, f"{what}: paused {gap:.3f} s of {seconds:.3f} s"
+    assert seconds > 0.1 and gap < 0.5 * seconds, f"{what}: paused {gap:.3f} s of {seconds:.3f} s"
     if what != "evaluate":  # evaluation runs on the calling thread
         assert extra >= 2, f"{what}: {extra} worker threads for threads=3"
