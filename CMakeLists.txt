@@ -22,7 +22,9 @@ if(VPR_SANITIZE)
   if(VPR_SANITIZE MATCHES "thread" AND VPR_SANITIZE MATCHES "address")
     message(FATAL_ERROR "VPR_SANITIZE: thread cannot be combined with address")
   endif()
-  add_compile_options(-fsanitize=${VPR_SANITIZE} -fno-omit-frame-pointer -g)
+  # -g1: line tables and function names, all a sanitizer's stack trace shows; full -g debug info
+  # made the sanitizer builds of CI minutes slower to compile.
+  add_compile_options(-fsanitize=${VPR_SANITIZE} -fno-omit-frame-pointer -g1)
   if(VPR_SANITIZE MATCHES "undefined")
     add_compile_options(-fno-sanitize-recover=all)
   endif()
