@@ -25,10 +25,6 @@ namespace vpr::python {
 
 namespace {
 
-double since(std::chrono::steady_clock::time_point t) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
-}
-
 template <class T>
 py::array_t<T> array(const std::vector<T>& v) {
   return py::array_t<T>(static_cast<py::ssize_t>(v.size()), v.data());
@@ -146,14 +142,14 @@ class PyIndex {
       names_.add(record.name, "image " + std::to_string(k) + " of an added set");
       index_->add(record);
     }
-    build_seconds_ += since(start);
+    build_seconds_ += seconds_since(start);
   }
   void train(unsigned threads) {
     py::gil_scoped_release release;
     std::unique_lock lock(mutex_);
     const auto start = std::chrono::steady_clock::now();
     built().train({threads_or_cores(threads), {}});
-    build_seconds_ += since(start);
+    build_seconds_ += seconds_since(start);
   }
   py::tuple query(const Set& set, const RankArgs& args) const {
     Columns c;

@@ -248,15 +248,15 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
   auto value_of = [&](std::size_t f, std::uint32_t p) { return phi[f * np + p]; };
 
   // The best threshold of `drawn` features under a criterion that one sweep of `codes` evaluates:
-  // `step(code)` is the change of the criterion when T passes that code's value. Returns the index
+  // `step(code)` is the change of the criterion when T passes that code's value (a functor, not a
+  // std::function: the sweep is most of the training time, and the call must inline). Returns the index
   // in `drawn`, the code at T, and the criterion (ties: the earlier draw, then the smaller T).
   struct Best {
     double value = -1e300;
     std::size_t code_at = 0;
   };
   auto best_threshold = [&](const std::vector<std::size_t>& drawn, const std::vector<std::uint32_t>& codes,
-                            std::size_t per, double start, const std::function<double(std::uint32_t)>& step,
-                            bool both_signs) {
+                            std::size_t per, double start, const auto& step, bool both_signs) {
     std::vector<Best> best(drawn.size());
     vpr::parallel_for(drawn.size(), threads, [&](std::size_t c, unsigned) {
       const std::uint32_t* e = codes.data() + drawn[c] * per;

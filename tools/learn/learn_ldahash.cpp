@@ -235,18 +235,42 @@ void learn(const vpr::cli::Tool& tool, const Options& opt) {
   }
 
   // 4: thresholds of a projection; then the training FPR95 with the model's own bits.
+  const std::size_t n_pairs = data.pairs.size();
+  std::vector<double> projected(static_cast<std::size_t>(kB) * 2 * n_pairs);  // [bit][2 * pair + side]
   auto fit = [&](Model& m) {
     m.threshold.assign(kB, 0.0f);
+    // Every pair's two vectors projected on every row: s = sum_j row[j] * x[j] in double, j = 0, 1, ...
+    // in that order for each bit, so the sums are the same to the last bit as one dot product at a
+    // time; the 128 bits' independent sums sit side by side (the inner loop over bits vectorises),
+    // which hides the latency of the sequential additions. Blocks of pairs in parallel.
+    std::vector<double> columns(static_cast<std::size_t>(kD) * kB);  // [j][bit]
+    for (int bit = 0; bit < kB; ++bit)
+      for (int j = 0; j < kD; ++j)
+        columns[static_cast<std::size_t>(j * kB + bit)] =
+            static_cast<double>(m.projection[static_cast<std::size_t>(bit * kD + j)]);
+    constexpr std::size_t kBlock = 256;
+    vpr::parallel_for((n_pairs + kBlock - 1) / kBlock, threads, [&](std::size_t block, unsigned) {
+      alignas(64) double sum[kB];
+      for (std::size_t i = block * kBlock; i < std::min(n_pairs, (block + 1) * kBlock); ++i)
+        for (std::size_t side = 0; side < 2; ++side) {
+          const auto& p = data.pairs[i];
+          const float* x = side == 0 ? vec(p.view_a, p.key_a) : vec(p.view_b, p.key_b);
+          std::fill(std::begin(sum), std::end(sum), 0.0);
+          for (int j = 0; j < kD; ++j) {
+            const double xj = static_cast<double>(x[j]);
+            const double* c = columns.data() + static_cast<std::size_t>(j) * kB;
+            for (int bit = 0; bit < kB; ++bit) sum[bit] += c[bit] * xj;
+          }
+          for (int bit = 0; bit < kB; ++bit)
+            projected[static_cast<std::size_t>(bit) * 2 * n_pairs + 2 * i + side] = sum[bit];
+        }
+    });
     vpr::parallel_for(kB, threads, [&](std::size_t bit, unsigned) {
-      const float* row = m.projection.data() + bit * kD;
-      auto project = [&](const float* x) {
-        double s = 0.0;
-        for (int j = 0; j < kD; ++j) s += static_cast<double>(row[j]) * static_cast<double>(x[j]);
-        return s;
-      };
+      const double* row = projected.data() + bit * 2 * n_pairs;
       std::vector<double> mlo, mhi, nlo, nhi, pooled;
-      for (const auto& p : data.pairs) {
-        const double a = project(vec(p.view_a, p.key_a)), b = project(vec(p.view_b, p.key_b));
+      for (std::size_t i = 0; i < n_pairs; ++i) {
+        const auto& p = data.pairs[i];
+        const double a = row[2 * i], b = row[2 * i + 1];
         (p.match ? mlo : nlo).push_back(std::min(a, b));
         (p.match ? mhi : nhi).push_back(std::max(a, b));
         pooled.push_back(a);

@@ -8,6 +8,7 @@
 
 #include <vpr/cli/tool.hpp>
 #include <vpr/core/error.hpp>
+#include <vpr/core/utc_time.hpp>
 #include <vpr/eval/ranking.hpp>
 #include <vpr/io/byte_io.hpp>
 #include <vpr/search/index_file.hpp>
@@ -31,10 +32,6 @@ struct QueryCli {
   std::size_t top = 0;
   std::string label;
 };
-
-double since(std::chrono::steady_clock::time_point t) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
-}
 
 // The ranking lines of one query from its ranked hits (search::rank_hits).
 eval::QueryResult to_result(const search::Index& index, const search::Answer& a) {
@@ -144,7 +141,7 @@ int RunQuery(int argc, char** argv) {
       search::rank_queries(*reader, *index, opt, write);
     out.commit();
     bar.finish();
-    const double seconds = since(start);
+    const double seconds = seconds_since(start);
     char line[200];
     std::snprintf(line, sizeof line, "%llu queries, %llu pairs in %.2f s (%.2f ms per query); threshold %u, score %s, ",
                   static_cast<unsigned long long>(queries), static_cast<unsigned long long>(pairs), seconds,

@@ -11,6 +11,7 @@
 #include <vpr/core/error.hpp>
 #include <vpr/core/name.hpp>
 #include <vpr/core/parallel.hpp>
+#include <vpr/core/utc_time.hpp>
 #include <vpr/eval/ranking.hpp>
 #include <vpr/io/byte_io.hpp>
 #include <vpr/search/index.hpp>
@@ -78,10 +79,6 @@ struct Work {
   std::vector<std::size_t> references;  // in DB, for the first `top` items
   eval::QueryResult output;
 };
-
-double since(std::chrono::steady_clock::time_point t) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
-}
 
 }  // namespace
 
@@ -203,7 +200,7 @@ int RunVerify(int argc, char** argv) {
                            [](const eval::RankedItem& a, const eval::RankedItem& b) { return a.score > b.score; });
           for (std::size_t r = 0; r < scored.size(); ++r) scored[r].rank = r;
           w.output = {w.input.query, std::move(scored), 0};
-          w.output.seconds = w.input.seconds + since(t0);
+          w.output.seconds = w.input.seconds + seconds_since(t0);
         },
         [&](Work&& w) {
           out.write(eval::ranking_lines(w.output));
@@ -214,7 +211,7 @@ int RunVerify(int argc, char** argv) {
         });
     out.commit();
     bar.finish();
-    const double seconds = since(start);
+    const double seconds = seconds_since(start);
     char line[240];
     std::snprintf(line, sizeof line,
                   "%llu queries, %llu pairs verified, %llu kept in %.2f s (%.2f ms per pair); %s, threshold %u",

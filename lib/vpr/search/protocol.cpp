@@ -6,14 +6,11 @@
 #include <vpr/core/error.hpp>
 #include <vpr/core/name.hpp>
 #include <vpr/core/parallel.hpp>
+#include <vpr/core/utc_time.hpp>
 
 namespace vpr::search {
 
 namespace {
-
-double since(std::chrono::steady_clock::time_point t) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
-}
 
 // Reads every `every`-th record, works on `across` at a time, answers in input order. Every record's
 // name must be new in the input: a name twice would rank an image twice (formats/descriptor-set.md
@@ -36,7 +33,7 @@ std::uint64_t run(io::DescriptorReader& reader, unsigned across, std::size_t eve
       [&](Answer& a) {
         const auto t0 = std::chrono::steady_clock::now();
         work(a);
-        a.seconds = since(t0);
+        a.seconds = seconds_since(t0);
       },
       [&](Answer&& a) {
         ++queries;
