@@ -239,38 +239,21 @@ struct GtArgs {
 
 // Every native form vpr-groundtruth reads (its FORM argument), and the TSV ("tsv").
 PyGroundTruth ground_truth(const std::string& form, const std::string& path, GtArgs a) {
-  eval::NameStyle style{a.prefix, a.suffix};
-  if ((form == "oxford" || form == "paris") && !a.suffix_given) style.suffix = ".jpg";
   PyGroundTruth out{{}, path};
   py::gil_scoped_release release;
-  if (form == "tsv")
-    out.gt = eval::read_ground_truth_tsv(path);
-  else if (form == "oxford" || form == "paris")
-    out.gt = eval::read_oxford(path, form == "paris", style);
-  else if (form == "holidays")
-    out.gt = eval::read_holidays(path, style);
-  else if (form == "zubud")
-    out.gt = eval::read_zubud(path, a.views, style);
-  else if (form == "groups")
-    out.gt = eval::read_groups(path, style);
-  else if (form == "pairs" && (!a.query_names.empty() || !a.reference_names.empty())) {
+  eval::NativeOptions native{{a.prefix, a.suffix}, a.suffix_given, a.views, a.kitti, nullptr};
+  eval::IndexNames lists;
+  if (form == "pairs" && (!a.query_names.empty() || !a.reference_names.empty())) {
     if (a.query_names.empty() || a.reference_names.empty())
       throw UsageError("index lists need both query_names and reference_names");
-    eval::IndexNames lists;
     lists.query_list = a.query_names;
     lists.reference_list = a.reference_names;
     lists.drop_out_of_range = a.drop_out_of_range;
     lists.queries = eval::read_index_names(a.query_names);
     lists.references = eval::read_index_names(a.reference_names);
-    out.gt = eval::read_index_pairs(path, lists);
-  } else if (form == "pairs")
-    out.gt = eval::read_pairs(path, style);
-  else if (form == "kitti-poses") {
-    a.kitti.frame_pattern = style.prefix + a.kitti.frame_pattern + style.suffix;
-    out.gt = eval::read_kitti_poses(path, a.kitti);
-  } else
-    throw UsageError("ground truth form '" + form +
-                     "' is not one of tsv, oxford, paris, holidays, zubud, groups, pairs, kitti-poses");
+    native.lists = &lists;
+  }
+  out.gt = eval::read_native(form, path, native);
   return out;
 }
 

@@ -23,7 +23,7 @@ int RunGroundtruth(int argc, char** argv) {
   auto& app = tool.app();
   app.add_option("form", form, "oxford, paris, holidays, zubud, groups, pairs, kitti-poses")
       ->required()
-      ->check(CLI::IsMember({"oxford", "paris", "holidays", "zubud", "groups", "pairs", "kitti-poses"}));
+      ->check(CLI::IsMember(std::vector<std::string>(std::begin(eval::kNativeForms), std::end(eval::kNativeForms))));
   app.add_option("input", input, "the native file ('-' = stdin; a folder for oxford and paris)")->required();
   app.add_option("--prefix", style.prefix, "put this before every image name (e.g. 'jpg/')");
   app.add_option("--suffix", style.suffix, "put this after every image name (default: .jpg for oxford and paris)")
@@ -69,18 +69,10 @@ int RunGroundtruth(int argc, char** argv) {
       throw UsageError(
           "stdin ('-') can be read once: give at most one of INPUT, --query-names, --reference-names as '-'");
     if (!io::is_std_stream(input) && !std::filesystem::exists(input)) throw IoError(input + ": no such file or folder");
-    if ((form == "oxford" || form == "paris") && !suffix_given) style.suffix = ".jpg";
-    eval::GroundTruth gt;
-    if (form == "oxford" || form == "paris")
-      gt = eval::read_oxford(input, form == "paris", style);
-    else if (form == "holidays")
-      gt = eval::read_holidays(input, style);
-    else if (form == "zubud")
-      gt = eval::read_zubud(input, views, style);
-    else if (form == "groups")
-      gt = eval::read_groups(input, style);
-    else if (form == "pairs" && indexed) {
-      eval::IndexNames lists;
+    eval::NativeOptions native{style, suffix_given, views, kitti, nullptr};
+    eval::IndexNames lists;
+    eval::IndexStats stats;
+    if (indexed) {
       lists.query_list = query_names;
       lists.reference_list = reference_names;
       lists.drop_out_of_range = drop_out_of_range;
@@ -91,20 +83,15 @@ int RunGroundtruth(int argc, char** argv) {
       lists.references = eval::read_index_names(reference_names);
       if (lists.queries.empty()) tool.warn(io::display_name(query_names, false) + ": names no images");
       if (lists.references.empty()) tool.warn(io::display_name(reference_names, false) + ": names no images");
-      eval::IndexStats stats;
-      gt = eval::read_index_pairs(input, lists, &stats);
-      if (stats.dropped_queries + stats.dropped_references > 0)
-        tool.warn(io::display_name(input, false) + ": dropped " + std::to_string(stats.dropped_queries) +
-                  " lines whose query index is beyond " + io::display_name(query_names, false) + " (" +
-                  std::to_string(lists.queries.size()) + " names) and " + std::to_string(stats.dropped_references) +
-                  " reference indices beyond " + io::display_name(reference_names, false) + " (" +
-                  std::to_string(lists.references.size()) + " names)");
-    } else if (form == "pairs")
-      gt = eval::read_pairs(input, style);
-    else {
-      kitti.frame_pattern = style.prefix + kitti.frame_pattern + style.suffix;
-      gt = eval::read_kitti_poses(input, kitti);
+      native.lists = &lists;
     }
+    const eval::GroundTruth gt = eval::read_native(form, input, native, &stats);
+    if (stats.dropped_queries + stats.dropped_references > 0)
+      tool.warn(io::display_name(input, false) + ": dropped " + std::to_string(stats.dropped_queries) +
+                " lines whose query index is beyond " + io::display_name(query_names, false) + " (" +
+                std::to_string(lists.queries.size()) + " names) and " + std::to_string(stats.dropped_references) +
+                " reference indices beyond " + io::display_name(reference_names, false) + " (" +
+                std::to_string(lists.references.size()) + " names)");
     std::size_t empty = 0;
     for (const auto& q : gt.queries())
       if (gt.positives(q) == 0) ++empty;

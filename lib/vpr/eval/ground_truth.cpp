@@ -444,4 +444,24 @@ GroundTruth read_kitti_poses(const std::string& path_arg, const KittiOptions& o)
   return gt;
 }
 
+GroundTruth read_native(const std::string& form, const std::string& path, const NativeOptions& o, IndexStats* stats) {
+  if (form == "tsv") return read_ground_truth_tsv(path);
+  NameStyle style = o.style;
+  const bool oxford = form == "oxford" || form == "paris";
+  if (oxford && !o.suffix_given) style.suffix = ".jpg";
+  if (oxford) return read_oxford(path, form == "paris", style);
+  if (form == "holidays") return read_holidays(path, style);
+  if (form == "zubud") return read_zubud(path, o.views, style);
+  if (form == "groups") return read_groups(path, style);
+  if (form == "pairs") return o.lists != nullptr ? read_index_pairs(path, *o.lists, stats) : read_pairs(path, style);
+  if (form == "kitti-poses") {
+    KittiOptions kitti = o.kitti;
+    kitti.frame_pattern = style.prefix + kitti.frame_pattern + style.suffix;
+    return read_kitti_poses(path, kitti);
+  }
+  std::string known = "tsv";
+  for (const char* f : kNativeForms) known += (known.empty() ? "" : ", ") + std::string(f);
+  throw UsageError("ground truth form '" + form + "' is not one of " + known);
+}
+
 }  // namespace vpr::eval

@@ -104,4 +104,20 @@ GroundTruth read_kitti_poses(const std::string& path, const KittiOptions& option
 // The frame name for index i under a printf pattern with one integer conversion.
 std::string frame_name(const std::string& pattern, std::size_t i);
 
+// The native forms vpr-groundtruth reads (its FORM argument, docs/vpr-groundtruth.md), in one place
+// for the tool and the Python module.
+inline constexpr const char* kNativeForms[] = {"oxford", "paris", "holidays",   "zubud",
+                                               "groups", "pairs", "kitti-poses"};
+struct NativeOptions {
+  NameStyle style;  // oxford and paris: suffix ".jpg" unless suffix_given
+  bool suffix_given = false;
+  int views = 5;                      // zubud
+  KittiOptions kitti;                 // kitti-poses; its frame_pattern goes between the style's prefix and suffix
+  const IndexNames* lists = nullptr;  // pairs with indices (read_index_pairs) instead of names
+};
+// Reads `path` in native form `form` (one of kNativeForms, or "tsv" for the TSV itself) with the
+// reader above that reads it; UsageError for another form.
+GroundTruth read_native(const std::string& form, const std::string& path, const NativeOptions& options,
+                        IndexStats* stats = nullptr);
+
 }  // namespace vpr::eval

@@ -172,7 +172,7 @@ nlohmann::json Extractor::parameters() const {
                       {"detector", detector_},
                       {"max_features", opt_.max_features},
                       {"selection", "strongest by response, ties by (y, x)"},
-                      {"grayscale", "OpenCV imread IMREAD_GRAYSCALE"},
+                      {"grayscale", "vpr::image (checked decode), then OpenCV imdecode IMREAD_GRAYSCALE"},
                       {"opencv", CV_VERSION}};
   if (detector_ == "fast") j["fast_threshold"] = opt_.fast_threshold;
   if (detector_ == "brisk") j["brisk_threshold"] = opt_.brisk_threshold;
