@@ -93,7 +93,8 @@ void write_full_vocabulary(const std::string& path, const std::string& layout) {
 int main(int argc, char** argv) {
   vpr::bench::LoopOptions lo;
   std::size_t min_gap = 24;
-  bool reference = true, inside = true;
+  bool reference = true, inside = true, inside_only = false;
+  std::vector<std::string> inside_specs;  // --inside SPEC: the specs trained inside the protocol (default "bow")
   std::uint64_t seeds = 0;
   vpr::search::bow::TrainOptions base;
   for (int i = 1; i < argc; ++i) {
@@ -116,11 +117,15 @@ int main(int argc, char** argv) {
       reference = false;
     } else if (a == "--no-inside") {
       inside = false;
+    } else if (a == "--inside" && i + 1 < argc) {
+      inside_specs.push_back(argv[++i]);
+    } else if (a == "--inside-only") {
+      inside_only = true;
     } else {
       std::fprintf(stderr,
                    "usage: bench_bow [--frames F] [--seed S] [--vocabulary-seed S] [--iterations N] [--levels L] "
                    "[--min-split M] [--seeds N] [--no-reference] "
-                   "[--no-inside]\n");
+                   "[--no-inside] [--inside SPEC]... [--inside-only]\n");
       return 2;
     }
   }
@@ -146,6 +151,51 @@ int main(int argc, char** argv) {
       seq.header.descriptor.c_str(), seq.header.descriptor_bits, fewest, make_s, vpr::hamming::active().name, threshold,
       min_gap);
 
+  if (inside_specs.empty()) inside_specs.push_back("bow");
+  struct Row {
+    std::string label, spec, score;
+    double train_s;
+  };
+  const auto print_header = [] {
+    std::printf("%-40s %9s %8s %8s %8s %7s %9s %10s\n", "vocabulary (score)", "ms/frame", "query", "add", "train",
+                "max F1", "R@100%P", "training");
+  };
+  // One row: the incremental protocol with the row's index and score.
+  const auto run_row = [&](const Row& row) {
+    auto index = vpr::search::create_index(row.spec, seq.header);
+    vpr::search::QueryOptions o;
+    o.score = row.score;
+    o.threshold = threshold;
+    const vpr::bench::IncrementalRun r = vpr::bench::run_incremental(*index, seq.images, o, min_gap);
+    const vpr::bench::LoopQuality q = vpr::bench::loop_quality(data.truth, min_gap, r.hits);
+    const double n = static_cast<double>(seq.images.size());
+    char training[32] = "-";
+    if (row.train_s >= 0) std::snprintf(training, sizeof training, "%.2f s", row.train_s);
+    std::printf("%-40s %9.3f %8.3f %8.3f %8.3f %7.3f %9.3f %10s\n", row.label.c_str(), r.ms_per_frame(),
+                1e3 * r.query_s / n, 1e3 * r.add_s / n, 1e3 * r.train_s / n, q.max_f1, q.recall_at_full_precision,
+                training);
+    if (row.spec.find("vocabulary=") == std::string::npos) {  // trained inside: what the early frames lose
+      std::size_t first = 0, before = 0;
+      while (first < r.hits.size() && r.hits[first].empty()) ++first;
+      for (std::size_t f = 0; f < std::min(first, r.hits.size()); ++f)
+        for (std::size_t p = 0; p < f; ++p)
+          if (vpr::bench::loop_label(data.truth, f, p, min_gap) == vpr::bench::LoopLabel::loop) ++before;
+      std::printf(
+          "  first hit at frame %zu; %zu of the %zu loop pairs query earlier frames (the most recall left: %.3f)\n",
+          first, before, q.loop_pairs,
+          q.loop_pairs ? 1.0 - static_cast<double>(before) / static_cast<double>(q.loop_pairs) : 0.0);
+    }
+    std::fflush(stdout);
+    return q;
+  };
+  const auto inside_label = [](const std::string& spec) {
+    return spec == "bow" ? std::string("vocabulary trained inside the protocol") : "inside: " + spec;
+  };
+  if (inside_only) {  // only the vocabularies trained inside the protocol, one row per --inside spec
+    print_header();
+    for (const std::string& spec : inside_specs) run_row({inside_label(spec), spec, "vocabulary", -1});
+    return 0;
+  }
   // Vocabulary training on every descriptor.
   vpr::search::bow::Vocabulary voc[2];
   double train_s[2] = {0, 0};
@@ -190,16 +240,13 @@ int main(int argc, char** argv) {
               1e3 * (now() - t0));
   std::remove(big.c_str());
 
-  struct Row {
-    std::string label, spec, score;
-    double train_s;
-  };
   std::vector<Row> table;
   if (reference)
     table.push_back({"reference vocabulary (text import)", "bow:vocabulary=" + ref_path, "vocabulary", ref_s});
   table.push_back({"our vocabulary (vpr-index's training)", "bow:vocabulary=" + path, "vocabulary", train_s[0]});
   table.push_back({"our vocabulary, associations", "bow:vocabulary=" + path, "associations", train_s[0]});
-  if (inside) table.push_back({"vocabulary trained inside the protocol", "bow", "vocabulary", -1});
+  if (inside)
+    for (const std::string& spec : inside_specs) table.push_back({inside_label(spec), spec, "vocabulary", -1});
   // A vocabulary that has not seen the later frames: trained on the first half only.
   const std::string half_path = path + ".half";
   {
@@ -209,24 +256,9 @@ int main(int argc, char** argv) {
     vpr::search::bow::Vocabulary::train(metric, layout, rows.data(), half, half_offsets, base).save(half_path);
     table.push_back({"our vocabulary of the first half's frames", "bow:vocabulary=" + half_path, "vocabulary", -1});
   }
-  std::printf("%-40s %9s %8s %8s %8s %7s %9s %10s\n", "vocabulary (score)", "ms/frame", "query", "add", "train",
-              "max F1", "R@100%P", "training");
+  print_header();
   std::vector<vpr::bench::LoopQuality> quality;
-  for (const Row& row : table) {
-    auto index = vpr::search::create_index(row.spec, seq.header);
-    vpr::search::QueryOptions o;
-    o.score = row.score;
-    o.threshold = threshold;
-    const vpr::bench::IncrementalRun r = vpr::bench::run_incremental(*index, seq.images, o, min_gap);
-    const vpr::bench::LoopQuality q = vpr::bench::loop_quality(data.truth, min_gap, r.hits);
-    quality.push_back(q);
-    const double n = static_cast<double>(seq.images.size());
-    char training[32] = "-";
-    if (row.train_s >= 0) std::snprintf(training, sizeof training, "%.2f s", row.train_s);
-    std::printf("%-40s %9.3f %8.3f %8.3f %8.3f %7.3f %9.3f %10s\n", row.label.c_str(), r.ms_per_frame(),
-                1e3 * r.query_s / n, 1e3 * r.add_s / n, 1e3 * r.train_s / n, q.max_f1, q.recall_at_full_precision,
-                training);
-  }
+  for (const Row& row : table) quality.push_back(run_row(row));
   std::printf(
       "  %zu loop pairs; DBoW2 (quoted from issue 21, another sequence): 2.82 ms/frame, max F1 0.993, R@100%%P "
       "0.982 on its vocabulary, 27.5 s training\n",

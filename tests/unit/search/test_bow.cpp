@@ -410,8 +410,77 @@ TEST_CASE("bow: incremental rule: trained at the first train(), rebuilt when the
   CHECK(trained ==
         std::vector<std::uint64_t>{60, 120, 120, 240, 240, 240, 240, 480, 480, 480, 480, 480, 480, 480, 480, 960});
   CHECK(index->stats().at("vocabulary_source") == "database");
+
+  // `retrain` is the growth that rebuilds the vocabulary.
+  auto slow = search::create_index("bow:k=4,levels=3,retrain=1.5", h);
+  trained.clear();
+  for (std::size_t i = 0; i < 8; ++i) {
+    BitMatrix d(256, 60);
+    std::copy_n(c.rows.row(i * 60), 60 * 4, d.row(0));
+    slow->add(record(h, i, d));
+    slow->train();
+    trained.push_back(slow->stats().at("trained_on_descriptors").get<std::uint64_t>());
+  }
+  CHECK(trained == std::vector<std::uint64_t>{60, 120, 180, 180, 300, 300, 300, 480});
+  CHECK_THROWS_AS(search::create_index("bow:retrain=1", h), UsageError);
+  CHECK_THROWS_AS(search::create_index("bow:min_train=some", h), UsageError);
   CHECK_THROWS_AS(search::create_index("bow:scoring=cosine", h), UsageError);
   CHECK_THROWS_AS(index->query(record(h, 99, c.centres), search::QueryOptions{0, "matches"}), UsageError);
+}
+
+// A vocabulary trained on n < min_train database descriptors scales its vocabulary scores by
+// n / min_train (the incremental protocol's early, coarse vocabularies); rankings, associations and
+// vocabularies from files are not scaled.
+TEST_CASE("bow: vocabulary scores of a vocabulary trained on fewer than min_train descriptors", "[bow]") {
+  test::TempDir dir;
+  const Header h = plain_header();
+  const Clustered c = clustered(8, 60, 30, 9);
+  std::vector<ImageRecord> imgs;  // image i: half of cluster i, half of cluster i + 1
+  for (std::size_t i = 0; i < 8; ++i) {
+    BitMatrix d(256, 60);
+    std::copy_n(c.rows.row(i * 60), 30 * 4, d.row(0));
+    std::copy_n(c.rows.row((i + 1) % 8 * 60 + 30), 30 * 4, d.row(30));
+    imgs.push_back(record(h, i, d));
+  }
+  const std::string vpath = dir.file("v.voc");
+  train_on(c.rows, 8, 4, 3, 1).save(vpath);
+  const auto build = [&](const std::string& spec) {
+    auto index = search::create_index(spec, h);
+    for (const auto& r : imgs) index->add(r);
+    index->train();
+    return index;
+  };
+  // 480 descriptors; auto = k^(levels-1) = 16 for k=4, levels=3.
+  const auto full = build("bow:k=4,levels=3,min_train=0");
+  for (const auto& [spec, factor] :
+       std::vector<std::pair<std::string, double>>{{"bow:k=4,levels=3", 1.0},
+                                                   {"bow:k=4,levels=3,min_train=480", 1.0},
+                                                   {"bow:k=4,levels=3,min_train=960", 0.5},
+                                                   {"bow:k=4,levels=3,min_train=4800", 0.1}}) {
+    INFO(spec);
+    const auto index = build(spec);
+    for (const char* score : {"vocabulary", "associations"}) {
+      search::QueryOptions o;
+      o.score = score;
+      o.threshold = 40;
+      auto want = full->query(imgs[2], o), got = index->query(imgs[2], o);
+      search::rank_hits(want, 0);
+      search::rank_hits(got, 0);
+      REQUIRE(got.size() == want.size());
+      REQUIRE(want.size() > 1);
+      CHECK(got.front().image == 2);
+      const double f = std::string(score) == "vocabulary" ? factor : 1.0;
+      for (std::size_t i = 0; i < got.size(); ++i) {
+        CHECK(got[i].image == want[i].image);
+        CHECK(got[i].matches == want[i].matches);
+        CHECK(got[i].score == Approx(f * want[i].score).epsilon(1e-12));
+      }
+    }
+  }
+  // A vocabulary file is trusted whatever it was trained on.
+  const auto from_file = build("bow:vocabulary=" + vpath + ",min_train=4800");
+  const auto plain = build("bow:vocabulary=" + vpath + ",min_train=0");
+  CHECK(from_file->query(imgs[2], {}) == plain->query(imgs[2], {}));
 }
 
 // Ranking quality on UKBench's first 56 images (14 objects x 4 views), every image as the query

@@ -10,10 +10,12 @@
 //                 the image's descriptor count; matches = accepted.
 // Vocabulary source: vocabulary=FILE (loaded at the first add or train, never retrained), or trained
 // on the database descriptors in train(): the first train() with descriptors builds it, and a later
-// train() rebuilds it (re-transforming every image) once the index holds at least twice the
-// descriptors the current vocabulary was trained on. vpr-index's single train() therefore trains once
-// on everything; the incremental protocol retrains at 2, 4, 8 ... times the first frame's count
-// (amortised cost about twice one training on the final database).
+// train() rebuilds it (re-transforming every image) once the index holds at least `retrain` (2)
+// times the descriptors the current vocabulary was trained on. vpr-index's single train() therefore
+// trains once on everything; the incremental protocol retrains at 2, 4, 8 ... times the first frame's
+// count (amortised cost about twice one training on the final database). Its early vocabularies,
+// trained on a few frames, have coarse words; their vocabulary scores are scaled down (min_train,
+// vocabulary_trust()).
 #include <vpr/search/bow/bow.hpp>
 
 #include <algorithm>
@@ -50,6 +52,8 @@ struct Settings {
   std::int64_t direct = -1;
   std::string vocabulary;
   std::uint64_t seed = 0;
+  std::int64_t min_train = -1;  // -1: auto, k^(levels-1)
+  double retrain = 2;
 };
 
 struct Scratch {
@@ -71,7 +75,9 @@ class BowIndex final : public Index {
             {"scoring", name(s_.scoring)},
             {"direct", s_.direct},
             {"vocabulary", s_.vocabulary},
-            {"seed", static_cast<std::int64_t>(s_.seed)}};
+            {"seed", static_cast<std::int64_t>(s_.seed)},
+            {"min_train", s_.min_train < 0 ? nlohmann::json("auto") : nlohmann::json(s_.min_train)},
+            {"retrain", s_.retrain}};
   }
   std::vector<std::string> scores() const override { return {"vocabulary", "associations"}; }
 
@@ -84,7 +90,7 @@ class BowIndex final : public Index {
       return;
     }
     if (descriptors() == 0) return;
-    if (voc_ && descriptors() < 2 * trained_on_) return;
+    if (voc_ && static_cast<double>(descriptors()) < s_.retrain * static_cast<double>(trained_on_)) return;
     TrainOptions o;
     o.k = s_.k;
     o.levels = s_.levels;
@@ -129,6 +135,22 @@ class BowIndex final : public Index {
     BowVector v;
     std::vector<std::pair<std::uint32_t, std::uint32_t>> direct;  // (node, feature) sorted
   };
+
+  // A vocabulary trained on fewer than min_train descriptors (the ones of the incremental protocol's
+  // first frames) has coarse words in which unrelated images share much; its vocabulary scores are
+  // scaled by trained_on / min_train, so that they rank below the scores of vocabularies trained on
+  // enough descriptors in one PR curve (docs/performance.md, bow). A ranking is unchanged by it.
+  double vocabulary_trust() const {
+    const std::uint64_t m = min_train();
+    if (state_ != kStateDatabase || trained_on_ >= m) return 1.0;
+    return static_cast<double>(trained_on_) / static_cast<double>(m);
+  }
+  std::uint64_t min_train() const {
+    if (s_.min_train >= 0) return static_cast<std::uint64_t>(s_.min_train);
+    std::uint64_t n = 1;
+    for (std::uint32_t l = 1; l < s_.levels; ++l) n *= s_.k;  // at most 64^9 < 2^63
+    return n;
+  }
 
   std::uint32_t direct_level() const {
     const std::uint32_t L = voc_ ? voc_->levels() : s_.levels;
@@ -245,6 +267,7 @@ std::vector<Hit> BowIndex::query(const ImageRecord& q, const QueryOptions& optio
 
   std::vector<Hit> hits;
   if (!assoc) {
+    const double trust = vocabulary_trust();
     double kl_const = 0;
     if (sc == Scoring::kl)
       for (const auto& e : v) kl_const += e.second * (std::log(e.second) - leps);
@@ -270,6 +293,7 @@ std::vector<Hit> BowIndex::query(const ImageRecord& q, const QueryOptions& optio
           value = acc;
           break;
       }
+      value *= trust;
       if (value > 0) hits.push_back({img, value, s.shared[img]});
     }
     return hits;
@@ -451,6 +475,25 @@ Method method() {
        {},
        ""},
       {"seed", Param::Type::integer, 0, 0, 9007199254740991.0, false, "seed of the vocabulary training", {}, {}},
+      {"min_train",
+       Param::Type::integer,
+       0,
+       0,
+       9007199254740991.0,
+       false,
+       "a vocabulary trained on the database's n < min_train descriptors scales its vocabulary scores by "
+       "n / min_train (auto = k^(levels-1); 0 = never)",
+       {"auto"},
+       "auto"},
+      {"retrain",
+       Param::Type::real,
+       2,
+       1,
+       1e9,
+       true,
+       "retrain the vocabulary when the database holds this many times the descriptors it was trained on",
+       {},
+       {}},
   };
   m.create = [](const nlohmann::json& p, const Header& layout) -> std::unique_ptr<Index> {
     Settings s;
@@ -461,6 +504,9 @@ Method method() {
     s.direct = p.at("direct").get<std::int64_t>();
     s.vocabulary = p.at("vocabulary").get<std::string>();
     s.seed = static_cast<std::uint64_t>(p.at("seed").get<std::int64_t>());
+    const nlohmann::json& mt = p.at("min_train");
+    s.min_train = mt.is_string() ? -1 : mt.get<std::int64_t>();  // "auto", the one word it takes
+    s.retrain = p.at("retrain").get<double>();
     return std::make_unique<BowIndex>(layout, std::move(s));
   };
   return m;
