@@ -10,7 +10,11 @@
 // The ratio is OpenCV's ms per sampled frame over bf's ms on the same frames.
 //
 // Options: --frames N (454), --per-image N (1000), --sample K (25), --runs R (3, the best is kept),
-// --all-kernels (also the popcnt kernel, which takes minutes; by default avx2 and the best one).
+// --all-kernels (also the popcnt kernel, which takes minutes; by default avx2 and the best one),
+// --loop: the data is the loop sequence of real warped images (loop_sequence.hpp, 1000 ORB per
+// frame; --per-image is ignored), only the best kernel is timed, and bf also reports max F1 and
+// recall at 100% precision over the loop pairs (minimum gap 24; OpenCV's cross-checked counts are
+// asserted identical to bf's, so its quality is bf's).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -26,6 +30,7 @@
 #include <vpr/search/registry.hpp>
 
 #include "bench_data.hpp"
+#include "loop_sequence.hpp"
 
 namespace {
 
@@ -117,14 +122,20 @@ int main(int argc, char** argv) {
   const std::size_t sample = std::max<std::size_t>(1, arg(argc, argv, "--sample", 25));
   const std::size_t runs = std::max<std::size_t>(1, arg(argc, argv, "--runs", 3));
   bool all_kernels = false;
-  for (int i = 1; i < argc; ++i) all_kernels = all_kernels || std::string(argv[i]) == "--all-kernels";
+  bool loop = false;
+  for (int i = 1; i < argc; ++i) {
+    all_kernels = all_kernels || std::string(argv[i]) == "--all-kernels";
+    loop = loop || std::string(argv[i]) == "--loop";
+  }
   cv::setNumThreads(1);
   std::setvbuf(stdout, nullptr, _IOLBF, 0);  // progress in a log file as it happens
 
-  const auto seq = vpr::bench::kitti_scale_sequence(frames, per_image, 1);
+  const vpr::bench::LoopData data = vpr::bench::benchmark_sequence(loop, frames, per_image);
+  const vpr::bench::Sequence& seq = data.sequence;
   const std::uint32_t threshold = vpr::search::threshold_from_ratio(0.1, seq.header.augmented_bits());
-  std::printf("bench_bf: incremental protocol, %zu frames x %zu ORB descriptors (%u bits), threshold %u\n", frames,
-              per_image, seq.header.descriptor_bits, threshold);
+  std::printf("bench_bf: incremental protocol, %zu frames x %zu ORB descriptors (%u bits), threshold %u; %s\n",
+              seq.images.size(), loop ? std::size_t{1000} : per_image, seq.header.descriptor_bits, threshold,
+              vpr::bench::describe_sequence(loop));
   std::printf("cpu: %s; active kernel %s\n", vpr::hamming::cpu_features().c_str(), vpr::hamming::active().name);
 
   std::vector<std::vector<vpr::search::Hit>> cv_hits;
@@ -137,6 +148,7 @@ int main(int argc, char** argv) {
   for (const vpr::hamming::Kernel* k : vpr::hamming::compiled()) {
     if (!vpr::hamming::supported(*k) || std::string(k->name) == "generic") continue;
     if (!all_kernels && std::string(k->name) != "avx2" && std::string(k->name) != before) continue;
+    if (loop && std::string(k->name) != before) continue;
     vpr::hamming::select(k->name);
     for (unsigned threads : {1U, 2U}) {
       Run best;
@@ -158,6 +170,12 @@ int main(int argc, char** argv) {
     }
   }
   vpr::hamming::select(before);
+  if (loop) {
+    vpr::search::QueryOptions o;
+    o.threshold = threshold;
+    std::printf("bf (%s, 1 thr) on the loop pairs:\n", before.c_str());
+    vpr::bench::report_loop_quality("bf", data, o);
+  }
   std::printf(
       "\ntargets (docs/performance.md): bf <= 25 ms/frame on 1 thread and <= 15 on 2 (AVX-512), >= 8x OpenCV with "
       "avx2\n");

@@ -33,7 +33,6 @@ namespace {
 constexpr double kPeerMsPerFrame = 5.5;     // HBST library, leaf 50 (REFERENCE.md sec. 5)
 constexpr double kPeerCompleteness = 0.27;  // its fraction of the exact matches
 constexpr double kTargetMs = 2.5;
-constexpr std::size_t kLoopGap = 24;  // --loop: the minimum gap of the loop pairs
 
 double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
@@ -146,14 +145,7 @@ int main(int argc, char** argv) {
   }
 
   double t0 = now();
-  vpr::bench::LoopData data;
-  if (loop) {
-    vpr::bench::LoopOptions lo;
-    lo.frames = frames;
-    data = vpr::bench::loop_scale_sequence(lo);
-  } else {
-    data.sequence = vpr::bench::kitti_scale_sequence(frames, 1000, 1);
-  }
+  const vpr::bench::LoopData data = vpr::bench::benchmark_sequence(loop, frames);
   const vpr::bench::Sequence& seq = data.sequence;
   const double build_s = now() - t0;
   const std::uint32_t threshold = vpr::search::threshold_from_ratio(0.1, seq.header.augmented_bits());
@@ -162,10 +154,7 @@ int main(int argc, char** argv) {
       "threshold %u (distance <= %u), one thread, kernel %s\n",
       seq.images.size(), seq.header.descriptor.c_str(), seq.header.descriptor_bits, threshold, threshold,
       vpr::hamming::active().name);
-  std::printf("sequence: %s, built in %.2f s\n",
-              loop ? "the loop sequence of real warped images (loop_sequence.hpp)"
-                   : "real ORB of tests/data (corridor, ukbench_first56, graffiti) with jittered copies",
-              build_s);
+  std::printf("sequence: %s, built in %.2f s\n", vpr::bench::describe_sequence(loop), build_s);
 
   std::vector<std::size_t> sampled;
   for (std::size_t f = every; f < seq.images.size(); f += every) sampled.push_back(f);
@@ -204,13 +193,9 @@ int main(int argc, char** argv) {
         static_cast<double>(m.found_cross) / static_cast<double>(std::max<std::uint64_t>(1, m.exact_cross)),
         m.stats.c_str());
     if (loop) {  // the incremental protocol with minimum gap 24 on the loop pairs (bench_bow's measure)
-      auto index = vpr::search::create_index(spec, seq.header);
       vpr::search::QueryOptions o;
       o.threshold = threshold;
-      const vpr::bench::IncrementalRun run = vpr::bench::run_incremental(*index, seq.images, o, kLoopGap);
-      const vpr::bench::LoopQuality q = vpr::bench::loop_quality(data.truth, kLoopGap, run.hits);
-      std::printf("  loop pairs (min gap %zu, %zu pairs): max F1 %.3f, recall at 100%% precision %.3f, %.3f ms/frame\n",
-                  kLoopGap, q.loop_pairs, q.max_f1, q.recall_at_full_precision, run.ms_per_frame());
+      vpr::bench::report_loop_quality(spec, data, o);
     }
     if (leaf == 50) {
       std::printf(

@@ -16,6 +16,9 @@
 //     those frames (uniform over the sequence, so an estimate of the protocol's mean), completeness over
 //     the same frames for both;
 // and prints the ratio. Target: <= 100 ms per frame at equal or better completeness than FLANN.
+// --loop: the data is the loop sequence of real warped images (loop_sequence.hpp), and LSH also
+// reports max F1 and recall at 100% precision over the loop pairs (minimum gap 24; FLANN runs on a
+// sample of the frames only, so it has no such figures).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -33,6 +36,7 @@
 #include <vpr/search/registry.hpp>
 
 #include "bench_data.hpp"
+#include "loop_sequence.hpp"
 
 namespace {
 
@@ -42,7 +46,8 @@ double now() { return std::chrono::duration<double>(std::chrono::steady_clock::n
 
 [[noreturn]] void usage() {
   std::fprintf(stderr,
-               "usage: bench_lsh [--runs R] [--every N] [--flann-every M] [--k K] [--frames F] [--spec SPEC]\n");
+               "usage: bench_lsh [--runs R] [--every N] [--flann-every M] [--k K] [--frames F] [--spec SPEC] "
+               "[--loop]\n");
   std::exit(2);
 }
 
@@ -111,8 +116,13 @@ int main(int argc, char** argv) {
   std::size_t every = 10, flann_every = 50, frames = 454;
   int k = 50;
   std::string spec = "lsh:tables=10,key=20,probe=2";
+  bool loop = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
+    if (a == "--loop") {
+      loop = true;
+      continue;
+    }
     if (i + 1 >= argc) usage();
     if (a == "--runs")
       runs = std::max(1, std::atoi(argv[++i]));
@@ -135,7 +145,8 @@ int main(int argc, char** argv) {
   }
 
   double t0 = now();
-  const vpr::bench::Sequence seq = vpr::bench::kitti_scale_sequence(frames, 1000, 1);
+  const vpr::bench::LoopData data = vpr::bench::benchmark_sequence(loop, frames);
+  const vpr::bench::Sequence& seq = data.sequence;
   const double build_s = now() - t0;
   const std::uint32_t threshold = vpr::search::threshold_from_ratio(0.1, seq.header.augmented_bits());
   std::printf(
@@ -143,7 +154,7 @@ int main(int argc, char** argv) {
       "threshold %u (distance <= %u), one thread, kernel %s\n",
       seq.images.size(), seq.header.descriptor.c_str(), seq.header.descriptor_bits, threshold, threshold,
       vpr::hamming::active().name);
-  std::printf("sequence: real ORB of tests/data with jittered copies, built in %.2f s\n", build_s);
+  std::printf("sequence: %s, built in %.2f s\n", vpr::bench::describe_sequence(loop), build_s);
 
   // Exact matches of the sampled frames: bf "nearest" (a query descriptor counts for an image when its
   // nearest descriptor there is within the threshold) limited to the earlier frames.
@@ -243,6 +254,11 @@ int main(int argc, char** argv) {
       flann_frames, flann_every, static_cast<unsigned long long>(flann_found),
       static_cast<unsigned long long>(flann_exact), static_cast<unsigned long long>(flann_full),
       static_cast<unsigned long long>(flann_queries));
+  if (loop) {
+    vpr::search::QueryOptions o;
+    o.threshold = threshold;
+    vpr::bench::report_loop_quality(spec, data, o);
+  }
   const bool met = m.ms <= kTargetMs && c_f >= flann_c;
   std::printf(
       "\nspeed-up vs FLANN LSH: %.1fx (%.1f / %.2f ms per frame); completeness ratio on FLANN's frames %.3f "

@@ -18,6 +18,7 @@
 #include <vpr/eval/metrics.hpp>
 #include <vpr/features/extractor.hpp>
 #include <vpr/features/image.hpp>
+#include <vpr/search/registry.hpp>
 
 #include "bench_data.hpp"
 
@@ -282,6 +283,33 @@ IncrementalRun run_incremental(vpr::search::Index& index, const std::vector<vpr:
   run.add_s = times.add;
   run.train_s = times.train;
   return run;
+}
+
+LoopData benchmark_sequence(bool loop, std::size_t frames, std::size_t per_image) {
+  if (!loop) {
+    LoopData data;
+    data.sequence = kitti_scale_sequence(frames, per_image, 1);
+    return data;
+  }
+  LoopOptions lo;
+  lo.frames = frames;
+  return loop_scale_sequence(lo);
+}
+
+const char* describe_sequence(bool loop) {
+  return loop ? "the loop sequence of real warped images (loop_sequence.hpp)"
+              : "real ORB of tests/data (corridor, ukbench_first56, graffiti) with jittered copies";
+}
+
+LoopQuality report_loop_quality(const std::string& spec, const LoopData& data, const vpr::search::QueryOptions& options,
+                                std::size_t min_gap) {
+  auto index = vpr::search::create_index(spec, data.sequence.header);
+  const IncrementalRun run = run_incremental(*index, data.sequence.images, options, min_gap);
+  const LoopQuality q = loop_quality(data.truth, min_gap, run.hits);
+  std::printf("  loop pairs (min gap %zu, %zu pairs): max F1 %.3f, recall at 100%% precision %.3f, %.3f ms/frame\n",
+              min_gap, q.loop_pairs, q.max_f1, q.recall_at_full_precision, run.ms_per_frame());
+  std::fflush(stdout);
+  return q;
 }
 
 std::uint64_t count_argument(const char* program, const char* text) {

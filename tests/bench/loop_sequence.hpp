@@ -100,6 +100,20 @@ struct IncrementalRun {
 IncrementalRun run_incremental(vpr::search::Index& index, const std::vector<vpr::ImageRecord>& frames,
                                const vpr::search::QueryOptions& options, std::size_t min_gap);
 
+// The data of bench_bf, bench_hbst and bench_lsh: with `loop` the loop sequence of real warped images
+// (the default options but `frames`; 1000 ORB each), else the jittered-copy KITTI-scale sequence
+// (bench_data.hpp: `frames` x `per_image`, truth empty). describe_sequence(): one line naming it.
+LoopData benchmark_sequence(bool loop, std::size_t frames, std::size_t per_image = 1000);
+const char* describe_sequence(bool loop);
+
+// The minimum gap of the loop pairs of every benchmark on the loop sequence (bench_bow's T = 24).
+constexpr std::size_t kLoopGap = 24;
+// --loop of bench_bf, bench_hbst and bench_lsh: the incremental protocol with minimum gap `min_gap`
+// on a fresh index of `spec` (`options` but the limit), its quality over the loop pairs, and the
+// line "  loop pairs (...): max F1 ..., recall at 100% precision ..., ms/frame" printed.
+LoopQuality report_loop_quality(const std::string& spec, const LoopData& data, const vpr::search::QueryOptions& options,
+                                std::size_t min_gap = kLoopGap);
+
 // A command-line count of loop_sequence and bench_bow (core/number.hpp parse_number): the value, or
 // a message naming `program` and exit status 2.
 std::uint64_t count_argument(const char* program, const char* text);

@@ -396,32 +396,27 @@ TEST_CASE("bow: index save/load round trip, self-contained, truncation and corru
 TEST_CASE("bow: incremental rule: trained at the first train(), rebuilt when the descriptors double", "[bow]") {
   const Header h = plain_header();
   const Clustered c = clustered(16, 60, 30, 9);
+  // The descriptors each vocabulary was trained on after each of `images` add + train (image i: cluster i).
+  const auto schedule = [&](search::Index& index, std::size_t images) {
+    std::vector<std::uint64_t> trained;
+    for (std::size_t i = 0; i < images; ++i) {
+      BitMatrix d(256, 60);
+      std::copy_n(c.rows.row(i * 60), 60 * 4, d.row(0));
+      index.add(record(h, i, d));
+      index.train();
+      trained.push_back(index.stats().at("trained_on_descriptors").get<std::uint64_t>());
+    }
+    return trained;
+  };
   auto index = search::create_index("bow:k=4,levels=3", h);
   search::QueryOptions o;
   CHECK(index->query(record(h, 99, c.centres), o).empty());  // nothing yet
-  std::vector<std::uint64_t> trained;
-  for (std::size_t i = 0; i < 16; ++i) {
-    BitMatrix d(256, 60);
-    std::copy_n(c.rows.row(i * 60), 60 * 4, d.row(0));
-    index->add(record(h, i, d));
-    index->train();
-    trained.push_back(index->stats().at("trained_on_descriptors").get<std::uint64_t>());
-  }
-  CHECK(trained ==
+  CHECK(schedule(*index, 16) ==
         std::vector<std::uint64_t>{60, 120, 120, 240, 240, 240, 240, 480, 480, 480, 480, 480, 480, 480, 480, 960});
   CHECK(index->stats().at("vocabulary_source") == "database");
-
   // `retrain` is the growth that rebuilds the vocabulary.
   auto slow = search::create_index("bow:k=4,levels=3,retrain=1.5", h);
-  trained.clear();
-  for (std::size_t i = 0; i < 8; ++i) {
-    BitMatrix d(256, 60);
-    std::copy_n(c.rows.row(i * 60), 60 * 4, d.row(0));
-    slow->add(record(h, i, d));
-    slow->train();
-    trained.push_back(slow->stats().at("trained_on_descriptors").get<std::uint64_t>());
-  }
-  CHECK(trained == std::vector<std::uint64_t>{60, 120, 180, 180, 300, 300, 300, 480});
+  CHECK(schedule(*slow, 8) == std::vector<std::uint64_t>{60, 120, 180, 180, 300, 300, 300, 480});
   CHECK_THROWS_AS(search::create_index("bow:retrain=1", h), UsageError);
   CHECK_THROWS_AS(search::create_index("bow:min_train=some", h), UsageError);
   CHECK_THROWS_AS(search::create_index("bow:scoring=cosine", h), UsageError);
