@@ -8,7 +8,8 @@
 //     least T earlier, add, train) with a pre-trained vocabulary (vocabulary=FILE; train() is then a
 //     no-op): ms per frame, max F1 and recall at 100% precision over the loop pairs, for the reference
 //     vocabulary (through the text import, as DBoW2's own would be loaded) and ours; and with the
-//     vocabulary trained by the index itself (the doubling rule of bow.cpp);
+//     vocabulary trained by the index itself (the doubling rule of bow.cpp; --inside SPEC, repeatable:
+//     those specs instead of "bow", e.g. bow:min_train=0; --inside-only: nothing else);
 //   - saving and loading the vocabulary, and loading a synthetic full k=10, L=6 vocabulary (1M words).
 // DBoW2 itself is not built here: its figures (issue 21, one run on another 454-frame loop sequence of
 // real warped frames: 2.82 ms per frame, 27.5 s training, max F1 0.993 and recall at 100% precision
