@@ -252,7 +252,11 @@ nlohmann::json check_params(const std::vector<Param>& table, const nlohmann::jso
     const auto it = stored.find(p.key);
     if (it == stored.end()) {
       if (p.need == Param::Need::required) throw FormatError(what + ": parameter " + p.key + " is missing");
-      if (p.need == Param::Need::fallback) out[p.key] = default_value(p);
+      if (p.stored_absent)
+        out[p.key] = p.type == Param::Type::integer ? nlohmann::json(static_cast<std::int64_t>(*p.stored_absent))
+                                                    : nlohmann::json(*p.stored_absent);
+      else if (p.need == Param::Need::fallback)
+        out[p.key] = default_value(p);
       continue;
     }
     const nlohmann::json& v = *it;

@@ -61,6 +61,10 @@ struct Param {
   Need need = Need::fallback;
   bool positional = false;  // the ARG of NAME:ARG (`label:12`), at most one per table
   char list = 0;            // a list of values of `type` separated by this ('x': `intervals=4x8`): a JSON array
+  // A number parameter added to a stored format later: the value a stored file without it (written
+  // before it existed) reads with, so that the file keeps the behaviour it was written with; unset:
+  // the default, as for a spec.
+  std::optional<double> stored_absent = std::nullopt;
 };
 
 // Parses `spec` against `table` into a JSON object: every parameter given, checked; every absent

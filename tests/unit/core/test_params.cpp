@@ -154,6 +154,14 @@ TEST_CASE("params: stored values are re-checked and completed", "[spec][params]"
   CHECK_THROWS_WITH(vpr::check_params(t, nlohmann::json{{"weighting", "x"}}, "f"),
                     Catch::Contains("parameter weighting is not one of tfidf, tf"));
   CHECK_THROWS_AS(vpr::check_params(t, nlohmann::json::array(), "f"), vpr::FormatError);
+  // A parameter added to the stored format later: a file without it reads with stored_absent, a
+  // spec without it with the default.
+  std::vector<Param> later = t;
+  later[0].stored_absent = 0;
+  later[0].min = 0;
+  CHECK(vpr::check_params(later, nlohmann::json::object(), "f")["leaf"] == 0);
+  CHECK(vpr::check_params(later, nlohmann::json{{"leaf", 7}}, "f")["leaf"] == 7);
+  CHECK(vpr::parse_params(parse_spec("hbst", "--m"), later, "--m")["leaf"] == 50);
 }
 
 TEST_CASE("params: synopsis and help lines come from the table", "[spec][params]") {

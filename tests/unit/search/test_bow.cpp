@@ -419,6 +419,9 @@ TEST_CASE("bow: incremental rule: trained at the first train(), rebuilt when the
   CHECK(schedule(*slow, 8) == std::vector<std::uint64_t>{60, 120, 180, 180, 300, 300, 300, 480});
   CHECK_THROWS_AS(search::create_index("bow:retrain=1", h), UsageError);
   CHECK_THROWS_AS(search::create_index("bow:min_train=some", h), UsageError);
+  // An index file written before min_train existed keeps its scores: it reads with min_train 0.
+  CHECK(search::check_params(search::method("bow"), nlohmann::json::object(), "old.vpri")["min_train"] == 0);
+  CHECK(search::parse_method_spec("bow", "--method").second["min_train"] == "auto");
   CHECK_THROWS_AS(search::create_index("bow:scoring=cosine", h), UsageError);
   CHECK_THROWS_AS(index->query(record(h, 99, c.centres), search::QueryOptions{0, "matches"}), UsageError);
 }

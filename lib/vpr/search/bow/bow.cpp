@@ -495,6 +495,9 @@ Method method() {
        {},
        {}},
   };
+  // Index files written before min_train read with 0: their vocabulary scores stay as written.
+  for (Param& p : m.params)
+    if (p.key == "min_train") p.stored_absent = 0;
   m.create = [](const nlohmann::json& p, const Header& layout) -> std::unique_ptr<Index> {
     Settings s;
     s.k = static_cast<std::uint32_t>(p.at("k").get<std::int64_t>());
