@@ -135,6 +135,39 @@ struct Rows {
 
 inline constexpr std::uint32_t kNoBucket = std::numeric_limits<std::uint32_t>::max();
 
+// Occupancy filter of a hash table's keys: bit f(key) is set for every key present, f(key) = key
+// when the filter has as many bits as a key, else a hash. Most probed buckets are empty; the filter
+// (about 8 bits per key, at most 2^22 bits = 512 KiB, in cache) rejects them without touching the
+// table. Sized for the number of keys, so a small table has a small filter.
+struct KeyFilter {
+  static constexpr std::size_t kFilterLog = 22;
+  std::vector<std::uint64_t> words{0};
+  unsigned log = 0;
+  bool direct = false;  // f(key) = key
+
+  // Empties the filter and sizes it for keys of `key_bits` bits in a table of `capacity` entries.
+  void size_for(std::size_t key_bits, std::size_t capacity) {
+    const std::size_t cap_log = capacity <= 1 ? 0 : std::bit_width(capacity - 1);
+    log = static_cast<unsigned>(std::min<std::size_t>({key_bits, kFilterLog, cap_log + 3}));
+    direct = log == key_bits;
+    words.assign(std::max<std::size_t>(1, (std::size_t{1} << log) / 64), 0);
+  }
+  std::size_t bit(std::uint64_t key) const {
+    if (direct) return static_cast<std::size_t>(key);
+    return static_cast<std::size_t>((key * 0xD6E8FEB86659FD93ULL) >> (64 - log));
+  }
+  void set(std::uint64_t key) {
+    const std::size_t b = bit(key);
+    words[b >> 6] |= std::uint64_t{1} << (b & 63U);
+  }
+  bool maybe_has(std::uint64_t key) const {
+    const std::size_t b = bit(key);
+    return ((words[b >> 6] >> (b & 63U)) & 1U) != 0;
+  }
+  void prefetch(std::uint64_t key) const { __builtin_prefetch(words.data() + (bit(key) >> 6)); }
+  std::uint64_t memory_bytes() const { return words.capacity() * sizeof(std::uint64_t); }
+};
+
 template <class Key>
 struct BucketMap {
   struct Slot {
@@ -150,37 +183,18 @@ struct BucketMap {
   std::size_t used = 0;  // occupied slots
   HugeVector<std::uint32_t> pool;
   std::size_t live = 0;  // pool entries owned by buckets (the rest is abandoned)
-  // Occupancy filter: bit f(key) is set for every key that has a bucket, f(key) = key when the filter
-  // has as many bits as a key, else a hash. Most probed buckets are empty; the filter (8 bits per
-  // slot, at most 2^22 bits = 512 KiB, in cache) rejects them without touching the slots. It grows
-  // with the slots, so a small table has a small filter.
-  std::vector<std::uint64_t> filter;
-  unsigned filter_log = 0;
-  bool direct = false;  // f(key) = key
+  KeyFilter filter;  // every key that has a bucket; grows with the slots
   std::size_t key_bits = 1;
 
   BucketMap() : BucketMap(1) {}
   explicit BucketMap(std::size_t bits) : key_bits(bits) { size_filter(); }
   // Sizes the filter for the slots and sets the bit of every key that has a bucket.
   void size_filter() {
-    filter_log = static_cast<unsigned>(std::min<std::size_t>({key_bits, kFilterLog, std::size_t{log_capacity} + 3}));
-    direct = filter_log == key_bits;
-    filter.assign(std::max<std::size_t>(1, (std::size_t{1} << filter_log) / 64), 0);
+    filter.size_for(key_bits, std::size_t{1} << log_capacity);
     for (const Slot& s : slots)
-      if (s.start != kNoBucket) set_filter(s.key);
+      if (s.start != kNoBucket) filter.set(s.key);
   }
-  void set_filter(Key key) {
-    const std::size_t b = filter_bit(key);
-    filter[b >> 6] |= std::uint64_t{1} << (b & 63U);
-  }
-  std::size_t filter_bit(Key key) const {
-    if (direct) return static_cast<std::size_t>(key);
-    return static_cast<std::size_t>((static_cast<std::uint64_t>(key) * 0xD6E8FEB86659FD93ULL) >> (64 - filter_log));
-  }
-  bool maybe_has(Key key) const {
-    const std::size_t b = filter_bit(key);
-    return ((filter[b >> 6] >> (b & 63U)) & 1U) != 0;
-  }
+  bool maybe_has(Key key) const { return filter.maybe_has(key); }
   std::size_t home(Key key) const {
     return static_cast<std::size_t>((static_cast<std::uint64_t>(key) * 0x9E3779B97F4A7C15ULL) >> (64 - log_capacity));
   }
@@ -226,7 +240,7 @@ struct BucketMap {
         s.key = key;
         s.size = 0;
         ++used;
-        set_filter(key);
+        filter.set(key);
       } else {
         std::copy_n(pool.data() + s.start, s.size, pool.data() + at);
         live -= room(s.size);
@@ -270,8 +284,7 @@ struct BucketMap {
     return c;
   }
   std::uint64_t memory_bytes() const {
-    return slots.capacity() * sizeof(Slot) + pool.capacity() * sizeof(std::uint32_t) +
-           filter.capacity() * sizeof(std::uint64_t);
+    return slots.capacity() * sizeof(Slot) + pool.capacity() * sizeof(std::uint32_t) + filter.memory_bytes();
   }
 };
 

@@ -85,6 +85,7 @@ LoadedIndex load_index(io::ByteSource& source) {
                        kIndexVersion.str() + "); upgrade vpr-cues");
   if (loaded.version.major < 1)
     throw FormatError(name + ": index format version " + loaded.version.str() + " does not exist");
+  in.set_minor_version(loaded.version.minor);
   const auto length = in.get<std::uint32_t>("header length");
   if (length > kMaxHeaderBytes) in.fail("header length " + std::to_string(length) + " exceeds 64 MiB");
   const std::string text = in.get_string(length, "header");

@@ -14,7 +14,7 @@
 
 namespace vpr::search {
 
-inline constexpr FormatVersion kIndexVersion{1, 2};
+inline constexpr FormatVersion kIndexVersion{1, 3};
 
 // True if `bytes` start with the index magic (sec. 1).
 bool is_index_file(std::span<const std::uint8_t> bytes);

@@ -94,6 +94,10 @@ class PayloadReader {
   // reserved at once, up to the bytes still to come, instead of regrowing, which held the old and
   // the new copy at once (a 10M-descriptor bf index loaded at 1.8x its size). Unknown (a pipe): 0.
   void set_input_size(std::uint64_t bytes) { input_size_ = bytes; }
+  // The minor format version of the file being read (a payload whose layout changed within the
+  // major version reads by it); 0xFFFF (the default) = the newest.
+  void set_minor_version(std::uint16_t minor) { minor_ = minor; }
+  std::uint16_t minor_version() const { return minor_; }
   // A FormatError "<file>: <message>".
   [[noreturn]] void fail(const std::string& message) const { throw FormatError(source_.name() + ": " + message); }
   const std::string& name() const { return source_.name(); }
@@ -106,6 +110,7 @@ class PayloadReader {
   std::uint64_t bytes_left() const { return input_size_ > read_ ? input_size_ - read_ : 0; }
   io::ByteSource& source_;
   std::uint64_t input_size_ = 0;
+  std::uint16_t minor_ = 0xFFFF;
   std::uint32_t crc_ = 0;
   std::uint64_t read_ = 0;
 };

@@ -193,22 +193,31 @@ TEST_CASE("mih: built incrementally and loaded from a file it answers as bf", "[
   auto fixed = search::create_index("mih:substrings=12", db.header);
   std::mt19937_64 rng(2);
   std::set<std::uint64_t> substrings;
-  for (const ImageRecord& r : db.images) {
-    bf->add(r);
-    mih->add(r);
-    fixed->add(r);
+  for (std::size_t k = 0; k < db.images.size(); ++k) {
+    bf->add(db.images[k]);
+    mih->add(db.images[k]);
+    fixed->add(db.images[k]);
+    if (k % 3 != 2) {  // every third image stays pending (compared by brute force) until the next train
+      mih->train();
+      fixed->train();
+    }
     substrings.insert(mih->stats()["substrings"].get<std::uint64_t>());
     const Planted p = planted(db, 20, 10, rng);
     check_equal(*bf, *mih, p.query, {24}, 1, bf->images().size() / 2 + 1);
     check_equal(*bf, *fixed, p.query, {24});
   }
-  CHECK(mih->stats()["picked_for_rows"].get<std::uint64_t>() * 2 > mih->descriptors());
-  for (const auto* index : {mih.get(), fixed.get()}) {
+  for (auto* index : {mih.get(), fixed.get()}) {
+    index->train();
+    const nlohmann::json stats = index->stats();
+    CHECK(stats["picked_for_rows"].get<std::uint64_t>() * 2 > index->descriptors());
+    CHECK(stats["bit_order"] == "learned");
     const std::string path = dir.file("index.mih");
     search::save_index(*index, index->layout(), 0.0, path);
     const search::LoadedIndex loaded = search::load_index(path);
     CHECK(loaded.index->spec() == index->spec());
-    CHECK(loaded.index->stats() == index->stats());
+    const nlohmann::json again = loaded.index->stats();
+    for (const char* key : {"substrings", "widths", "bit_order", "picked_for_rows", "rows"}) CHECK(again[key] == stats[key]);
+    CHECK(again["rows_in_tables"] == index->descriptors());
     const Planted p = planted(db, 40, 10, rng);
     check_equal(*bf, *loaded.index, p.query, {0, 24, 60});
   }
@@ -253,6 +262,7 @@ TEST_CASE("mih: equals bf on real ORB descriptors (Corridor, UKBench)", "[mih][r
     REQUIRE(!db.images.empty());
     const auto bf = build("bf", db);
     const auto mih = build("mih", db);
-    check_equal(*bf, *mih, images->front(), {0, 10, 24, 50});
+    CHECK(mih->stats()["bit_order"] == "learned");  // the permuted layout
+    CHECK(check_equal(*bf, *mih, images->front(), {0, 10, 24, 50}) > 0);
   }
 }

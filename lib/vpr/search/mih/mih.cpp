@@ -2,27 +2,41 @@
 //
 // The descriptor string of every stored row (segment 0 of the metric's rows: the descriptor with its
 // append-mode cue copies) is cut into M disjoint substrings of at most 64 bits, substring i with a
-// hash table (search/buckets.hpp) from its value to the ids of the rows that have it. A query with
-// threshold T gives substring i the radius r_i (sum of r_i + 1 = T + 1): if a row is within T of the
-// query, some substring differs in at most r_i bits (else the distance would be at least T + 1), so
-// probing, in every table, each value within r_i bits of the query's substring finds every such row.
-// Weighted-mode cues only add to the distance (d + W * d_cue >= d), so the descriptor part bounds it
-// from below and the same candidates suffice. Candidates are deduplicated (a bitset over the rows)
-// and verified with the full metric: the result is exactly the set of pairs within T, from which
-// the scores follow as bf's (mutual: the cross-checked nearest neighbour with ties to the lowest
-// index in both directions; nearest). When the probes would outnumber the rows (T near D/2) or pass 2^20, every
+// table from its value to the ids of the rows that have it. A query with threshold T gives substring
+// i the radius r_i (sum of r_i + 1 = T + 1): if a row is within T of the query, some substring
+// differs in at most r_i bits (else the distance would be at least T + 1), so probing, in every
+// table, each value within r_i bits of the query's substring finds every such row. Weighted-mode
+// cues only add to the distance (d + W * d_cue >= d), so the descriptor part bounds it from below and
+// the same candidates suffice. Candidates are deduplicated (a bitset over the rows) and verified with
+// the full metric: the result is exactly the set of pairs within T, from which the scores follow as
+// bf's (mutual: the cross-checked nearest neighbour with ties to the lowest index in both
+// directions; nearest). When the probes would outnumber the rows (T near D/2) or pass 2^20, every
 // row is a candidate instead: the same answer at the cost of brute force.
 //
-// `substrings=auto` picks M from the descriptor length and the database size, and picks again (and
-// rebuilds the tables) whenever the database has doubled since; otherwise adding appends to the
-// tables. Queries split their descriptors over options.threads workers.
+// Bit order: the pigeonhole argument holds for any partition of the bits, so the substrings need not
+// be runs of consecutive bits. Real descriptors' bits are unbalanced and correlated, and a run of
+// consecutive ORB bits makes a few huge buckets; the index learns a bit order from a sample of the
+// stored rows (greedy: bits by decreasing variance, each into the substring whose bits it is least
+// correlated with), and substring i is the run i of the descriptor string permuted by that order.
+//
+// Tables: built at once by counting sort (train()), per table a directory over the high bits of the
+// substring value (offsets into the entries), the entries' low bits (one byte when they fit) and row
+// ids, sorted by value then id, and an occupancy filter; about 6-7 bytes per row and table. Rows
+// added after the last build are "pending": a query compares them by brute force (the batched kernel,
+// as bf), and train() rebuilds the tables when the pending rows pass 1/8 of the built ones, so the
+// incremental protocol pays at most about 1/8 of bf's time for them. The bit order (and with `auto`
+// the substring count) is learned again at a rebuild when the rows have doubled since it was last
+// learned.
 #include <vpr/search/mih/mih.hpp>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <memory>
 #include <string>
+#include <utility>
 
 #include <vpr/core/error.hpp>
 #include <vpr/core/parallel.hpp>
@@ -34,6 +48,8 @@ namespace vpr::search::mih {
 namespace {
 
 constexpr std::uint32_t kAuto = 0;
+constexpr std::size_t kSample = 4096;  // rows a bit order is learned from (evenly spaced)
+constexpr std::size_t kPendingShare = 8;  // train() rebuilds when pending rows pass built / 8
 
 // Bits [first, first + bits) of a packed row (bits <= 64, within the descriptor segment).
 std::uint64_t substring_of(const std::uint64_t* row, std::uint32_t first, std::uint32_t bits) {
@@ -61,6 +77,116 @@ double ball(std::uint32_t n, int r) {
   return r < 0 ? 0 : sum;
 }
 
+std::vector<std::uint32_t> identity_order(std::uint32_t bits) {
+  std::vector<std::uint32_t> order(bits);
+  for (std::uint32_t j = 0; j < bits; ++j) order[j] = j;
+  return order;
+}
+
+// The descriptor string permuted by a bit order: output bit j = input bit order[j]. One table entry
+// per input byte and byte value (the output words it sets), so a row costs D / 8 lookups.
+class Permutation {
+ public:
+  void set(const std::vector<std::uint32_t>& order) {
+    const auto bits = static_cast<std::uint32_t>(order.size());
+    identity_ = order == identity_order(bits);
+    words_ = (bits + 63) / 64;
+    bytes_ = (bits + 7) / 8;
+    lut_.clear();
+    if (identity_) return;
+    lut_.assign(std::size_t{bytes_} * 256 * words_, 0);
+    for (std::uint32_t j = 0; j < bits; ++j) {
+      const std::uint32_t in = order[j], k = in / 8, b = in % 8;
+      for (std::uint32_t v = 0; v < 256; ++v)
+        if (((v >> b) & 1U) != 0) lut_[(std::size_t{k} * 256 + v) * words_ + j / 64] |= std::uint64_t{1} << (j % 64);
+    }
+  }
+  bool identity() const { return identity_; }
+  std::size_t words() const { return words_; }
+  // The permuted descriptor string of `row` in out[0 .. words()), or `row` itself for the identity.
+  const std::uint64_t* apply(const std::uint64_t* row, std::uint64_t* out) const {
+    if (identity_) return row;
+    const auto* bytes = reinterpret_cast<const std::uint8_t*>(row);
+    std::fill_n(out, words_, 0);
+    if (words_ == 4) {  // 256-bit descriptors: the common case, unrolled
+      for (std::uint32_t k = 0; k < bytes_; ++k) {
+        const std::uint64_t* e = lut_.data() + (std::size_t{k} * 256 + bytes[k]) * 4;
+        out[0] |= e[0];
+        out[1] |= e[1];
+        out[2] |= e[2];
+        out[3] |= e[3];
+      }
+      return out;
+    }
+    for (std::uint32_t k = 0; k < bytes_; ++k) {
+      const std::uint64_t* e = lut_.data() + (std::size_t{k} * 256 + bytes[k]) * words_;
+      for (std::size_t w = 0; w < words_; ++w) out[w] |= e[w];
+    }
+    return out;
+  }
+  std::uint64_t memory_bytes() const { return lut_.capacity() * sizeof(std::uint64_t); }
+
+ private:
+  bool identity_ = true;
+  std::size_t words_ = 0;
+  std::uint32_t bytes_ = 0;
+  std::vector<std::uint64_t> lut_;
+};
+
+// A bit order for substrings of these widths, learned from up to kSample rows of `rows` (evenly
+// spaced among the first n): bits by decreasing variance p(1 - p), each into the substring (with
+// room left) whose bits so far it is least correlated with (sum of squared correlations over the
+// sample; ties to the emptier, then the first), so every substring gets high-variance bits early and
+// weakly dependent bits throughout: its values spread over more buckets.
+std::vector<std::uint32_t> learn_order(const Rows& rows, std::size_t n, std::uint32_t bits,
+                                       const std::vector<std::uint32_t>& widths) {
+  const std::size_t s = std::min(n, kSample);
+  if (s < 64 || widths.size() < 2) return identity_order(bits);
+  const std::size_t sw = (s + 63) / 64;
+  std::vector<std::uint64_t> col(std::size_t{bits} * sw, 0);  // bit j of sample i: col[j * sw + i / 64]
+  for (std::size_t i = 0; i < s; ++i) {
+    const std::uint64_t* r = rows.row(i * n / s);
+    for (std::uint32_t j = 0; j < bits; ++j)
+      if (((r[j / 64] >> (j % 64)) & 1U) != 0) col[j * sw + i / 64] |= std::uint64_t{1} << (i % 64);
+  }
+  const auto ones = [&](std::size_t j, std::size_t k) {
+    std::uint64_t c = 0;
+    for (std::size_t w = 0; w < sw; ++w) c += static_cast<std::uint64_t>(std::popcount(col[j * sw + w] & col[k * sw + w]));
+    return static_cast<double>(c) / static_cast<double>(s);
+  };
+  std::vector<double> p(bits), var(bits);
+  for (std::uint32_t j = 0; j < bits; ++j) {
+    p[j] = ones(j, j);
+    var[j] = p[j] * (1 - p[j]);
+  }
+  std::vector<std::uint32_t> by_var = identity_order(bits);
+  std::stable_sort(by_var.begin(), by_var.end(), [&](std::uint32_t a, std::uint32_t b) { return var[a] > var[b]; });
+  std::vector<std::vector<std::uint32_t>> members(widths.size());
+  for (std::uint32_t j : by_var) {
+    std::size_t pick = widths.size();
+    double pick_cost = 0;
+    for (std::size_t t = 0; t < widths.size(); ++t) {
+      if (members[t].size() >= widths[t]) continue;
+      double cost = 0;
+      if (var[j] > 0)
+        for (std::uint32_t k : members[t]) {
+          if (var[k] <= 0) continue;
+          const double cov = ones(j, k) - p[j] * p[k];
+          cost += cov * cov / (var[j] * var[k]);
+        }
+      if (pick == widths.size() || cost < pick_cost ||
+          (cost == pick_cost && members[t].size() < members[pick].size())) {
+        pick = t;
+        pick_cost = cost;
+      }
+    }
+    members[pick].push_back(j);
+  }
+  std::vector<std::uint32_t> order;
+  for (auto& m : members) order.insert(order.end(), m.begin(), m.end());
+  return order;
+}
+
 // One pair within the threshold: database row, distance, query descriptor; `best` = the query
 // descriptor is the row's nearest among the query's (lowest index on ties).
 struct Pair {
@@ -68,17 +194,72 @@ struct Pair {
   bool best = false;
 };
 
+// One substring table over the built rows: the entries sorted by (value, row id); entries with the
+// high bits (value >> low_bits) = c are [dir[c], dir[c + 1]), their low bits in low8 (low_bits <=
+// 8) or low64.
+struct Table {
+  std::uint32_t width = 0, low_bits = 0;
+  HugeVector<std::uint32_t> dir, ids;
+  HugeVector<std::uint8_t> low8;
+  HugeVector<std::uint64_t> low64;
+  KeyFilter filter;
+
+  std::size_t cell_of(std::uint64_t value) const { return low_bits >= 64 ? 0 : static_cast<std::size_t>(value >> low_bits); }
+  std::uint64_t low_of(std::size_t j) const { return low_bits <= 8 ? low8[j] : low64[j]; }
+  std::uint64_t low_mask() const { return low_bits == 0 ? 0 : (~std::uint64_t{0} >> (64 - low_bits)); }
+  // The ids of the rows whose substring is `value`, from the entries [a, b) of its directory cell.
+  Bucket run(std::uint64_t value, std::uint32_t a, std::uint32_t b) const {
+    const std::uint64_t lo = value & low_mask();
+    std::uint32_t j = a;
+    if (low_bits <= 8) {
+      while (j < b && low8[j] < lo) ++j;
+      std::uint32_t e = j;
+      while (e < b && low8[e] == lo) ++e;
+      return {ids.data() + j, e - j};
+    }
+    while (j < b && low64[j] < lo) ++j;
+    std::uint32_t e = j;
+    while (e < b && low64[e] == lo) ++e;
+    return {ids.data() + j, e - j};
+  }
+  std::uint64_t memory_bytes() const {
+    return (dir.capacity() + ids.capacity()) * sizeof(std::uint32_t) + low8.capacity() +
+           low64.capacity() * sizeof(std::uint64_t) + filter.memory_bytes();
+  }
+  // Non-empty buckets, the largest, and the sum of squared bucket sizes (a row's bucket holds on
+  // average sum / rows rows: the collisions a query like the stored rows meets at radius 0).
+  struct Counts {
+    std::uint64_t buckets = 0, largest = 0;
+    double squares = 0;
+  };
+  Counts counts() const {
+    Counts c;
+    for (std::size_t j = 0; j < ids.size();) {
+      std::size_t e = j + 1;
+      const auto cell = static_cast<std::size_t>(std::upper_bound(dir.begin(), dir.end(), j) - dir.begin());
+      while (e < ids.size() && e < dir[cell] && low_of(e) == low_of(j)) ++e;
+      ++c.buckets;
+      c.largest = std::max<std::uint64_t>(c.largest, e - j);
+      c.squares += static_cast<double>(e - j) * static_cast<double>(e - j);
+      j = e;
+    }
+    return c;
+  }
+};
+
 struct Probe {
-  std::uint32_t table = 0;
+  std::uint32_t table = 0, a = 0, b = 0;
   std::uint64_t key = 0;
 };
 
 // Per-worker buffers of one query.
 struct Scratch {
   std::vector<std::uint64_t> seen;        // per database row: already a candidate of this query descriptor
+  std::vector<std::uint64_t> permuted;    // the query descriptor's permuted string
   std::vector<Probe> probes;              // of one query descriptor
   std::vector<Bucket> buckets;            // their non-empty buckets
   std::vector<std::uint32_t> candidates;  // new row ids
+  std::vector<std::uint32_t> dist, tmp;   // brute-force block distances
   std::vector<Pair> pairs;
 };
 
@@ -96,7 +277,7 @@ class MultiIndex final : public Index {
       : Index("mih", layout), param_(std::move(substrings)), bits_(metric().segments().front().bits) {
     fixed_ = substrings_of(param_, bits_);
     rows_.stride = metric().row_words();
-    set_widths(substring_widths(bits_, fixed_ == kAuto ? auto_substrings(bits_, 0) : fixed_));
+    set_layout(substring_widths(bits_, fixed_ == kAuto ? auto_substrings(bits_, 0) : fixed_), identity_order(bits_));
   }
 
   nlohmann::json params() const override { return {{"substrings", param_}}; }
@@ -105,28 +286,34 @@ class MultiIndex final : public Index {
   std::vector<Hit> query(const ImageRecord& q, const QueryOptions& options) const override;
 
   std::uint64_t memory_bytes() const override {
-    std::uint64_t bytes = rows_.memory_bytes();
+    std::uint64_t bytes = rows_.memory_bytes() + permutation_.memory_bytes();
     for (const auto& t : tables_) bytes += t.memory_bytes();
     return bytes;
   }
 
-  // vpr-inspect: M, the widths, the radii at the paper's threshold (floor(0.1 x bits) - 1), per table
-  // the non-empty buckets and the largest bucket, the largest of all.
+  // vpr-inspect: M, the widths, whether the bit order was learned, the radii at the paper's
+  // threshold (floor(0.1 x bits) - 1), the rows in the tables and pending, per table the non-empty
+  // buckets, the largest bucket and the mean bucket size a row meets, the largest of all.
   nlohmann::json stats() const override {
     std::vector<std::uint64_t> buckets, largest;
+    std::vector<double> mean;
     for (const auto& t : tables_) {
       const auto c = t.counts();
       buckets.push_back(c.buckets);
       largest.push_back(c.largest);
+      mean.push_back(built_ == 0 ? 0.0 : std::round(10 * c.squares / static_cast<double>(built_)) / 10);
     }
     const std::uint32_t t0 = threshold_from_ratio(0.1, metric().max_distance());
     return {{"substrings", widths_.size()},
             {"widths", widths_},
+            {"bit_order", permutation_.identity() ? "identity" : "learned"},
             {"radii", {{"threshold", t0}, {"radius", substring_radii(widths_, t0)}}},
             {"picked_for_rows", picked_for_},
             {"rows", rows_.rows()},
+            {"rows_in_tables", built_},
             {"buckets", buckets},
             {"largest_buckets", largest},
+            {"mean_bucket_of_a_row", mean},
             {"largest_bucket", largest.empty() ? 0 : *std::max_element(largest.begin(), largest.end())},
             {"kernel", metric().kernel().name}};
   }
@@ -135,129 +322,218 @@ class MultiIndex final : public Index {
     out.put(static_cast<std::uint32_t>(metric().row_words()));
     out.put(static_cast<std::uint32_t>(widths_.size()));
     for (std::uint32_t w : widths_) out.put(w);
+    for (std::uint32_t b : order_) out.put(b);
     out.put(picked_for_);
     rows_.save(out);
   }
 
   void load_payload(PayloadReader& in) override;
 
- protected:
-  void add_rows(std::uint32_t image, const BitMatrix& rows) override {
-    const std::size_t base = rows_.rows();
-    const std::vector<std::uint32_t> widths = widths_;
-    const std::uint64_t picked = picked_for_;
-    rows_.append(image, rows, "mih");
-    const std::size_t end = rows_.rows();
-    try {
-      if (fixed_ == kAuto && end > base && end >= 2 * picked_for_) {
-        picked_for_ = end;
-        const auto m = auto_substrings(bits_, picked_for_);
-        if (m != widths_.size()) {
-          set_widths(substring_widths(bits_, m));
-          insert_rows(0, end);
-          return;
-        }
-      }
-      insert_rows(base, end);
-    } catch (...) {  // out of memory: leave the index as it was (Index::add drops the image)
-      picked_for_ = picked;
-      rows_.truncate(image);
-      if (widths != widths_) {
-        set_widths(widths);
-        insert_rows(0, base);  // may throw again: the index is then unusable either way
-      } else {
-        for (auto& t : tables_) t.drop_from(static_cast<std::uint32_t>(base));
-      }
-      throw;
-    }
+  void train(const TrainContext& context) override {
+    (void)context;
+    const std::size_t n = rows_.rows();
+    if (n > built_ && (n - built_) * kPendingShare > built_) build(n);
   }
 
+ protected:
+  void add_rows(std::uint32_t image, const BitMatrix& rows) override { rows_.append(image, rows, "mih"); }
+
  private:
-  void set_widths(const std::vector<std::uint32_t>& widths) {
+  void set_layout(const std::vector<std::uint32_t>& widths, const std::vector<std::uint32_t>& order) {
     widths_ = widths;
+    order_ = order;
+    permutation_.set(order_);
     first_.clear();
-    tables_.clear();
     std::uint32_t first = 0;
     for (std::uint32_t w : widths_) {
       first_.push_back(first);
       first += w;
-      tables_.emplace_back(w);
     }
   }
 
-  void insert_rows(std::size_t from, std::size_t to) {
-    for (std::size_t t = 0; t < tables_.size(); ++t) {
-      for (std::size_t r = from; r < to; ++r)
-        tables_[t].insert(substring_of(rows_.row(r), first_[t], widths_[t]), static_cast<std::uint32_t>(r), "mih");
-      tables_[t].maybe_compact();
-    }
-  }
+  // The tables over rows [0, n), learning the layout first when the rows have doubled since it was
+  // last learned. Counting sort: count the directory cells, then place the entries in row order,
+  // then sort each cell by its low bits (stable, so ids stay in order). The old tables go first (a
+  // failure leaves every row pending: still exact).
+  void build(std::size_t n);
 
-  // The pairs within the threshold of query descriptor i (row `qrow`), rows below id_limit.
-  void pairs_of(const std::uint64_t* qrow, std::uint32_t i, const std::vector<int>& radii, bool scan,
-                std::uint64_t id_limit, std::uint32_t threshold, Scratch& s) const;
+  // The pairs within the threshold of query descriptor i (row `qrow`) among the table rows below
+  // `limit`.
+  void pairs_of(const std::uint64_t* qrow, std::uint32_t i, const std::vector<int>& radii, std::uint64_t limit,
+                std::uint32_t threshold, Scratch& s) const;
+  // The pairs within the threshold of query descriptors [q0, q1) (rows `qrows`) among rows
+  // [from, to), by brute force.
+  void scan(const BitMatrix& qrows, std::size_t q0, std::size_t q1, std::uint64_t from, std::uint64_t to,
+            std::uint32_t threshold, Scratch& s) const;
 
   nlohmann::json param_;          // the parameter: "auto" or a number
   std::uint32_t bits_;            // descriptor bits (segment 0)
   std::uint32_t fixed_ = kAuto;   // M, or kAuto
-  std::uint64_t picked_for_ = 0;  // auto: the row count M was last picked for
-  std::vector<std::uint32_t> widths_, first_;
-  std::vector<BucketMap<std::uint64_t>> tables_;
+  std::uint64_t picked_for_ = 0;  // the row count the layout was last learned for
+  std::vector<std::uint32_t> widths_, first_, order_;
+  Permutation permutation_;
+  std::vector<Table> tables_;
+  std::size_t built_ = 0;  // rows [0, built_) are in the tables, the rest pending
   Rows rows_;
 };
 
-void MultiIndex::pairs_of(const std::uint64_t* qrow, std::uint32_t i, const std::vector<int>& radii, bool scan,
-                          std::uint64_t id_limit, std::uint32_t threshold, Scratch& s) const {
-  const Metric& m = metric();
-  const auto verify = [&](std::uint32_t id) {
-    const std::uint32_t d = m.distance(qrow, rows_.row(id));
-    if (d <= threshold) s.pairs.push_back({id, d, i, false});
-  };
-  if (scan) {
-    for (std::uint64_t id = 0; id < id_limit; ++id) verify(static_cast<std::uint32_t>(id));
-    return;
+void MultiIndex::build(std::size_t n) {
+  tables_.clear();
+  built_ = 0;
+  if (n == 0) return;
+  if (picked_for_ == 0 || n >= 2 * picked_for_) {
+    const auto widths = substring_widths(bits_, fixed_ == kAuto ? auto_substrings(bits_, n) : fixed_);
+    set_layout(widths, learn_order(rows_, n, bits_, widths));
+    picked_for_ = n;
   }
+  const std::size_t m = widths_.size();
+  const auto log_n = static_cast<std::uint32_t>(std::bit_width(n - 1));  // ceil(log2 n)
+  std::vector<Table> tables(m);
+  for (std::size_t t = 0; t < m; ++t) {
+    Table& tab = tables[t];
+    tab.width = widths_[t];
+    // About 8 entries per directory cell; low bits in one byte when that keeps the directory within
+    // 2^(log n + 2) cells.
+    const std::uint32_t ideal = log_n > 3 ? log_n - 3 : 0;
+    std::uint32_t cell_bits = std::min(tab.width, std::max(ideal, tab.width > 8 ? tab.width - 8 : 0));
+    if (cell_bits > ideal + 5) cell_bits = std::min(tab.width, ideal);
+    tab.low_bits = tab.width - cell_bits;
+    tab.dir.assign((std::size_t{1} << cell_bits) + 1, 0);
+    tab.ids.resize(n);
+    if (tab.low_bits <= 8)
+      tab.low8.resize(n);
+    else
+      tab.low64.resize(n);
+    tab.filter.size_for(tab.width, n);
+  }
+  std::vector<std::uint64_t> buf(permutation_.words());
+  for (std::size_t r = 0; r < n; ++r) {
+    const std::uint64_t* p = permutation_.apply(rows_.row(r), buf.data());
+    for (std::size_t t = 0; t < m; ++t) {
+      const std::uint64_t key = substring_of(p, first_[t], widths_[t]);
+      ++tables[t].dir[tables[t].cell_of(key) + 1];
+      tables[t].filter.set(key);
+    }
+  }
+  for (Table& tab : tables)
+    for (std::size_t c = 1; c < tab.dir.size(); ++c) tab.dir[c] += tab.dir[c - 1];
+  for (std::size_t r = 0; r < n; ++r) {
+    const std::uint64_t* p = permutation_.apply(rows_.row(r), buf.data());
+    for (std::size_t t = 0; t < m; ++t) {
+      Table& tab = tables[t];
+      const std::uint64_t key = substring_of(p, first_[t], widths_[t]);
+      const std::uint32_t j = tab.dir[tab.cell_of(key)]++;
+      tab.ids[j] = static_cast<std::uint32_t>(r);
+      if (tab.low_bits <= 8)
+        tab.low8[j] = static_cast<std::uint8_t>(key & tab.low_mask());
+      else
+        tab.low64[j] = key & tab.low_mask();
+    }
+  }
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> cell;
+  for (Table& tab : tables) {
+    // dir[c] is now the end of cell c: shift to starts.
+    for (std::size_t c = tab.dir.size() - 1; c > 0; --c) tab.dir[c] = tab.dir[c - 1];
+    tab.dir[0] = 0;
+    for (std::size_t c = 0; c + 1 < tab.dir.size(); ++c) {
+      const std::uint32_t a = tab.dir[c], b = tab.dir[c + 1];
+      if (b - a < 2) continue;
+      cell.clear();
+      bool sorted = true;
+      for (std::uint32_t j = a; j < b; ++j) {
+        cell.emplace_back(tab.low_of(j), tab.ids[j]);
+        sorted = sorted && (j == a || cell[j - a - 1].first <= cell[j - a].first);
+      }
+      if (sorted) continue;
+      std::sort(cell.begin(), cell.end());  // ids are distinct: (low, id) orders strictly
+      for (std::uint32_t j = a; j < b; ++j) {
+        tab.ids[j] = cell[j - a].second;
+        if (tab.low_bits <= 8)
+          tab.low8[j] = static_cast<std::uint8_t>(cell[j - a].first);
+        else
+          tab.low64[j] = cell[j - a].first;
+      }
+    }
+  }
+  tables_ = std::move(tables);
+  built_ = n;
+}
+
+void MultiIndex::pairs_of(const std::uint64_t* qrow, std::uint32_t i, const std::vector<int>& radii,
+                          std::uint64_t limit, std::uint32_t threshold, Scratch& s) const {
+  const Metric& m = metric();
   // In stages, so that the random accesses of one stage overlap (memory latency is the cost): (1)
-  // every probe key of every table, its filter word prefetched; (2) the filter-positive ones, their
-  // home slots prefetched; (3) their buckets, prefetched; (4) the new ids among them (a bitset over the
-  // rows), rows prefetched a few candidates ahead of (5) the exact distances.
+  // every probe value of every table, its filter word prefetched; (2) the filter-positive ones, their
+  // directory cells prefetched; (3) the non-empty cells, their low bits prefetched; (4) the runs of
+  // the value, their ids prefetched; (5) the new ids among them (a bitset over the rows), rows
+  // prefetched a few candidates ahead of (6) the exact distances.
+  const std::uint64_t* p = permutation_.apply(qrow, s.permuted.data());
   s.probes.clear();
   for (std::size_t t = 0; t < tables_.size(); ++t) {
     if (radii[t] < 0) continue;
-    const BucketMap<std::uint64_t>& table = tables_[t];
+    const Table& table = tables_[t];
     auto add = [&](std::uint64_t key) {
-      __builtin_prefetch(table.filter.data() + (table.filter_bit(key) >> 6));
-      s.probes.push_back({static_cast<std::uint32_t>(t), key});
+      table.filter.prefetch(key);
+      s.probes.push_back({static_cast<std::uint32_t>(t), 0, 0, key});
     };
-    within(substring_of(qrow, first_[t], widths_[t]), 0, widths_[t], radii[t], add);
+    within(substring_of(p, first_[t], widths_[t]), 0, widths_[t], radii[t], add);
   }
   std::size_t kept = 0;
-  for (const Probe& p : s.probes) {
-    const BucketMap<std::uint64_t>& table = tables_[p.table];
-    if (!table.maybe_has(p.key)) continue;
-    __builtin_prefetch(table.slots.data() + table.home(p.key));
-    s.probes[kept++] = p;
+  for (const Probe& probe : s.probes) {
+    const Table& table = tables_[probe.table];
+    if (!table.filter.maybe_has(probe.key)) continue;
+    __builtin_prefetch(table.dir.data() + table.cell_of(probe.key));
+    s.probes[kept++] = probe;
+  }
+  std::size_t cells = 0;
+  for (std::size_t k = 0; k < kept; ++k) {
+    Probe probe = s.probes[k];
+    const Table& table = tables_[probe.table];
+    const std::size_t c = table.cell_of(probe.key);
+    probe.a = table.dir[c];
+    probe.b = table.dir[c + 1];
+    if (probe.a == probe.b) continue;
+    if (table.low_bits <= 8)
+      __builtin_prefetch(table.low8.data() + probe.a);
+    else
+      __builtin_prefetch(table.low64.data() + probe.a);
+    s.probes[cells++] = probe;
   }
   s.buckets.clear();
-  for (std::size_t k = 0; k < kept; ++k) {
-    const BucketMap<std::uint64_t>& table = tables_[s.probes[k].table];
-    const auto* slot = table.find(s.probes[k].key);
-    if (slot == nullptr || slot->size == 0) continue;
-    const std::uint32_t* ids = table.pool.data() + slot->start;
-    __builtin_prefetch(ids);
-    s.buckets.push_back({ids, slot->size});
+  for (std::size_t k = 0; k < cells; ++k) {
+    const Probe& probe = s.probes[k];
+    const Bucket b = tables_[probe.table].run(probe.key, probe.a, probe.b);
+    if (b.second == 0) continue;
+    __builtin_prefetch(b.first);
+    s.buckets.push_back(b);
   }
   std::uint64_t* seen = s.seen.data();
   s.candidates.clear();
-  collect_new(s.buckets, id_limit, seen, s.candidates);
+  collect_new(s.buckets, limit, seen, s.candidates);
   constexpr std::size_t kAhead = 16;
   const std::size_t nc = s.candidates.size();
   for (std::size_t j = 0; j < std::min(nc, kAhead); ++j) __builtin_prefetch(rows_.row(s.candidates[j]));
   for (std::size_t j = 0; j < nc; ++j) {
     if (j + kAhead < nc) __builtin_prefetch(rows_.row(s.candidates[j + kAhead]));
     const std::uint32_t id = s.candidates[j];
-    verify(id);
+    const std::uint32_t d = m.distance(qrow, rows_.row(id));
+    if (d <= threshold) s.pairs.push_back({id, d, i, false});
     seen[id >> 6] &= ~(std::uint64_t{1} << (id & 63U));
+  }
+}
+
+void MultiIndex::scan(const BitMatrix& qrows, std::size_t q0, std::size_t q1, std::uint64_t from, std::uint64_t to,
+                      std::uint32_t threshold, Scratch& s) const {
+  constexpr std::size_t kRows = 2048;
+  const std::size_t nq = q1 - q0, stride = rows_.stride;
+  for (std::uint64_t r0 = from; r0 < to; r0 += kRows) {
+    const std::size_t nr = static_cast<std::size_t>(std::min<std::uint64_t>(kRows, to - r0));
+    s.dist.resize(nq * nr);
+    metric().many_to_many(qrows.row(q0), nq, qrows.stride_words(), rows_.row(r0), nr, stride, s.dist.data(), s.tmp);
+    for (std::size_t i = 0; i < nq; ++i)
+      for (std::size_t j = 0; j < nr; ++j)
+        if (const std::uint32_t d = s.dist[i * nr + j]; d <= threshold)
+          s.pairs.push_back({static_cast<std::uint32_t>(r0 + j), d, static_cast<std::uint32_t>(q0 + i), false});
   }
 }
 
@@ -273,20 +549,26 @@ std::vector<Hit> MultiIndex::query(const ImageRecord& q, const QueryOptions& opt
   const std::vector<int> radii = substring_radii(widths_, options.threshold);
   double probes = 0;
   for (std::size_t t = 0; t < widths_.size(); ++t) probes += ball(widths_[t], radii[t]);
-  // Scan when the probes of a query descriptor would outnumber the rows, or pass 2^20 (which bounds
-  // its probe list to 16 MiB).
-  const bool scan = probes >= static_cast<double>(id_limit) || probes > 1048576.0;
+  // Brute force when the probes of a query descriptor would outnumber the rows, or pass 2^20 (which
+  // bounds its probe list to 32 MiB); and always for the pending rows.
+  const std::uint64_t table_limit =
+      probes >= static_cast<double>(id_limit) || probes > 1048576.0 ? 0 : std::min<std::uint64_t>(id_limit, built_);
 
   // Workers take blocks of query descriptors; each collects its pairs.
   constexpr std::size_t kBlock = 16;
   const std::size_t blocks = (nq + kBlock - 1) / kBlock;
   const unsigned threads = std::max(1U, std::min<unsigned>(options.threads, static_cast<unsigned>(blocks)));
   std::vector<Scratch> scratch(threads);
-  if (!scan)
-    for (Scratch& s : scratch) s.seen.assign((id_limit + 63) / 64, 0);
+  for (Scratch& s : scratch) {
+    s.permuted.resize(permutation_.words());
+    if (table_limit > 0) s.seen.assign((table_limit + 63) / 64, 0);
+  }
   parallel_for(blocks, threads, [&](std::size_t b, unsigned worker) {
-    for (std::size_t i = b * kBlock; i < std::min(nq, (b + 1) * kBlock); ++i)
-      pairs_of(rows.row(i), static_cast<std::uint32_t>(i), radii, scan, id_limit, options.threshold, scratch[worker]);
+    const std::size_t q0 = b * kBlock, q1 = std::min(nq, (b + 1) * kBlock);
+    if (table_limit > 0)
+      for (std::size_t i = q0; i < q1; ++i)
+        pairs_of(rows.row(i), static_cast<std::uint32_t>(i), radii, table_limit, options.threshold, scratch[worker]);
+    scan(rows, q0, q1, table_limit, id_limit, options.threshold, scratch[worker]);
   });
   std::vector<Pair> pairs = std::move(scratch.front().pairs);
   for (std::size_t w = 1; w < scratch.size(); ++w)
@@ -341,6 +623,20 @@ void MultiIndex::load_payload(PayloadReader& in) {
   if (sum != bits_)
     in.fail(what + ": substrings of " + std::to_string(sum) + " bits in all, the descriptor has " +
             std::to_string(bits_));
+  // 1.3 stores the bit order; a 1.2 payload's substrings are runs of consecutive bits (the identity).
+  const bool v12 = in.minor_version() <= 2;
+  std::vector<std::uint32_t> order = identity_order(bits_);
+  if (!v12) {
+    std::vector<bool> used(bits_, false);
+    for (std::uint32_t j = 0; j < bits_; ++j) {
+      const auto b = in.get<std::uint32_t>(what + " bit order");
+      if (b >= bits_ || used[b])
+        in.fail(what + ": bit order entry " + std::to_string(j) + " is " + std::to_string(b) +
+                (b >= bits_ ? ", beyond the " + std::to_string(bits_) + " descriptor bits" : ", a bit already placed"));
+      used[b] = true;
+      order[j] = b;
+    }
+  }
   const auto picked = in.get<std::uint64_t>(what);
   const auto count = in.get<std::uint64_t>(what);
   if (count != descriptors())
@@ -349,16 +645,17 @@ void MultiIndex::load_payload(PayloadReader& in) {
   if (count > std::numeric_limits<std::uint32_t>::max()) in.fail(what + ": more than 2^32 - 1 rows");
   if (picked > count)
     in.fail(what + ": substrings picked for " + std::to_string(picked) + " of " + std::to_string(count) + " rows");
-  if (fixed_ != kAuto && picked != 0)
+  if (v12 && fixed_ != kAuto && picked != 0)
     in.fail(what + ": a fixed substring count picked for " + std::to_string(picked) + " rows");
   Rows loaded;
   loaded.load(in, metric(), count, images(), what);
 
-  // The tables are rebuilt from the rows (ids in row order, as incremental adds made them).
+  // The tables are rebuilt from the rows with the stored layout (ids in row order).
   rows_ = std::move(loaded);
+  set_layout(widths, order);
   picked_for_ = picked;
-  set_widths(widths);
-  insert_rows(0, rows_.rows());
+  if (picked_for_ == 0 && count > 0) picked_for_ = count;  // a 1.2 fixed-count file: keep its layout
+  build(rows_.rows());
 }
 
 }  // namespace
