@@ -10,7 +10,8 @@
 //      matches); targets at 10^7: mih <= 1/10 of bf per query, build <= 2x, memory <= 2x.
 //   3. FAISS IndexBinaryMultiHash (16 hashes of 16 bits, nflip 1: exact at T = 24 by pigeonhole,
 //      range_search radius T + 1, i.e. d <= T), when libfaiss-dev was found at configure time: time
-//      per query and the fraction of the exact pairs it returns; else it says so.
+//      per query and the fraction of the exact pairs it returns; else it says so. Only below --faiss-max
+//      stored descriptors (default 10^6: it took 135 s per query there), and it says when it skips.
 // --figure DIR writes DIR/mih-scale-ms.svg (ms per query image against database size, log10 axes)
 // and DIR/mih-scale-hbst-completeness.svg.
 #include <algorithm>
@@ -42,9 +43,10 @@ namespace {
 double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
 [[noreturn]] void usage() {
-  std::fprintf(stderr,
-               "usage: bench_mih [--frames F] [--sizes N,N,...] [--spec SPEC] [--hbst-max N] [--no-kitti] "
-               "[--figure DIR]\n");
+  std::fprintf(
+      stderr,
+      "usage: bench_mih [--frames F] [--sizes N,N,...] [--spec SPEC] [--hbst-max N] [--faiss-max N] [--no-kitti] "
+      "[--figure DIR]\n");
   std::exit(2);
 }
 
@@ -104,7 +106,8 @@ struct Point {
 };
 
 // 2. and 3. One database size.
-Point scale(std::size_t n, const std::string& spec, std::uint32_t threshold, std::size_t hbst_max) {
+Point scale(std::size_t n, const std::string& spec, std::uint32_t threshold, std::size_t hbst_max,
+            std::size_t faiss_max) {
   const std::size_t images = std::max<std::size_t>(1, n / 1000);
   const vpr::bench::ScaleData data = vpr::bench::scale_data(images, 1000, 1);
   vpr::ImageRecord query;
@@ -167,7 +170,10 @@ Point scale(std::size_t n, const std::string& spec, std::uint32_t threshold, std
     }
   }
 #if defined(VPR_HAVE_FAISS)
-  {
+  if (images * 1000 >= faiss_max) {
+    std::printf("  FAISS peer: skipped at %zu stored descriptors (--faiss-max %zu; it took 135 s per query at 10^6)\n",
+                images * 1000, faiss_max);
+  } else {
     std::vector<std::uint8_t> codes;
     codes.reserve(images * 1000 * 32);
     vpr::bench::for_each_frame(data, [&](vpr::ImageRecord&& frame, std::size_t) {
@@ -214,6 +220,7 @@ Point scale(std::size_t n, const std::string& spec, std::uint32_t threshold, std
         exact == 0 ? 1.0 : static_cast<double>(found) / static_cast<double>(exact));
   }
 #else
+  (void)faiss_max;
   std::printf("  FAISS peer: not built (libfaiss-dev was not found when this benchmark was configured)\n");
 #endif
   return p;
@@ -229,7 +236,7 @@ void write_file(const std::string& path, const std::string& text) {
 
 int main(int argc, char** argv) {
   setenv("OMP_NUM_THREADS", "1", 0);  // FAISS's OpenMP: one thread, as the others
-  std::size_t frames = 454, hbst_max = 10000000;
+  std::size_t frames = 454, hbst_max = 10000000, faiss_max = 1000000;
   std::vector<std::size_t> sizes{10000, 100000, 1000000, 10000000};
   std::string spec = "mih", figure;
   bool run_kitti = true;
@@ -257,6 +264,10 @@ int main(int argc, char** argv) {
       const auto x = vpr::parse_number<double>(v);
       if (!x) usage();
       hbst_max = static_cast<std::size_t>(*x);
+    } else if (a == "--faiss-max") {
+      const auto x = vpr::parse_number<double>(v);
+      if (!x) usage();
+      faiss_max = static_cast<std::size_t>(*x);
     } else if (a == "--figure") {
       figure = v;
     } else {
@@ -273,7 +284,7 @@ int main(int argc, char** argv) {
     kitti(frames, spec, threshold);
   }
   std::vector<Point> points;
-  for (std::size_t n : sizes) points.push_back(scale(n, spec, threshold, hbst_max));
+  for (std::size_t n : sizes) points.push_back(scale(n, spec, threshold, hbst_max, faiss_max));
   if (!figure.empty() && !points.empty()) {
     std::vector<vpr::eval::Series> ms{{"bf", {}}, {spec, {}}, {"hbst (approximate)", {}}};
     std::vector<vpr::eval::Series> completeness{{"hbst", {}}};

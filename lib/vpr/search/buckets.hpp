@@ -183,7 +183,7 @@ struct BucketMap {
   std::size_t used = 0;  // occupied slots
   HugeVector<std::uint32_t> pool;
   std::size_t live = 0;  // pool entries owned by buckets (the rest is abandoned)
-  KeyFilter filter;  // every key that has a bucket; grows with the slots
+  KeyFilter filter;      // every key that has a bucket; grows with the slots
   std::size_t key_bits = 1;
 
   BucketMap() : BucketMap(1) {}

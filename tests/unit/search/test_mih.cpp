@@ -216,7 +216,8 @@ TEST_CASE("mih: built incrementally and loaded from a file it answers as bf", "[
     const search::LoadedIndex loaded = search::load_index(path);
     CHECK(loaded.index->spec() == index->spec());
     const nlohmann::json again = loaded.index->stats();
-    for (const char* key : {"substrings", "widths", "bit_order", "picked_for_rows", "rows"}) CHECK(again[key] == stats[key]);
+    for (const char* key : {"substrings", "widths", "bit_order", "picked_for_rows", "rows"})
+      CHECK(again[key] == stats[key]);
     CHECK(again["rows_in_tables"] == index->descriptors());
     const Planted p = planted(db, 40, 10, rng);
     check_equal(*bf, *loaded.index, p.query, {0, 24, 60});

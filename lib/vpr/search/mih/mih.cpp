@@ -48,7 +48,7 @@ namespace vpr::search::mih {
 namespace {
 
 constexpr std::uint32_t kAuto = 0;
-constexpr std::size_t kSample = 4096;  // rows a bit order is learned from (evenly spaced)
+constexpr std::size_t kSample = 4096;     // rows a bit order is learned from (evenly spaced)
 constexpr std::size_t kPendingShare = 8;  // train() rebuilds when pending rows pass built / 8
 
 // Bits [first, first + bits) of a packed row (bits <= 64, within the descriptor segment).
@@ -83,53 +83,56 @@ std::vector<std::uint32_t> identity_order(std::uint32_t bits) {
   return order;
 }
 
-// The descriptor string permuted by a bit order: output bit j = input bit order[j]. One table entry
-// per input byte and byte value (the output words it sets), so a row costs D / 8 lookups.
-class Permutation {
+// The substring values of a row under a bit order: substring t is bits order[first_t ..
+// first_t + w_t) of the descriptor string, bit j of its value the string's bit order[first_t + j].
+// Per substring, one table entry per descriptor byte it draws on and byte value (the value bits that
+// byte sets), so a value costs at most w_t lookups in a table of a few KiB; the identity order reads
+// the bits directly.
+class SubstringKeys {
  public:
-  void set(const std::vector<std::uint32_t>& order) {
-    const auto bits = static_cast<std::uint32_t>(order.size());
-    identity_ = order == identity_order(bits);
-    words_ = (bits + 63) / 64;
-    bytes_ = (bits + 7) / 8;
+  void set(const std::vector<std::uint32_t>& order, const std::vector<std::uint32_t>& widths,
+           const std::vector<std::uint32_t>& first) {
+    identity_ = order == identity_order(static_cast<std::uint32_t>(order.size()));
+    widths_ = widths;
+    first_ = first;
+    parts_.clear();
+    begin_.assign(1, 0);
     lut_.clear();
-    if (identity_) return;
-    lut_.assign(std::size_t{bytes_} * 256 * words_, 0);
-    for (std::uint32_t j = 0; j < bits; ++j) {
-      const std::uint32_t in = order[j], k = in / 8, b = in % 8;
-      for (std::uint32_t v = 0; v < 256; ++v)
-        if (((v >> b) & 1U) != 0) lut_[(std::size_t{k} * 256 + v) * words_ + j / 64] |= std::uint64_t{1} << (j % 64);
+    for (std::size_t t = 0; t < widths.size() && !identity_; ++t) {
+      const std::size_t from = parts_.size();
+      for (std::uint32_t j = 0; j < widths[t]; ++j) {
+        const std::uint32_t in = order[first[t] + j], byte = in / 8, bit = in % 8;
+        std::size_t k = from;
+        while (k < parts_.size() && parts_[k].byte != byte) ++k;
+        if (k == parts_.size()) {
+          parts_.push_back({byte, static_cast<std::uint32_t>(lut_.size())});
+          lut_.resize(lut_.size() + 256, 0);
+        }
+        for (std::uint32_t v = 0; v < 256; ++v)
+          if (((v >> bit) & 1U) != 0) lut_[parts_[k].base + v] |= std::uint64_t{1} << j;
+      }
+      begin_.push_back(static_cast<std::uint32_t>(parts_.size()));
     }
   }
   bool identity() const { return identity_; }
-  std::size_t words() const { return words_; }
-  // The permuted descriptor string of `row` in out[0 .. words()), or `row` itself for the identity.
-  const std::uint64_t* apply(const std::uint64_t* row, std::uint64_t* out) const {
-    if (identity_) return row;
+  std::uint64_t key(const std::uint64_t* row, std::size_t t) const {
+    if (identity_) return substring_of(row, first_[t], widths_[t]);
     const auto* bytes = reinterpret_cast<const std::uint8_t*>(row);
-    std::fill_n(out, words_, 0);
-    if (words_ == 4) {  // 256-bit descriptors: the common case, unrolled
-      for (std::uint32_t k = 0; k < bytes_; ++k) {
-        const std::uint64_t* e = lut_.data() + (std::size_t{k} * 256 + bytes[k]) * 4;
-        out[0] |= e[0];
-        out[1] |= e[1];
-        out[2] |= e[2];
-        out[3] |= e[3];
-      }
-      return out;
-    }
-    for (std::uint32_t k = 0; k < bytes_; ++k) {
-      const std::uint64_t* e = lut_.data() + (std::size_t{k} * 256 + bytes[k]) * words_;
-      for (std::size_t w = 0; w < words_; ++w) out[w] |= e[w];
-    }
-    return out;
+    std::uint64_t k = 0;
+    for (std::uint32_t p = begin_[t]; p < begin_[t + 1]; ++p) k |= lut_[parts_[p].base + bytes[parts_[p].byte]];
+    return k;
   }
-  std::uint64_t memory_bytes() const { return lut_.capacity() * sizeof(std::uint64_t); }
+  std::uint64_t memory_bytes() const {
+    return lut_.capacity() * sizeof(std::uint64_t) + parts_.capacity() * sizeof(Part);
+  }
 
  private:
+  struct Part {
+    std::uint32_t byte = 0, base = 0;
+  };
   bool identity_ = true;
-  std::size_t words_ = 0;
-  std::uint32_t bytes_ = 0;
+  std::vector<std::uint32_t> widths_, first_, begin_;
+  std::vector<Part> parts_;
   std::vector<std::uint64_t> lut_;
 };
 
@@ -151,7 +154,8 @@ std::vector<std::uint32_t> learn_order(const Rows& rows, std::size_t n, std::uin
   }
   const auto ones = [&](std::size_t j, std::size_t k) {
     std::uint64_t c = 0;
-    for (std::size_t w = 0; w < sw; ++w) c += static_cast<std::uint64_t>(std::popcount(col[j * sw + w] & col[k * sw + w]));
+    for (std::size_t w = 0; w < sw; ++w)
+      c += static_cast<std::uint64_t>(std::popcount(col[j * sw + w] & col[k * sw + w]));
     return static_cast<double>(c) / static_cast<double>(s);
   };
   std::vector<double> p(bits), var(bits);
@@ -204,7 +208,9 @@ struct Table {
   HugeVector<std::uint64_t> low64;
   KeyFilter filter;
 
-  std::size_t cell_of(std::uint64_t value) const { return low_bits >= 64 ? 0 : static_cast<std::size_t>(value >> low_bits); }
+  std::size_t cell_of(std::uint64_t value) const {
+    return low_bits >= 64 ? 0 : static_cast<std::size_t>(value >> low_bits);
+  }
   std::uint64_t low_of(std::size_t j) const { return low_bits <= 8 ? low8[j] : low64[j]; }
   std::uint64_t low_mask() const { return low_bits == 0 ? 0 : (~std::uint64_t{0} >> (64 - low_bits)); }
   // The ids of the rows whose substring is `value`, from the entries [a, b) of its directory cell.
@@ -255,7 +261,6 @@ struct Probe {
 // Per-worker buffers of one query.
 struct Scratch {
   std::vector<std::uint64_t> seen;        // per database row: already a candidate of this query descriptor
-  std::vector<std::uint64_t> permuted;    // the query descriptor's permuted string
   std::vector<Probe> probes;              // of one query descriptor
   std::vector<Bucket> buckets;            // their non-empty buckets
   std::vector<std::uint32_t> candidates;  // new row ids
@@ -286,7 +291,7 @@ class MultiIndex final : public Index {
   std::vector<Hit> query(const ImageRecord& q, const QueryOptions& options) const override;
 
   std::uint64_t memory_bytes() const override {
-    std::uint64_t bytes = rows_.memory_bytes() + permutation_.memory_bytes();
+    std::uint64_t bytes = rows_.memory_bytes() + keys_.memory_bytes();
     for (const auto& t : tables_) bytes += t.memory_bytes();
     return bytes;
   }
@@ -306,7 +311,7 @@ class MultiIndex final : public Index {
     const std::uint32_t t0 = threshold_from_ratio(0.1, metric().max_distance());
     return {{"substrings", widths_.size()},
             {"widths", widths_},
-            {"bit_order", permutation_.identity() ? "identity" : "learned"},
+            {"bit_order", keys_.identity() ? "identity" : "learned"},
             {"radii", {{"threshold", t0}, {"radius", substring_radii(widths_, t0)}}},
             {"picked_for_rows", picked_for_},
             {"rows", rows_.rows()},
@@ -342,13 +347,13 @@ class MultiIndex final : public Index {
   void set_layout(const std::vector<std::uint32_t>& widths, const std::vector<std::uint32_t>& order) {
     widths_ = widths;
     order_ = order;
-    permutation_.set(order_);
     first_.clear();
     std::uint32_t first = 0;
     for (std::uint32_t w : widths_) {
       first_.push_back(first);
       first += w;
     }
+    keys_.set(order_, widths_, first_);
   }
 
   // The tables over rows [0, n), learning the layout first when the rows have doubled since it was
@@ -371,7 +376,7 @@ class MultiIndex final : public Index {
   std::uint32_t fixed_ = kAuto;   // M, or kAuto
   std::uint64_t picked_for_ = 0;  // the row count the layout was last learned for
   std::vector<std::uint32_t> widths_, first_, order_;
-  Permutation permutation_;
+  SubstringKeys keys_;
   std::vector<Table> tables_;
   std::size_t built_ = 0;  // rows [0, built_) are in the tables, the rest pending
   Rows rows_;
@@ -406,52 +411,55 @@ void MultiIndex::build(std::size_t n) {
       tab.low64.resize(n);
     tab.filter.size_for(tab.width, n);
   }
-  std::vector<std::uint64_t> buf(permutation_.words());
-  for (std::size_t r = 0; r < n; ++r) {
-    const std::uint64_t* p = permutation_.apply(rows_.row(r), buf.data());
-    for (std::size_t t = 0; t < m; ++t) {
-      const std::uint64_t key = substring_of(p, first_[t], widths_[t]);
-      ++tables[t].dir[tables[t].cell_of(key) + 1];
-      tables[t].filter.set(key);
-    }
-  }
-  for (Table& tab : tables)
-    for (std::size_t c = 1; c < tab.dir.size(); ++c) tab.dir[c] += tab.dir[c - 1];
-  for (std::size_t r = 0; r < n; ++r) {
-    const std::uint64_t* p = permutation_.apply(rows_.row(r), buf.data());
-    for (std::size_t t = 0; t < m; ++t) {
-      Table& tab = tables[t];
-      const std::uint64_t key = substring_of(p, first_[t], widths_[t]);
-      const std::uint32_t j = tab.dir[tab.cell_of(key)]++;
-      tab.ids[j] = static_cast<std::uint32_t>(r);
-      if (tab.low_bits <= 8)
-        tab.low8[j] = static_cast<std::uint8_t>(key & tab.low_mask());
-      else
-        tab.low64[j] = key & tab.low_mask();
-    }
-  }
+  // Per table (its directory and filter stay in cache): the values; the entries in order of their
+  // low bits, then (stable) of their cell; so by value, then row id.
+  std::vector<std::uint64_t> keys(n), by_low(n);
+  std::vector<std::uint32_t> ids_by_low(n);
   std::vector<std::pair<std::uint64_t, std::uint32_t>> cell;
-  for (Table& tab : tables) {
+  for (std::size_t t = 0; t < m; ++t) {
+    Table& tab = tables[t];
+    const std::uint64_t mask = tab.low_mask();
+    std::vector<std::uint32_t> lows(tab.low_bits <= 8 ? 257 : 0, 0);
+    for (std::size_t r = 0; r < n; ++r) {
+      const std::uint64_t key = keys_.key(rows_.row(r), t);
+      keys[r] = key;
+      ++tab.dir[tab.cell_of(key) + 1];
+      if (!lows.empty()) ++lows[(key & mask) + 1];
+      tab.filter.set(key);
+    }
+    for (std::size_t c = 1; c < tab.dir.size(); ++c) tab.dir[c] += tab.dir[c - 1];
+    if (!lows.empty()) {
+      for (std::size_t c = 1; c < lows.size(); ++c) lows[c] += lows[c - 1];
+      for (std::size_t r = 0; r < n; ++r) {
+        const std::uint32_t j = lows[keys[r] & mask]++;
+        by_low[j] = keys[r];
+        ids_by_low[j] = static_cast<std::uint32_t>(r);
+      }
+      for (std::size_t j = 0; j < n; ++j) {
+        const std::uint32_t at = tab.dir[tab.cell_of(by_low[j])]++;
+        tab.ids[at] = ids_by_low[j];
+        tab.low8[at] = static_cast<std::uint8_t>(by_low[j] & mask);
+      }
+    } else {
+      for (std::size_t r = 0; r < n; ++r) {
+        const std::uint32_t at = tab.dir[tab.cell_of(keys[r])]++;
+        tab.ids[at] = static_cast<std::uint32_t>(r);
+        tab.low64[at] = keys[r] & mask;
+      }
+    }
     // dir[c] is now the end of cell c: shift to starts.
     for (std::size_t c = tab.dir.size() - 1; c > 0; --c) tab.dir[c] = tab.dir[c - 1];
     tab.dir[0] = 0;
-    for (std::size_t c = 0; c + 1 < tab.dir.size(); ++c) {
+    if (!lows.empty()) continue;
+    for (std::size_t c = 0; c + 1 < tab.dir.size(); ++c) {  // wide low bits (rare): sort each cell
       const std::uint32_t a = tab.dir[c], b = tab.dir[c + 1];
       if (b - a < 2) continue;
       cell.clear();
-      bool sorted = true;
-      for (std::uint32_t j = a; j < b; ++j) {
-        cell.emplace_back(tab.low_of(j), tab.ids[j]);
-        sorted = sorted && (j == a || cell[j - a - 1].first <= cell[j - a].first);
-      }
-      if (sorted) continue;
+      for (std::uint32_t j = a; j < b; ++j) cell.emplace_back(tab.low64[j], tab.ids[j]);
       std::sort(cell.begin(), cell.end());  // ids are distinct: (low, id) orders strictly
       for (std::uint32_t j = a; j < b; ++j) {
+        tab.low64[j] = cell[j - a].first;
         tab.ids[j] = cell[j - a].second;
-        if (tab.low_bits <= 8)
-          tab.low8[j] = static_cast<std::uint8_t>(cell[j - a].first);
-        else
-          tab.low64[j] = cell[j - a].first;
       }
     }
   }
@@ -467,7 +475,6 @@ void MultiIndex::pairs_of(const std::uint64_t* qrow, std::uint32_t i, const std:
   // directory cells prefetched; (3) the non-empty cells, their low bits prefetched; (4) the runs of
   // the value, their ids prefetched; (5) the new ids among them (a bitset over the rows), rows
   // prefetched a few candidates ahead of (6) the exact distances.
-  const std::uint64_t* p = permutation_.apply(qrow, s.permuted.data());
   s.probes.clear();
   for (std::size_t t = 0; t < tables_.size(); ++t) {
     if (radii[t] < 0) continue;
@@ -476,7 +483,7 @@ void MultiIndex::pairs_of(const std::uint64_t* qrow, std::uint32_t i, const std:
       table.filter.prefetch(key);
       s.probes.push_back({static_cast<std::uint32_t>(t), 0, 0, key});
     };
-    within(substring_of(p, first_[t], widths_[t]), 0, widths_[t], radii[t], add);
+    within(keys_.key(qrow, t), 0, widths_[t], radii[t], add);
   }
   std::size_t kept = 0;
   for (const Probe& probe : s.probes) {
@@ -560,7 +567,6 @@ std::vector<Hit> MultiIndex::query(const ImageRecord& q, const QueryOptions& opt
   const unsigned threads = std::max(1U, std::min<unsigned>(options.threads, static_cast<unsigned>(blocks)));
   std::vector<Scratch> scratch(threads);
   for (Scratch& s : scratch) {
-    s.permuted.resize(permutation_.words());
     if (table_limit > 0) s.seen.assign((table_limit + 63) / 64, 0);
   }
   parallel_for(blocks, threads, [&](std::size_t b, unsigned worker) {
