@@ -192,12 +192,22 @@ def bf_payload(db, rows=None, r=None):
     return struct.pack("<QI", n, row_words(db.lay) if r is None else r) + b"".join(all_rows)
 
 
-def mih_payload(db, widths, picked, r=None, rows=None, m=None):
-    """index.md sec. 4.5: row words, substring count and widths, the count auto picked for, the rows."""
+def mih_payload(db, widths, picked, r=None, rows=None, m=None, order=None):
+    """index.md sec. 4.5: row words, substring count and widths, the bit order (1.3: `order` given),
+    the count the layout was learned for, the rows."""
     all_rows = [row(db.lay, d, c) for img in db.images for d, c in zip(img["desc"], cues_of(db, img))]
     n = len(all_rows) if rows is None else rows
     return (struct.pack("<II", row_words(db.lay) if r is None else r, len(widths) if m is None else m) +
-            b"".join(struct.pack("<I", w) for w in widths) + struct.pack("<QQ", picked, n) + b"".join(all_rows))
+            b"".join(struct.pack("<I", w) for w in widths) +
+            (b"" if order is None else b"".join(struct.pack("<I", b) for b in order)) +
+            struct.pack("<QQ", picked, n) + b"".join(all_rows))
+
+
+def mih_order(bits, seed):
+    """A bit order of the 1.3 payload: a seeded permutation of 0 .. bits - 1."""
+    order = list(range(bits))
+    random.Random(seed).shuffle(order)
+    return order
 
 
 def cues_of(db, img):
@@ -661,6 +671,16 @@ def main():
     good("mih-weighted-cue.vpri",
          index_file(header_json("mih", {"substrings": 5}, ORB_LABEL, 2, n_tiny_db(weighted)), image_table(weighted),
                     mih_payload(weighted, [60, 60, 60, 60, 16], 0), version=(1, 2)), e)
+    # mih (index 1.3): the same databases with a learned bit order (here seeded permutations; any
+    # order gives bf's answer), and a fixed count with the row count its order was learned for.
+    e = dict(expected["bf-tiny.vpri"], version="1.3", method="mih", spec="mih:substrings=auto")
+    good("mih13-tiny.vpri", index_file(header_json("mih", {"substrings": "auto"}, ORB, 3, n_tiny_db(tiny)),
+                                       image_table(tiny), mih_payload(tiny, [16] * 16, 9, order=mih_order(256, 13)),
+                                       version=(1, 3)), e)
+    e = dict(expected["bf-weighted-cue.vpri"], version="1.3", method="mih", spec="mih:substrings=5")
+    good("mih13-weighted-cue.vpri",
+         index_file(header_json("mih", {"substrings": 5}, ORB_LABEL, 2, n_tiny_db(weighted)), image_table(weighted),
+                    mih_payload(weighted, [60, 60, 60, 60, 16], 6, order=mih_order(256, 5)), version=(1, 3)), e)
     with open(os.path.join(VALID, "EXPECTED.json"), "w") as out:
         json.dump({"files": expected}, out, indent=1, sort_keys=True)
         out.write("\n")
@@ -697,8 +717,8 @@ def main():
     bad("empty-file.vpri", b"", "truncated", "input ends inside magic")
     bad("bad-magic.vpri", b"\x89VPRIY\r\n" + tiny_data[8:], "format", "not an index file (wrong magic bytes)")
     bad("descriptor-set-magic.vpri", b"\x89VPRDS\r\n" + tiny_data[8:], "format", "not an index file")
-    bad("newer-major.vpri", tiny_file(version=(2, 0)), "version", "2.0 is newer than this program reads (1.2)")
-    bad("newer-major-2.3.vpri", tiny_file(version=(2, 3)), "version", "2.3 is newer than this program reads (1.2)")
+    bad("newer-major.vpri", tiny_file(version=(2, 0)), "version", "2.0 is newer than this program reads (1.3)")
+    bad("newer-major-2.3.vpri", tiny_file(version=(2, 3)), "version", "2.3 is newer than this program reads (1.3)")
     bad("version-0.vpri", tiny_file(version=(0, 9)), "format", "0.9 does not exist")
     header_start = 16
     bad("truncated-preamble.vpri", tiny_data[:14], "truncated", "input ends inside header length")
@@ -873,6 +893,22 @@ def main():
     w_rows = w_rows[:at + 1] + bytes([w_rows[at + 1] | 0x10]) + w_rows[at + 2:]
     bad("mih-padding-bit.vpri", index_file(mh_header, mh_table, w_rows, version=(1, 2)), "format",
         "mih payload: row 2 has padding bits set")
+    # mih 1.3: the bit order
+    twice = mih_order(256, 7)
+    twice[200] = twice[3]
+    beyond = mih_order(256, 7)
+    beyond[17] = 256
+
+    def mh13_file(order, **kw):
+        return index_file(mh_header, mh_table, mih_payload(weighted, [64, 64, 64, 64], 6, order=order, **kw),
+                          version=(1, 3))
+    bad("mih13-order-twice.vpri", mh13_file(twice), "format",
+        "mih payload: bit order entry 200 is %d, a bit already placed" % twice[3])
+    bad("mih13-order-beyond.vpri", mh13_file(beyond), "format",
+        "mih payload: bit order entry 17 is 256, beyond the 256 descriptor bits")
+    whole = mh13_file(mih_order(256, 7))
+    order_at = len(whole) - 16 - len(mih_payload(weighted, [64, 64, 64, 64], 6, order=mih_order(256, 7))) + 8 + 16
+    bad("mih13-order-truncated.vpri", whole[:order_at + 40], "truncated", "mih payload bit order")
 
     with open(os.path.join(INVALID, "EXPECTED.tsv"), "w") as out:
         out.write("# file\terror kind (truncated|version|format)\ta substring of the message\n")
