@@ -93,6 +93,7 @@ class SubstringKeys {
   void set(const std::vector<std::uint32_t>& order, const std::vector<std::uint32_t>& widths,
            const std::vector<std::uint32_t>& first) {
     identity_ = order == identity_order(static_cast<std::uint32_t>(order.size()));
+    order_ = order;
     widths_ = widths;
     first_ = first;
     parts_.clear();
@@ -122,8 +123,20 @@ class SubstringKeys {
     for (std::uint32_t p = begin_[t]; p < begin_[t + 1]; ++p) k |= lut_[parts_[p].base + bytes[parts_[p].byte]];
     return k;
   }
+  // The same value bit by bit: for a query descriptor, whose few values are not worth bringing
+  // the tables (tens of KiB per substring) into the cache.
+  std::uint64_t key_by_bits(const std::uint64_t* row, std::size_t t) const {
+    if (identity_) return substring_of(row, first_[t], widths_[t]);
+    std::uint64_t k = 0;
+    for (std::uint32_t j = 0; j < widths_[t]; ++j) {
+      const std::uint32_t b = order_[first_[t] + j];
+      k |= ((row[b / 64] >> (b % 64)) & 1U) << j;
+    }
+    return k;
+  }
   std::uint64_t memory_bytes() const {
-    return lut_.capacity() * sizeof(std::uint64_t) + parts_.capacity() * sizeof(Part);
+    return lut_.capacity() * sizeof(std::uint64_t) + parts_.capacity() * sizeof(Part) +
+           order_.capacity() * sizeof(std::uint32_t);
   }
 
  private:
@@ -131,7 +144,7 @@ class SubstringKeys {
     std::uint32_t byte = 0, base = 0;
   };
   bool identity_ = true;
-  std::vector<std::uint32_t> widths_, first_, begin_;
+  std::vector<std::uint32_t> order_, widths_, first_, begin_;
   std::vector<Part> parts_;
   std::vector<std::uint64_t> lut_;
 };
@@ -483,7 +496,7 @@ void MultiIndex::pairs_of(const std::uint64_t* qrow, std::uint32_t i, const std:
       table.filter.prefetch(key);
       s.probes.push_back({static_cast<std::uint32_t>(t), 0, 0, key});
     };
-    within(keys_.key(qrow, t), 0, widths_[t], radii[t], add);
+    within(keys_.key_by_bits(qrow, t), 0, widths_[t], radii[t], add);
   }
   std::size_t kept = 0;
   for (const Probe& probe : s.probes) {
