@@ -1,6 +1,7 @@
 // bench_mih: multi-index hashing (lib/vpr/search/mih) against brute force in the same run, on real
 // ORB descriptors of the repository's images with jittered copies (bench_data.hpp), threshold
 // threshold_from_ratio(0.1, 256) = 24, one thread:
+// Times are CPU seconds of the process (the machine is shared).
 //   1. KITTI scale (454 frames x 1000), the paper's incremental protocol: ms per frame (query + add +
 //      train) of bf and mih, every frame's hits asserted identical; target mih <= 1/2 of bf.
 //   2. Database scale (--sizes, default 10^4 10^5 10^6 10^7 stored descriptors in images of 1000):
@@ -19,6 +20,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <fstream>
 #include <memory>
 #include <string>
@@ -40,7 +42,13 @@
 
 namespace {
 
-double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+// CPU seconds of the process (one thread, FAISS's OpenMP included): on the shared 2-core machine
+// wall time counts the other processes' turns, CPU time much less so.
+double now() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
 
 [[noreturn]] void usage() {
   std::fprintf(
@@ -82,8 +90,11 @@ void kitti(std::size_t frames, const std::string& spec, std::uint32_t threshold)
     vpr::search::QueryOptions options;
     options.threshold = threshold;
     vpr::bench::StepTimes times;
+    double cpu = 0;
     for (std::size_t f = 0; f < seq.images.size(); ++f) {
+      const double c0 = now();
       auto hits = vpr::bench::incremental_step(*index, seq.images[f], options, times);
+      cpu += now() - c0;
       vpr::search::rank_hits(hits, 0);
       if (m == 0)
         bf_hits.push_back(std::move(hits));
@@ -91,8 +102,8 @@ void kitti(std::size_t frames, const std::string& spec, std::uint32_t threshold)
         fail("frame " + std::to_string(f) + ": " + spec + " differs from bf");
     }
     const double n = static_cast<double>(seq.images.size());
-    ms[m] = 1e3 * (times.query + times.add + times.train) / n;
-    std::printf("  %-22s %8.2f ms per frame (query %.2f, add %.2f, train %.2f), %.1f bytes per descriptor\n",
+    ms[m] = 1e3 * cpu / n;
+    std::printf("  %-22s %8.2f CPU ms per frame (wall: query %.2f, add %.2f, train %.2f), %.1f bytes per descriptor\n",
                 index->spec().c_str(), ms[m], 1e3 * times.query / n, 1e3 * times.add / n, 1e3 * times.train / n,
                 static_cast<double>(index->memory_bytes()) / static_cast<double>(index->descriptors()));
     if (m == 1) std::printf("  %s stats: %s\n", spec.c_str(), index->stats().dump().c_str());
