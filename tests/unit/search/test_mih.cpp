@@ -224,6 +224,33 @@ TEST_CASE("mih: built incrementally and loaded from a file it answers as bf", "[
   }
 }
 
+TEST_CASE("mih: the learned bit order spreads correlated bits over the substrings", "[mih]") {
+  // Bits in identical pairs (2k, 2k + 1): runs of consecutive bits would give every 16-bit substring
+  // 8 bits of entropy (a row's bucket ~ 4000 / 256 = 16 rows); the learned order puts the two bits of
+  // a pair into different substrings (16 independent bits: ~1 row).
+  const Header h = plain_header();
+  std::mt19937_64 rng(5);
+  DescriptorSet db;
+  db.header = h;
+  for (std::uint64_t img = 0; img < 8; ++img) {
+    BitMatrix d(256, 500);
+    for (std::size_t r = 0; r < d.rows(); ++r)
+      for (std::size_t k = 0; k < 128; ++k) {
+        const bool b = (rng() & 1U) != 0;
+        d.set(r, 2 * k, b);
+        d.set(r, 2 * k + 1, b);
+      }
+    db.images.push_back(record(h, img, d));
+  }
+  const auto bf = build("bf", db);
+  const auto mih = build("mih:substrings=16", db);
+  const nlohmann::json stats = mih->stats();
+  REQUIRE(stats["bit_order"] == "learned");
+  for (const auto& mean : stats["mean_bucket_of_a_row"]) CHECK(mean.get<double>() < 3.0);
+  const Planted p = planted(db, 30, 8, rng);
+  CHECK(check_equal(*bf, *mih, p.query, {0, 16, 40}) > 0);
+}
+
 TEST_CASE("mih: truncated, corrupted and structurally wrong payloads fail cleanly", "[mih]") {
   test::TempDir dir;
   const auto db = test::random_set({70, 0, 0, 0, 0, 2, 5, 4});  // a small payload: every byte is tried
