@@ -1,6 +1,7 @@
 // bench_mih: multi-index hashing (lib/vpr/search/mih) against brute force in the same run, on real
 // ORB descriptors of the repository's images with jittered copies (bench_data.hpp), threshold
 // threshold_from_ratio(0.1, 256) = 24, one thread:
+// Times are CPU seconds of the process (the machine is shared).
 //   1. KITTI scale (454 frames x 1000), the paper's incremental protocol: ms per frame (query + add +
 //      train) of bf and mih, every frame's hits asserted identical; target mih <= 1/2 of bf.
 //   2. Database scale (--sizes, default 10^4 10^5 10^6 10^7 stored descriptors in images of 1000):
@@ -10,7 +11,8 @@
 //      matches); targets at 10^7: mih <= 1/10 of bf per query, build <= 2x, memory <= 2x.
 //   3. FAISS IndexBinaryMultiHash (16 hashes of 16 bits, nflip 1: exact at T = 24 by pigeonhole,
 //      range_search radius T + 1, i.e. d <= T), when libfaiss-dev was found at configure time: time
-//      per query and the fraction of the exact pairs it returns; else it says so.
+//      per query and the fraction of the exact pairs it returns; else it says so. Only below --faiss-max
+//      stored descriptors (default 10^6: it took 135 s per query there), and it says when it skips.
 // --figure DIR writes DIR/mih-scale-ms.svg (ms per query image against database size, log10 axes)
 // and DIR/mih-scale-hbst-completeness.svg.
 #include <algorithm>
@@ -18,6 +20,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <fstream>
 #include <memory>
 #include <string>
@@ -39,12 +42,19 @@
 
 namespace {
 
-double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+// CPU seconds of the process (one thread, FAISS's OpenMP included): on the shared 2-core machine
+// wall time counts the other processes' turns, CPU time much less so.
+double now() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
 
 [[noreturn]] void usage() {
-  std::fprintf(stderr,
-               "usage: bench_mih [--frames F] [--sizes N,N,...] [--spec SPEC] [--hbst-max N] [--no-kitti] "
-               "[--figure DIR]\n");
+  std::fprintf(
+      stderr,
+      "usage: bench_mih [--frames F] [--sizes N,N,...] [--spec SPEC] [--hbst-max N] [--faiss-max N] [--no-kitti] "
+      "[--figure DIR]\n");
   std::exit(2);
 }
 
@@ -80,8 +90,11 @@ void kitti(std::size_t frames, const std::string& spec, std::uint32_t threshold)
     vpr::search::QueryOptions options;
     options.threshold = threshold;
     vpr::bench::StepTimes times;
+    double cpu = 0;
     for (std::size_t f = 0; f < seq.images.size(); ++f) {
+      const double c0 = now();
       auto hits = vpr::bench::incremental_step(*index, seq.images[f], options, times);
+      cpu += now() - c0;
       vpr::search::rank_hits(hits, 0);
       if (m == 0)
         bf_hits.push_back(std::move(hits));
@@ -89,8 +102,8 @@ void kitti(std::size_t frames, const std::string& spec, std::uint32_t threshold)
         fail("frame " + std::to_string(f) + ": " + spec + " differs from bf");
     }
     const double n = static_cast<double>(seq.images.size());
-    ms[m] = 1e3 * (times.query + times.add + times.train) / n;
-    std::printf("  %-22s %8.2f ms per frame (query %.2f, add %.2f, train %.2f), %.1f bytes per descriptor\n",
+    ms[m] = 1e3 * cpu / n;
+    std::printf("  %-22s %8.2f CPU ms per frame (wall: query %.2f, add %.2f, train %.2f), %.1f bytes per descriptor\n",
                 index->spec().c_str(), ms[m], 1e3 * times.query / n, 1e3 * times.add / n, 1e3 * times.train / n,
                 static_cast<double>(index->memory_bytes()) / static_cast<double>(index->descriptors()));
     if (m == 1) std::printf("  %s stats: %s\n", spec.c_str(), index->stats().dump().c_str());
@@ -104,7 +117,8 @@ struct Point {
 };
 
 // 2. and 3. One database size.
-Point scale(std::size_t n, const std::string& spec, std::uint32_t threshold, std::size_t hbst_max) {
+Point scale(std::size_t n, const std::string& spec, std::uint32_t threshold, std::size_t hbst_max,
+            std::size_t faiss_max) {
   const std::size_t images = std::max<std::size_t>(1, n / 1000);
   const vpr::bench::ScaleData data = vpr::bench::scale_data(images, 1000, 1);
   vpr::ImageRecord query;
@@ -167,7 +181,10 @@ Point scale(std::size_t n, const std::string& spec, std::uint32_t threshold, std
     }
   }
 #if defined(VPR_HAVE_FAISS)
-  {
+  if (images * 1000 >= faiss_max) {
+    std::printf("  FAISS peer: skipped at %zu stored descriptors (--faiss-max %zu; it took 135 s per query at 10^6)\n",
+                images * 1000, faiss_max);
+  } else {
     std::vector<std::uint8_t> codes;
     codes.reserve(images * 1000 * 32);
     vpr::bench::for_each_frame(data, [&](vpr::ImageRecord&& frame, std::size_t) {
@@ -214,6 +231,7 @@ Point scale(std::size_t n, const std::string& spec, std::uint32_t threshold, std
         exact == 0 ? 1.0 : static_cast<double>(found) / static_cast<double>(exact));
   }
 #else
+  (void)faiss_max;
   std::printf("  FAISS peer: not built (libfaiss-dev was not found when this benchmark was configured)\n");
 #endif
   return p;
@@ -229,7 +247,7 @@ void write_file(const std::string& path, const std::string& text) {
 
 int main(int argc, char** argv) {
   setenv("OMP_NUM_THREADS", "1", 0);  // FAISS's OpenMP: one thread, as the others
-  std::size_t frames = 454, hbst_max = 10000000;
+  std::size_t frames = 454, hbst_max = 10000000, faiss_max = 1000000;
   std::vector<std::size_t> sizes{10000, 100000, 1000000, 10000000};
   std::string spec = "mih", figure;
   bool run_kitti = true;
@@ -257,6 +275,10 @@ int main(int argc, char** argv) {
       const auto x = vpr::parse_number<double>(v);
       if (!x) usage();
       hbst_max = static_cast<std::size_t>(*x);
+    } else if (a == "--faiss-max") {
+      const auto x = vpr::parse_number<double>(v);
+      if (!x) usage();
+      faiss_max = static_cast<std::size_t>(*x);
     } else if (a == "--figure") {
       figure = v;
     } else {
@@ -273,7 +295,7 @@ int main(int argc, char** argv) {
     kitti(frames, spec, threshold);
   }
   std::vector<Point> points;
-  for (std::size_t n : sizes) points.push_back(scale(n, spec, threshold, hbst_max));
+  for (std::size_t n : sizes) points.push_back(scale(n, spec, threshold, hbst_max, faiss_max));
   if (!figure.empty() && !points.empty()) {
     std::vector<vpr::eval::Series> ms{{"bf", {}}, {spec, {}}, {"hbst (approximate)", {}}};
     std::vector<vpr::eval::Series> completeness{{"hbst", {}}};
