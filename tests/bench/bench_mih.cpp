@@ -13,6 +13,9 @@
 //      range_search radius T + 1, i.e. d <= T), when libfaiss-dev was found at configure time: time
 //      per query and the fraction of the exact pairs it returns; else it says so. Only below --faiss-max
 //      stored descriptors (default 10^6: it took 135 s per query there), and it says when it skips.
+// --loop: stage 1 on the loop sequence of real warped images (loop_sequence.hpp, 1000 ORB per frame)
+// instead of the jittered copies, and mih's max F1 and recall at 100% precision over its loop pairs
+// (equal to bf's, mih being exact).
 // --figure DIR writes DIR/mih-scale-ms.svg (ms per query image against database size, log10 axes)
 // and DIR/mih-scale-hbst-completeness.svg.
 #include <algorithm>
@@ -34,6 +37,7 @@
 #include <vpr/search/registry.hpp>
 
 #include "bench_data.hpp"
+#include "loop_sequence.hpp"
 
 #if defined(VPR_HAVE_FAISS)
 #include <faiss/IndexBinaryHash.h>
@@ -51,10 +55,10 @@ double now() {
 }
 
 [[noreturn]] void usage() {
-  std::fprintf(
-      stderr,
-      "usage: bench_mih [--frames F] [--sizes N,N,...] [--spec SPEC] [--hbst-max N] [--faiss-max N] [--no-kitti] "
-      "[--figure DIR]\n");
+  std::fprintf(stderr,
+               "usage: bench_mih [--frames F] [--sizes N,N,...] [--spec SPEC] [--hbst-max N] [--faiss-max N] "
+               "[--no-kitti] [--loop] "
+               "[--figure DIR]\n");
   std::exit(2);
 }
 
@@ -80,8 +84,9 @@ std::uint64_t matches(const std::vector<vpr::search::Hit>& hits) {
 }
 
 // 1. The incremental protocol at KITTI scale.
-void kitti(std::size_t frames, const std::string& spec, std::uint32_t threshold) {
-  const vpr::bench::Sequence seq = vpr::bench::kitti_scale_sequence(frames, 1000, 1);
+void kitti(std::size_t frames, const std::string& spec, std::uint32_t threshold, bool loop) {
+  const vpr::bench::LoopData data = vpr::bench::benchmark_sequence(loop, frames, 1000);
+  const vpr::bench::Sequence& seq = data.sequence;
   std::vector<std::vector<vpr::search::Hit>> bf_hits;
   double ms[2] = {0, 0};
   const std::string specs[2] = {"bf", spec};
@@ -110,6 +115,12 @@ void kitti(std::size_t frames, const std::string& spec, std::uint32_t threshold)
   }
   std::printf("  every frame's hits identical; mih / bf = %.3f (target <= 0.5: %s)\n", ms[1] / ms[0],
               ms[1] <= 0.5 * ms[0] ? "met" : "NOT met");
+  if (loop) {
+    vpr::search::QueryOptions options;
+    options.threshold = threshold;
+    std::printf("  %s on the loop pairs:\n", spec.c_str());
+    vpr::bench::report_loop_quality(spec, data, options);
+  }
 }
 
 struct Point {
@@ -250,11 +261,15 @@ int main(int argc, char** argv) {
   std::size_t frames = 454, hbst_max = 10000000, faiss_max = 1000000;
   std::vector<std::size_t> sizes{10000, 100000, 1000000, 10000000};
   std::string spec = "mih", figure;
-  bool run_kitti = true;
+  bool run_kitti = true, loop = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--no-kitti") {
       run_kitti = false;
+      continue;
+    }
+    if (a == "--loop") {
+      loop = true;
       continue;
     }
     if (i + 1 >= argc) usage();
@@ -287,12 +302,14 @@ int main(int argc, char** argv) {
   }
   const std::uint32_t threshold = vpr::search::threshold_from_ratio(0.1, 256);
   std::printf(
-      "bench_mih: real ORB-256 descriptors of tests/data with jittered copies, threshold %u, one thread, "
+      "bench_mih: real ORB-256 descriptors of tests/data (stage 1 with --loop: the loop sequence; else and stage 2: "
+      "jittered copies), threshold %u, one thread, "
       "kernel %s\n",
       threshold, vpr::hamming::active().name);
   if (run_kitti) {
-    std::printf("KITTI scale: incremental protocol, %zu frames x 1000\n", frames);
-    kitti(frames, spec, threshold);
+    std::printf("KITTI scale: incremental protocol, %zu frames x 1000, %s\n", frames,
+                vpr::bench::describe_sequence(loop));
+    kitti(frames, spec, threshold, loop);
   }
   std::vector<Point> points;
   for (std::size_t n : sizes) points.push_back(scale(n, spec, threshold, hbst_max, faiss_max));
