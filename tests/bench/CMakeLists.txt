@@ -119,5 +119,5 @@ set_target_properties(bench_startup PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJEC
 # same estimator; it compiles the test data generator itself, so it builds without VPR_BUILD_TESTS.
 add_executable(bench_verify bench_verify.cpp ${PROJECT_SOURCE_DIR}/tests/support/testdata.cpp)
 target_include_directories(bench_verify PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
-target_link_libraries(bench_verify PRIVATE vpr::verify opencv_core opencv_features2d vpr_warnings)
+target_link_libraries(bench_verify PRIVATE vpr::verify vpr_bench_data opencv_core opencv_features2d vpr_warnings)
 set_target_properties(bench_verify PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)

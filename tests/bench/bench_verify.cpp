@@ -11,6 +11,11 @@
 //
 // Times are the calling thread's CPU time (robust on a shared machine).
 // Options: --pairs N (default 20), --inliers N (default 300), --outliers N (default 200).
+//
+// --loop [--top K]: instead, the loop sequence of real warped images (loop_sequence.hpp, 1000 ORB per
+// frame): bf's incremental protocol (T = 24, minimum gap 24), then the K (default 10) best references
+// of every frame verified with vpr-verify's defaults (fundamental matrix, USAC, score = inliers):
+// max F1 and recall at 100% precision over the loop pairs before and after, and CPU ms per pair.
 #include <cstdio>
 #include <cstdlib>
 #include <string>
@@ -24,8 +29,11 @@
 
 #include <vpr/core/hamming.hpp>
 #include <vpr/core/number.hpp>
+#include <vpr/search/index.hpp>
+#include <vpr/search/registry.hpp>
 #include <vpr/verify/verify.hpp>
 
+#include "loop_sequence.hpp"
 #include "testdata.hpp"
 
 namespace {
@@ -59,10 +67,56 @@ std::size_t option(int argc, char** argv, const std::string& name, std::size_t f
   return fallback;
 }
 
+// --loop: bf's ranking of the loop sequence re-scored by verification.
+int loop_stage(std::size_t top) {
+  const bench::LoopData data = bench::loop_scale_sequence();
+  const std::vector<ImageRecord>& frames = data.sequence.images;
+  search::QueryOptions options;
+  options.threshold = search::threshold_from_ratio(0.1, data.sequence.header.augmented_bits());
+  auto index = search::create_index("bf", data.sequence.header);
+  bench::IncrementalRun run = bench::run_incremental(*index, frames, options, bench::kLoopGap);
+  const bench::LoopQuality before = bench::loop_quality(data.truth, bench::kLoopGap, run.hits);
+
+  const verify::Matcher matcher(data.sequence.header, false);
+  verify::Options opt;
+  opt.match.threshold = options.threshold;
+  std::vector<BitMatrix> rows;
+  for (const ImageRecord& f : frames) rows.push_back(matcher.pack(f));
+  verify::Matcher::Scratch scratch;
+  std::vector<std::vector<search::Hit>> verified(frames.size());
+  std::size_t pairs = 0;
+  const double t0 = cpu_seconds();
+  for (std::size_t f = 0; f < frames.size(); ++f) {
+    std::vector<search::Hit> hits = run.hits[f];
+    search::rank_hits(hits, top);
+    for (const search::Hit& h : hits) {
+      const verify::PairResult r =
+          verify::verify_pair(matcher, frames[f], rows[f], frames[h.image], rows[h.image], opt, scratch);
+      verified[f].push_back({h.image, r.score, static_cast<std::uint32_t>(r.estimate.inliers)});
+      ++pairs;
+    }
+  }
+  const double seconds = cpu_seconds() - t0;
+  const bench::LoopQuality after = bench::loop_quality(data.truth, bench::kLoopGap, verified);
+  std::printf(
+      "bench_verify --loop: %zu frames of the loop sequence (1000 ORB each), bf incremental protocol, T = %u, "
+      "minimum gap %zu, %zu loop pairs; the %zu best references of each frame verified (fundamental, USAC, score = "
+      "inliers), one thread\n",
+      frames.size(), options.threshold, bench::kLoopGap, before.loop_pairs, top);
+  std::printf("| ranking | max F1 | recall at 100%% precision |\n|---|---|---|\n");
+  std::printf("| bf | %.3f | %.3f |\n", before.max_f1, before.recall_at_full_precision);
+  std::printf("| bf + fundamental (top %zu) | %.3f | %.3f |\n", top, after.max_f1, after.recall_at_full_precision);
+  std::printf("%zu pairs verified, %.3f CPU ms per pair\n", pairs,
+              pairs > 0 ? 1e3 * seconds / static_cast<double>(pairs) : 0.0);
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   cv::setNumThreads(1);
+  for (int i = 1; i < argc; ++i)
+    if (std::string(argv[i]) == "--loop") return loop_stage(option(argc, argv, "--top", 10));
   const std::size_t n_pairs = option(argc, argv, "--pairs", 20);
   test::PlanarPairShape shape;
   shape.h = {0.9, -0.2, 40, 0.15, 1.05, -20, 2e-4, -1e-4, 1};
