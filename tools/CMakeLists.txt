@@ -6,6 +6,7 @@ vpr_add_tool(evaluate SOURCES evaluate/main.cpp evaluate/evaluate.cpp DEPS vpr::
 vpr_add_tool(index SOURCES index/main.cpp index/index.cpp DEPS vpr::cli vpr::search)
 vpr_add_tool(query SOURCES query/main.cpp query/query.cpp DEPS vpr::cli vpr::search vpr::eval)
 vpr_add_tool(verify SOURCES verify/main.cpp verify/verify.cpp DEPS vpr::cli vpr::verify vpr::eval)
+vpr_add_tool(merge SOURCES merge/main.cpp merge/merge.cpp DEPS vpr::cli vpr::eval)
 vpr_add_tool(segment SOURCES segment/main.cpp segment/segment.cpp DEPS vpr::cli vpr::segment vpr::features)
 
 # vpr-slurm-sweep is a shell script: configured with the version into bin/ beside the tools.

@@ -7,6 +7,7 @@
 #include <vpr/cli/tool.hpp>
 #include <vpr/core/error.hpp>
 #include <vpr/core/name.hpp>
+#include <vpr/core/number.hpp>
 #include <vpr/io/byte_io.hpp>
 #include <vpr/search/bow/bow.hpp>
 #include <vpr/search/bow/vocabulary.hpp>
@@ -31,13 +32,14 @@ class InputSets {
   }
   const Header& header() const { return header_; }
 
+  // `label` names the progress bar; a second read() opens the inputs again (not for stdin).
   template <class Check, class Add>
-  nlohmann::json read(cli::Tool& tool, Check check, Add add) {
-    auto bar = tool.progress("vpr-index", "images");
+  nlohmann::json read(cli::Tool& tool, Check check, Add add, const std::string& label = "vpr-index") {
+    auto bar = tool.progress(label, "images");
     std::uint64_t done = 0;
     nlohmann::json names = nlohmann::json::array();
     for (std::size_t i = 0; i < paths_.size(); ++i) {
-      auto reader = i == 0 ? std::move(first_) : io::open_reader(paths_[i]);
+      auto reader = i == 0 && first_ ? std::move(first_) : io::open_reader(paths_[i]);
       names.push_back(reader->name());
       if (i > 0) check(reader->header(), reader->name());
       ImageRecord record;
@@ -107,6 +109,118 @@ void train_vocabulary_file(cli::Tool& tool, const std::vector<std::string>& inpu
   tool.info(line + std::string(" over ") + header.layout_string());
 }
 
+// "I/N" of --shard: two unsigned integers, I < N.
+std::pair<std::uint64_t, std::uint64_t> parse_shard(const std::string& text) {
+  const auto slash = text.find('/');
+  const auto i = slash == std::string::npos ? std::nullopt : parse_number<std::uint64_t>(text.substr(0, slash));
+  const auto n = slash == std::string::npos ? std::nullopt : parse_number<std::uint64_t>(text.substr(slash + 1));
+  if (!i || !n || *n == 0 || *n > search::kMaxShards)
+    throw UsageError("--shard '" + text + "' is not I/N with shard count N in 1.." +
+                     std::to_string(search::kMaxShards));
+  if (*i >= *n) throw UsageError("--shard " + text + ": shards are numbered 0 to " + std::to_string(*n - 1));
+  return {*i, *n};
+}
+
+// The file of shard `i` of `n` for --shards with -o PREFIX.
+std::string shard_file(const std::string& prefix, std::uint64_t i, std::uint64_t n) {
+  return prefix + "-" + std::to_string(i) + "-of-" + std::to_string(n) + ".vpri";
+}
+
+// Builds and saves the indexes of the `selected` shards of `count` (count 1: the whole database to
+// -o). Sharded, the inputs are read twice: first every name (the image count and digest that define
+// the blocks, formats/index.md sec. 2.1), then the records of the selected blocks.
+void build(cli::Tool& tool, const std::vector<std::string>& inputs, const search::Method& method,
+           const nlohmann::json& params, std::uint64_t count, const std::vector<std::uint64_t>& selected,
+           bool prefix = false) {
+  if (count > 1)
+    for (const std::string& input : inputs)
+      if (io::is_std_stream(input)) throw UsageError("a sharded index reads its inputs twice: give files, not stdin");
+  // The first set's layout is the index's; every further set must have it too.
+  InputSets sets(inputs, "index");
+  Header header = sets.header();
+  std::vector<std::unique_ptr<search::Index>> indexes;
+  for (std::size_t k = 0; k < selected.size(); ++k) indexes.push_back(method.create(params, header));
+  const auto check = [&](const Header& other, const std::string& name) { indexes.front()->check_layout(other, name); };
+  UniqueNames names;  // rankings name images, so names are unique across the inputs
+  search::ImageDigest digest;
+  std::uint64_t total = 0;
+  nlohmann::json input_names;
+  std::vector<double> seconds(selected.size(), 0.0);
+  if (count > 1) {
+    input_names = sets.read(
+        tool, check,
+        [&](const ImageRecord& record, const std::string& where) {
+          names.add(record.name, where);
+          digest.add(record.name);
+          ++total;
+        },
+        "vpr-index names");
+  }
+  // Database position -> place in `selected` (or none), walking the blocks in order.
+  std::vector<std::pair<std::uint64_t, std::uint64_t>> blocks;
+  for (std::uint64_t s : selected) blocks.push_back(search::shard_block(s, count, total));
+  std::uint64_t position = 0;
+  const auto start = std::chrono::steady_clock::now();
+  const nlohmann::json read_names = sets.read(tool, check, [&](const ImageRecord& record, const std::string& where) {
+    const std::uint64_t p = position++;
+    if (count == 1) {
+      names.add(record.name, where);
+      indexes.front()->add(record);
+      return;
+    }
+    for (std::size_t k = 0; k < blocks.size(); ++k)
+      if (p >= blocks[k].first && p < blocks[k].second) {
+        const auto t0 = std::chrono::steady_clock::now();
+        indexes[k]->add(record);
+        seconds[k] += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      }
+  });
+  if (count == 1) input_names = read_names;
+  if (position != total && count > 1)
+    throw FormatError("the inputs changed while vpr-index read them (" + std::to_string(total) + " images, then " +
+                      std::to_string(position) + ")");
+  for (std::size_t k = 0; k < selected.size(); ++k) {
+    search::Index& index = *indexes[k];
+    const std::string label =
+        count > 1 ? "vpr-index training shard " + std::to_string(selected[k]) : "vpr-index training";
+    auto training = tool.progress(label, "descriptors");
+    bool reported = false;  // a method that reports no progress (bf, a bow vocabulary file) draws no bar
+    const ProgressFn bar = training.callback();
+    const auto t0 = std::chrono::steady_clock::now();
+    index.train({tool.threads(), [&](std::uint64_t done, std::optional<std::uint64_t> all) {
+                   reported = true;
+                   bar(done, all);
+                 }});
+    if (reported) training.finish();
+    seconds[k] += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (count == 1) seconds[k] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    std::optional<search::ShardInfo> shard;
+    nlohmann::json entry = {{"inputs", input_names},
+                            {"method", index.spec()},
+                            {"images", index.images().size()},
+                            {"descriptors", index.descriptors()}};
+    if (count > 1) {
+      shard = search::ShardInfo{selected[k], count, blocks[k].first, total, digest.hex()};
+      entry["shard"] = shard->to_json();
+    }
+    Header h = header;
+    tool.add_history(h, entry);
+    const std::string output = prefix ? shard_file(tool.common().output, selected[k], count) : tool.common().output;
+    search::save_index(index, h, seconds[k], output, shard);
+
+    const double per = index.descriptors() > 0
+                           ? static_cast<double>(index.memory_bytes()) / static_cast<double>(index.descriptors())
+                           : 0.0;
+    char line[256];
+    std::snprintf(line, sizeof line,
+                  "%s%zu images, %llu descriptors in %.2f s; %.1f MB in memory (%.1f bytes per descriptor): ",
+                  count > 1 ? (output + ": ").c_str() : "", index.images().size(),
+                  static_cast<unsigned long long>(index.descriptors()), seconds[k],
+                  static_cast<double>(index.memory_bytes()) / 1e6, per);
+    tool.info(line + index.spec() + " over " + header.layout_string());
+  }
+}
+
 }  // namespace
 
 int RunIndex(int argc, char** argv) {
@@ -122,6 +236,13 @@ int RunIndex(int argc, char** argv) {
   app.footer(search::methods_details());
   app.add_option("-o,--output", tool.common().output, "index file ('-' = stdout)")->capture_default_str();
   bool train_vocabulary = false;
+  std::string shard_arg;
+  std::uint64_t shards = 0;
+  app.add_option("--shard", shard_arg,
+                 "build only shard I (0-based) of N of the database: the images at positions floor(I n / N) to "
+                 "floor((I + 1) n / N) - 1 of the n input images in input order (reads the inputs twice; not stdin)");
+  app.add_option("--shards", shards,
+                 "build all N shards in one run, shard I to the file PREFIX-I-of-N.vpri for -o PREFIX");
   app.add_flag("--train-vocabulary", train_vocabulary,
                "with -m bow:...: train a vocabulary on the inputs and write it to -o instead of an index "
                "(formats/vocabulary.md; a name ending in .txt gets ORB-SLAM's text format)");
@@ -134,46 +255,25 @@ int RunIndex(int argc, char** argv) {
       if (!bow) throw UsageError("--train-vocabulary needs -m bow[:k=..,levels=..], not " + method->name);
       if (!params.at("vocabulary").get<std::string>().empty())
         throw UsageError("--train-vocabulary trains a vocabulary; -m must not name one (vocabulary=)");
+      if (!shard_arg.empty() || shards != 0) throw UsageError("--train-vocabulary trains on every input; no --shard");
       train_vocabulary_file(tool, inputs, params);
       return;
     }
-    tool.refuse_binary_terminal(tool.common().output);
-    // The first set's layout is the index's; every further set must have it too.
-    InputSets sets(inputs, "index");
-    Header header = sets.header();
-    const std::unique_ptr<search::Index> index = method->create(params, header);
-    UniqueNames names;  // rankings name images, so names are unique across the inputs
-    const auto start = std::chrono::steady_clock::now();
-    const nlohmann::json input_names = sets.read(
-        tool, [&](const Header& other, const std::string& name) { index->check_layout(other, name); },
-        [&](const ImageRecord& record, const std::string& where) {
-          names.add(record.name, where);
-          index->add(record);
-        });
-    auto training = tool.progress("vpr-index training", "descriptors");
-    bool reported = false;  // a method that reports no progress (bf, a bow vocabulary file) draws no bar
-    const ProgressFn bar = training.callback();
-    index->train({tool.threads(), [&](std::uint64_t done, std::optional<std::uint64_t> total) {
-                    reported = true;
-                    bar(done, total);
-                  }});
-    if (reported) training.finish();
-    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    tool.add_history(header, {{"inputs", input_names},
-                              {"method", index->spec()},
-                              {"images", index->images().size()},
-                              {"descriptors", index->descriptors()}});
-    search::save_index(*index, header, seconds, tool.common().output);
-
-    const double per = index->descriptors() > 0
-                           ? static_cast<double>(index->memory_bytes()) / static_cast<double>(index->descriptors())
-                           : 0.0;
-    char line[256];
-    std::snprintf(line, sizeof line,
-                  "%zu images, %llu descriptors in %.2f s; %.1f MB in memory (%.1f bytes per descriptor): ",
-                  index->images().size(), static_cast<unsigned long long>(index->descriptors()), seconds,
-                  static_cast<double>(index->memory_bytes()) / 1e6, per);
-    tool.info(line + index->spec() + " over " + header.layout_string());
+    if (shard_arg.empty() && shards == 0) {
+      tool.refuse_binary_terminal(tool.common().output);
+      build(tool, inputs, *method, params, 1, {0});
+      return;
+    }
+    if (!shard_arg.empty() && shards != 0) throw UsageError("give --shard I/N or --shards N, not both");
+    if (tool.common().output == "-") throw UsageError("sharded indexes are files: give -o");
+    const auto [index, count] =
+        shards != 0 ? std::pair<std::uint64_t, std::uint64_t>{0, shards} : parse_shard(shard_arg);
+    std::vector<std::uint64_t> selected;
+    if (shards != 0)
+      for (std::uint64_t i = 0; i < count; ++i) selected.push_back(i);
+    else
+      selected.push_back(index);
+    build(tool, inputs, *method, params, count, selected, shards != 0);
   });
 }
 

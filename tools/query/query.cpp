@@ -91,11 +91,12 @@ int RunQuery(int argc, char** argv) {
     if (o.index == "-" && o.input == "-") throw UsageError("the index and the queries cannot both come from stdin");
 
     std::unique_ptr<search::Index> index;
-    nlohmann::json build_info;
+    nlohmann::json build_info, shard;
     if (!o.incremental) {
       auto loaded = search::load_index(o.index);
       index = std::move(loaded.index);
       build_info = loaded.info;
+      if (loaded.shard.count > 1) shard = loaded.shard.to_json();  // for vpr-merge
     }
     auto reader = io::open_reader(o.input);
     const Header& qh = reader->header();
@@ -121,6 +122,7 @@ int RunQuery(int argc, char** argv) {
     run.index = io::display_name(o.index, false);
     run.index_info = build_info;
     run.label = o.label;
+    run.shard = shard;
     if (!tool.common().no_history) run.entries.push_back(tool.provenance());
     const nlohmann::json meta = search::ranking_metadata(*index, qh, opt.query, run);
     io::ByteSink out(tool.common().output);

@@ -3,8 +3,10 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <span>
 #include <string>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 
@@ -14,20 +16,54 @@
 
 namespace vpr::search {
 
-inline constexpr FormatVersion kIndexVersion{1, 2};
+inline constexpr FormatVersion kIndexVersion{1, 3};
+
+// The most shards a database may have (formats/index.md sec. 2.1).
+inline constexpr std::uint64_t kMaxShards = std::uint64_t{1} << 20;
+
+// Which contiguous block of which database an index holds (formats/index.md sec. 2.1).
+struct ShardInfo {
+  std::uint64_t index = 0;   // this shard's number, < count
+  std::uint64_t count = 1;   // shards of the database
+  std::uint64_t first = 0;   // database position of the shard's first image
+  std::uint64_t images = 0;  // database images overall
+  std::string digest;        // 8 hex digits: CRC-32 of every database image name, each followed by LF
+  nlohmann::json to_json() const;
+  friend bool operator==(const ShardInfo&, const ShardInfo&) = default;
+};
+
+// The database positions [first, end) of shard `index` of `count` over `images` images: floor(I n / N)
+// to floor((I + 1) n / N). Throws UsageError unless index < count.
+std::pair<std::uint64_t, std::uint64_t> shard_block(std::uint64_t index, std::uint64_t count, std::uint64_t images);
+
+// The digest of a database's image names (sec. 2.1), fed one name at a time in database order.
+class ImageDigest {
+ public:
+  void add(const std::string& name);
+  std::string hex() const;
+
+ private:
+  std::uint32_t crc_ = 0;
+};
+
+// The shard of an index that holds the whole database: 0 of 1, digest of its image table.
+ShardInfo whole_database(const std::vector<ImageInfo>& images);
 
 // True if `bytes` start with the index magic (sec. 1).
 bool is_index_file(std::span<const std::uint8_t> bytes);
 
 // Writes `index` to `path` ("-" = stdout) atomically. `header` is the layout with the provenance to
-// record (its history); `build_seconds` goes into the header JSON.
-void save_index(const Index& index, const Header& header, double build_seconds, const std::string& path);
+// record (its history); `build_seconds` and `shard` (default: the whole database) go into the header
+// JSON. Throws UsageError if `shard` does not fit the index's image count (sec. 2.1).
+void save_index(const Index& index, const Header& header, double build_seconds, const std::string& path,
+                const std::optional<ShardInfo>& shard = std::nullopt);
 
 struct LoadedIndex {
   std::unique_ptr<Index> index;
   Header header;        // the stored layout with its history
   nlohmann::json info;  // the header JSON (method, params, counts, build_seconds, ...)
   FormatVersion version;
+  ShardInfo shard;  // the header's `shard`, or the whole database for files without it
 };
 
 // Reads an index file ("-" = stdin). Throws FormatError / TruncatedError / VersionError naming it.
@@ -36,7 +72,7 @@ LoadedIndex load_index(const std::string& path);
 LoadedIndex load_index(io::ByteSource& source);
 // What vpr-inspect shows of an index file: file (`name`), kind "index", version, method, spec,
 // params, layout, augmented_bits, images, descriptors, memory_bytes, bytes_per_descriptor, the
-// method's stats and, if the file has it, build_seconds.
+// method's stats, shard and, if the file has it, build_seconds.
 nlohmann::json index_summary(const LoadedIndex& loaded, const std::string& name);
 
 }  // namespace vpr::search

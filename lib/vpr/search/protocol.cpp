@@ -113,6 +113,7 @@ nlohmann::json ranking_metadata(const Index& index, const Header& queries, const
     if (run.index_info.contains("build_seconds")) meta["build_seconds"] = run.index_info["build_seconds"];
   }
   if (!run.label.empty()) meta["label"] = run.label;
+  if (!run.shard.is_null()) meta["shard"] = run.shard;
   nlohmann::json history = to_json(queries)["history"];
   for (const auto& e : run.entries) history.push_back(to_json(e));
   meta["history"] = history;

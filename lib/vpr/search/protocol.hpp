@@ -56,7 +56,8 @@ struct RankingRun {
   std::string index;                                     // without: the index file's name ("index")
   nlohmann::json index_info = nlohmann::json::object();  // the index file's info ("build_seconds")
   std::string label;                                     // "label" if not empty
-  std::vector<ProvenanceEntry> entries;                  // this run's, appended to the queries' history
+  nlohmann::json shard;  // a shard's index: its ShardInfo (formats/index.md sec. 2.1) as "shard"; null = none
+  std::vector<ProvenanceEntry> entries;  // this run's, appended to the queries' history
 };
 
 // The `#!` metadata (formats/ranking.md sec. 4): what a sweep or a legend needs of the queries'

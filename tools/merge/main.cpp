@@ -1,0 +1,3 @@
+#include "merge.hpp"
+
+int main(int argc, char** argv) { return vpr::tools::RunMerge(argc, argv); }
