@@ -186,6 +186,15 @@ def image_table(db):
     return b"".join(table_entry(i["id"], i["width"], i["height"], len(i["desc"]), i["name"]) for i in db.images)
 
 
+def names_digest(names):
+    """index.md sec. 2.1: CRC-32 of every database image name, each followed by LF, as 8 hex digits."""
+    return "%08x" % zlib.crc32(b"".join((n.encode() if isinstance(n, str) else n) + b"\n" for n in names))
+
+
+def shard_key(index, count, first, images, digest):
+    return {"shard": {"index": index, "count": count, "first": first, "images": images, "digest": digest}}
+
+
 def bf_payload(db, rows=None, r=None):
     all_rows = [row(db.lay, d, c) for img in db.images for d, c in zip(img["desc"], cues_of(db, img))]
     n = len(all_rows) if rows is None else rows
@@ -661,6 +670,16 @@ def main():
     good("mih-weighted-cue.vpri",
          index_file(header_json("mih", {"substrings": 5}, ORB_LABEL, 2, n_tiny_db(weighted)), image_table(weighted),
                     mih_payload(weighted, [60, 60, 60, 60, 16], 0), version=(1, 2)), e)
+    # shards (index 1.3, sec. 2.1): the tiny database as a whole (0 of 1, its digest) and as shard 1 of 2
+    # of a database of 6 images (positions 3..5), whose digest this file alone cannot check.
+    tiny_digest = names_digest(i["name"] for i in tiny.images)
+    e = dict(expected["bf-tiny.vpri"], version="1.3", shard=shard_key(0, 1, 0, 3, tiny_digest)["shard"])
+    good("bf-whole-1.3.vpri", index_file(header_json("bf", {}, ORB, 3, n_tiny_db(tiny), extra=shard_key(0, 1, 0, 3, tiny_digest)),
+                                         image_table(tiny), bf_payload(tiny), version=(1, 3)), e)
+    e = dict(expected["bf-tiny.vpri"], version="1.3", shard=shard_key(1, 2, 3, 6, "0badcafe")["shard"])
+    good("bf-shard-1-of-2.vpri", index_file(header_json("bf", {}, ORB, 3, n_tiny_db(tiny), extra=shard_key(1, 2, 3, 6, "0badcafe")),
+                                            image_table(tiny), bf_payload(tiny), version=(1, 3)), e)
+    expected["bf-tiny.vpri"]["shard"] = shard_key(0, 1, 0, 3, tiny_digest)["shard"]  # 1.0: the whole database
     with open(os.path.join(VALID, "EXPECTED.json"), "w") as out:
         json.dump({"files": expected}, out, indent=1, sort_keys=True)
         out.write("\n")
@@ -697,8 +716,8 @@ def main():
     bad("empty-file.vpri", b"", "truncated", "input ends inside magic")
     bad("bad-magic.vpri", b"\x89VPRIY\r\n" + tiny_data[8:], "format", "not an index file (wrong magic bytes)")
     bad("descriptor-set-magic.vpri", b"\x89VPRDS\r\n" + tiny_data[8:], "format", "not an index file")
-    bad("newer-major.vpri", tiny_file(version=(2, 0)), "version", "2.0 is newer than this program reads (1.2)")
-    bad("newer-major-2.3.vpri", tiny_file(version=(2, 3)), "version", "2.3 is newer than this program reads (1.2)")
+    bad("newer-major.vpri", tiny_file(version=(2, 0)), "version", "2.0 is newer than this program reads (1.3)")
+    bad("newer-major-2.3.vpri", tiny_file(version=(2, 3)), "version", "2.3 is newer than this program reads (1.3)")
     bad("version-0.vpri", tiny_file(version=(0, 9)), "format", "0.9 does not exist")
     header_start = 16
     bad("truncated-preamble.vpri", tiny_data[:14], "truncated", "input ends inside header length")
@@ -873,6 +892,29 @@ def main():
     w_rows = w_rows[:at + 1] + bytes([w_rows[at + 1] | 0x10]) + w_rows[at + 2:]
     bad("mih-padding-bit.vpri", index_file(mh_header, mh_table, w_rows, version=(1, 2)), "format",
         "mih payload: row 2 has padding bits set")
+
+    # shards (index 1.3, sec. 2.1)
+    def shard_file(shard, **kw):
+        h = json.loads(tiny_header)
+        h["shard"] = shard
+        return tiny_file(header=json.dumps(h, separators=(",", ":")).encode(), version=(1, 3), **kw)
+
+    good_digest = names_digest(i["name"] for i in tiny.images)
+    bad("shard-not-object.vpri", shard_file([0, 1]), "format", "header: shard is not an object")
+    bad("shard-index-missing.vpri", shard_file({"count": 1, "first": 0, "images": 3, "digest": good_digest}), "format",
+        "shard.index is not an unsigned integer")
+    bad("shard-count-zero.vpri", shard_file({"index": 0, "count": 0, "first": 0, "images": 3, "digest": good_digest}),
+        "format", "shard count 0 is not in 1..1048576")
+    bad("shard-index-too-big.vpri", shard_file({"index": 2, "count": 2, "first": 3, "images": 6, "digest": good_digest}),
+        "format", "shard 2 of 2 (shards are numbered from 0)")
+    bad("shard-wrong-block.vpri", shard_file({"index": 1, "count": 2, "first": 2, "images": 6, "digest": good_digest}),
+        "format", "shard 1 of 2 over 6 images holds positions 3 to 6 (exclusive), not 2 and 3 images")
+    bad("shard-wrong-size.vpri", shard_file({"index": 0, "count": 2, "first": 0, "images": 8, "digest": good_digest}),
+        "format", "shard 0 of 2 over 8 images holds positions 0 to 4 (exclusive), not 0 and 3 images")
+    bad("shard-digest-not-hex.vpri", shard_file({"index": 0, "count": 1, "first": 0, "images": 3, "digest": "0BADCAFE"}),
+        "format", "shard.digest '0BADCAFE' is not 8 lowercase hex digits")
+    bad("shard-digest-mismatch.vpri", shard_file({"index": 0, "count": 1, "first": 0, "images": 3, "digest": "0badcafe"}),
+        "format", "shard.digest 0badcafe is not the digest of the image table (" + good_digest + ")")
 
     with open(os.path.join(INVALID, "EXPECTED.tsv"), "w") as out:
         out.write("# file\terror kind (truncated|version|format)\ta substring of the message\n")

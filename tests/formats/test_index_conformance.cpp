@@ -95,6 +95,8 @@ TEST_CASE("every valid index example loads and holds what the generator put in",
     std::vector<std::string> programs;
     for (const ProvenanceEntry& h : loaded.header.history) programs.push_back(h.program);
     CHECK(programs == e.at("history_programs").get<std::vector<std::string>>());
+    // The shard (sec. 2.1): the header's, or 0 of 1 with the table's digest for files without one.
+    if (e.contains("shard")) CHECK(loaded.shard.to_json() == e.at("shard"));
 
     // The image table.
     const auto& images = e.at("images");
