@@ -80,7 +80,7 @@ set_target_properties(loop_sequence PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJEC
 # and planted near-duplicate queries of the scale test, tests/bench/scale.sh, which indexes and
 # queries them with the real vpr-index / vpr-query under /usr/bin/time -v (docs/performance.md).
 add_executable(scale_data scale_data.cpp)
-target_link_libraries(scale_data PRIVATE vpr::io vpr_warnings)
+target_link_libraries(scale_data PRIVATE vpr::io vpr_bench_data vpr_warnings)
 set_target_properties(scale_data PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
 
 # bench_mih: multi-index hashing vs bf in the same run: the incremental protocol at KITTI scale and one

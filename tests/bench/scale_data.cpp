@@ -3,6 +3,11 @@
 // query them.
 //
 //   scale_data IMAGES PER_IMAGE QUERIES DB_OUT QUERIES_OUT [SEED]
+//   scale_data --real IMAGES PER_IMAGE QUERIES DB_OUT QUERIES_OUT [SEED]
+//
+// --real (docs/scale.md): real-derived descriptors instead, the frames of bench_data.hpp's ScaleData
+// (jittered copies of the real ORB descriptors of the repository's images); query q ("q/NNNN") is
+// frame q * IMAGES / QUERIES made again with other jitter (another frame of the same place).
 //
 // The database: IMAGES images "db/NNNNNNN" of PER_IMAGE uniformly random 256-bit descriptors each
 // (an "orb" layout; random strings are ~128 bits apart, so a match at the paper's threshold of 25
@@ -20,6 +25,8 @@
 
 #include <vpr/core/error.hpp>
 #include <vpr/io/descriptor_io.hpp>
+
+#include "bench_data.hpp"
 
 namespace {
 
@@ -62,15 +69,53 @@ vpr::ImageRecord planted_query(const vpr::ImageRecord& image, const std::string&
 
 }  // namespace
 
+// --real: the database and the queries from real-derived frames.
+void write_real(std::size_t images, std::size_t per, std::size_t queries, const char* db_out, const char* q_out,
+                std::uint64_t seed) {
+  const vpr::bench::ScaleData data = vpr::bench::scale_data(images, per, seed);
+  auto db = vpr::io::open_writer(db_out, vpr::io::Encoding::stream, data.header);
+  vpr::bench::for_each_frame(data, [&](vpr::ImageRecord&& frame, std::size_t) {
+    db->write(frame);
+    return true;
+  });
+  db->finish();
+  auto qs = vpr::io::open_writer(q_out, vpr::io::Encoding::stream, data.header);
+  std::size_t next = 0;
+  char name[32];
+  vpr::bench::for_each_frame(
+      data,
+      [&](vpr::ImageRecord&& frame, std::size_t) {
+        if (frame.id == next * images / queries) {
+          std::snprintf(name, sizeof name, "q/%04zu", next);
+          frame.name = name;
+          frame.id = next;
+          qs->write(frame);
+          ++next;
+        }
+        return next < queries;
+      },
+      seed + 1);
+  qs->finish();
+}
+
 int main(int argc, char** argv) {
+  const bool real = argc > 1 && std::string(argv[1]) == "--real";
+  if (real) {
+    --argc;
+    ++argv;
+  }
   if (argc < 6 || argc > 7) {
-    std::fprintf(stderr, "usage: scale_data IMAGES PER_IMAGE QUERIES DB_OUT QUERIES_OUT [SEED]\n");
+    std::fprintf(stderr, "usage: scale_data [--real] IMAGES PER_IMAGE QUERIES DB_OUT QUERIES_OUT [SEED]\n");
     return 2;
   }
   try {
     const std::size_t images = std::stoull(argv[1]), per = std::stoull(argv[2]), queries = std::stoull(argv[3]);
     const std::uint64_t seed = argc == 7 ? std::stoull(argv[6]) : 1;
     if (queries == 0 || images < 7 * queries) throw vpr::UsageError("need QUERIES > 0 and IMAGES >= 7 * QUERIES");
+    if (real) {
+      write_real(images, per, queries, argv[4], argv[5], seed);
+      return 0;
+    }
     vpr::Header header;
     header.descriptor = "orb";
     header.descriptor_bits = 256;

@@ -92,6 +92,17 @@ case_cluster_sweeps_equal_local() {
   same_results "$WORK/local" "$WORK/sbatch"
   [ -s "$WORK/sbatch/fig-pr.sl.bf.svg" ] || fail "the report stage made no figures"
 
+  # Sharded (SHARDS=4) as job arrays: stage shard is one array of 4 tasks (a shard's index and
+  # ranking each), the merge a dependent job; the merged ranking is the local unsharded one. The
+  # descriptors are the local run's (copied with their times, so that make does not remake them).
+  mkdir -p "$WORK/sharded" && cp -p "$WORK/local"/{ref,query}.orb.h5 "$WORK/local"/{ref,query}.orb.kc0.h5 "$WORK/sharded/" ||
+    fail "copying the descriptors"
+  paper paper-sbatch SHARDS=4 CUES=kc LAMBDAS=0 METHODS=bf PAPER_STAGES="shard rank" OUT="$WORK/sharded" >"$WORK/log" 2>&1 ||
+    fail "make paper-sbatch SHARDS=4 failed: $(tail -20 "$WORK/log")"
+  grep -q "all 5 tasks of 2 stages succeeded" "$WORK/log" || fail "no sharded success summary: $(cat "$WORK/log")"
+  cmp -s <(grep -v '^#' "$WORK/local/rank.orb.kc0.bf.tsv" | cut -f1-5) <(grep -v '^#' "$WORK/sharded/rank.orb.kc0.bf.tsv" | cut -f1-5) ||
+    fail "the merged ranking of 4 shards differs from the unsharded one"
+
   touch "$WORK/marker"
   sleep 1.1
   paper paper-sbatch OUT="$WORK/sbatch" >"$WORK/log2" 2>&1 || fail "second paper-sbatch failed: $(tail -20 "$WORK/log2")"
@@ -112,6 +123,17 @@ case_cluster_sweep_fails() {
   [ -s "$WORK/out/ref.orb.kc0.bf.vpri" ] || fail "the task that could run did not"
   [ ! -e "$WORK/out/ref.orb.kc0.hbst.vpri" ] || fail "the failed task left its target"
   [ ! -e "$WORK/out/table.tsv" ] || fail "the report ran after a failure"
+  # A failed shard task (a corrupt shard index) fails the sharded sweep naming the shard; no merge.
+  paper OUT="$WORK/sh" CUES=kc LAMBDAS=0 "$WORK/sh/ref.orb.kc0.h5" "$WORK/sh/query.orb.kc0.h5" >"$WORK/log" 2>&1 ||
+    fail "local descriptors: $(tail -5 "$WORK/log")"
+  echo corrupt >"$WORK/sh/ref.orb.kc0.bf-2-of-4.vpri"
+  run paper paper-sbatch OUT="$WORK/sh" SHARDS=4 CUES=kc LAMBDAS=0 METHODS=bf PAPER_STAGES="shard rank"
+  [ "$status" -ne 0 ] || fail "a sharded sweep with a failing shard succeeded: $err"
+  expect_err_contains "stage shard task 2 failed: $WORK/sh/rank.orb.kc0.bf-2-of-4.tsv; log: $WORK/sh/slurm/logs/shard-2.log"
+  expect_err_contains "stage rank: 1 of 1 tasks did not run"
+  grep -q "not an index file" "$WORK/sh/slurm/logs/shard-2.log" || fail "the shard task's log lacks vpr-query's error"
+  [ -s "$WORK/sh/rank.orb.kc0.bf-3-of-4.tsv" ] || fail "the other shards did not run"
+  [ ! -e "$WORK/sh/rank.orb.kc0.bf.tsv" ] || fail "the merge ran after a failed shard"
   # A stage the cluster refuses (no such partition) is an error, not a wait.
   printf 'a x\nb y\n' >"$WORK/stages.txt"
   run "$SWEEP" --partition nosuch -d "$WORK/refused" "$WORK/stages.txt" -- -n
