@@ -9,6 +9,12 @@
 #
 #   tests/bench/scale.sh [BUILD_DIR]        # variables: IMAGES PER_IMAGE QUERIES METHODS THREADS OUT KEEP
 #
+# Sharded (docs/scale.md): SHARDS=N builds each method's index as N shards one at a time (vpr-index
+# --shard I/N, then the queries against it, then the shard index is removed), measuring each, then
+# merges the N rankings (vpr-merge) and checks the merged one. REAL=1 generates real-derived
+# descriptors instead (scale_data --real: jittered copies of the repository's real ORB descriptors);
+# their queries have no planted answer, so only the rankings' completeness is checked.
+#
 # Needs about 1.2 GB of disk in OUT (the set and one index at a time) and, at 10 million
 # descriptors, a few GB of memory (the numbers are what this measures).
 set -euo pipefail
@@ -20,13 +26,15 @@ METHODS=${METHODS:-bf mih hbst}
 THREADS=${THREADS:-2}
 OUT=${OUT:-${TMPDIR:-/tmp}/vpr-scale}
 KEEP=${KEEP:-}
+SHARDS=${SHARDS:-}
+REAL=${REAL:-}
 TIME=/usr/bin/time
 [ -x "$TIME" ] || { echo "scale.sh: $TIME is missing (apt-get install time)" >&2; exit 1; }
-for b in "$BUILD/bench/scale_data" "$BUILD/bin/vpr-index" "$BUILD/bin/vpr-query"; do
+for b in "$BUILD/bench/scale_data" "$BUILD/bin/vpr-index" "$BUILD/bin/vpr-query" "$BUILD/bin/vpr-merge"; do
   [ -x "$b" ] || { echo "scale.sh: $b is missing (build with -DVPR_BUILD_BENCHMARKS=ON)" >&2; exit 1; }
 done
 mkdir -p "$OUT"
-[ -n "$KEEP" ] || trap 'rm -f "$OUT"/db.vprs "$OUT"/queries.vprs "$OUT"/db.*.vpri' EXIT
+[ -n "$KEEP" ] || trap 'rm -f "$OUT"/db.vprs "$OUT"/queries.vprs "$OUT"/db.*.vpri "$OUT"/shard.*.vpri' EXIT
 
 # measure LABEL CMD...: runs CMD under /usr/bin/time -v; prints LABEL, wall seconds and peak RSS (MB).
 measure() {
@@ -42,17 +50,45 @@ measure() {
 
 : >"$OUT/measures"
 descriptors=$((IMAGES * PER_IMAGE))
-echo "scale: $IMAGES images x $PER_IMAGE descriptors = $descriptors 256-bit descriptors, $QUERIES planted queries, -t $THREADS"
-measure generate "$BUILD/bench/scale_data" "$IMAGES" "$PER_IMAGE" "$QUERIES" "$OUT/db.vprs" "$OUT/queries.vprs"
+echo "scale: $IMAGES images x $PER_IMAGE descriptors = $descriptors 256-bit descriptors${REAL:+ (real-derived)}, $QUERIES ${REAL:-planted }queries, -t $THREADS${SHARDS:+, $SHARDS shards}"
+measure generate "$BUILD/bench/scale_data" ${REAL:+--real} "$IMAGES" "$PER_IMAGE" "$QUERIES" "$OUT/db.vprs" "$OUT/queries.vprs"
 echo "  descriptor stream: $(($(stat -c %s "$OUT/db.vprs") / 1000000)) MB ($(($(stat -c %s "$OUT/db.vprs") / descriptors)) bytes per descriptor with its keypoint)"
 
 status=0
+# Sharded: every shard one at a time (index, file size, queries), then the merge of their rankings.
+sharded() {
+  local method=$1 i rankings=()
+  for ((i = 0; i < SHARDS; i++)); do
+    measure "index.$method.$i" "$BUILD/bin/vpr-index" -q -t "$THREADS" -m "$method" --shard "$i/$SHARDS" "$OUT/db.vprs" \
+      -o "$OUT/shard.$method.$i.vpri"
+    echo "  shard $i index file: $(($(stat -c %s "$OUT/shard.$method.$i.vpri") / 1000000)) MB"
+    measure "query.$method.$i" "$BUILD/bin/vpr-query" -t "$THREADS" -i "$OUT/shard.$method.$i.vpri" "$OUT/queries.vprs" \
+      -k 5 -o "$OUT/rank.$method.$i.tsv" 2>"$OUT/query.$method.$i.log"
+    sed -n 's/^vpr-query: /  /p' "$OUT/query.$method.$i.log"
+    rankings+=("$OUT/rank.$method.$i.tsv")
+    [ -n "$KEEP" ] || rm -f "$OUT/shard.$method.$i.vpri"
+  done
+  measure "merge.$method" "$BUILD/bin/vpr-merge" -k 5 "${rankings[@]}" -o "$OUT/rank.$method.tsv" 2>"$OUT/merge.$method.log"
+  sed -n 's/^vpr-merge: /  /p' "$OUT/merge.$method.log"
+}
+
 for method in $METHODS; do
-  measure "index.$method" "$BUILD/bin/vpr-index" -q -t "$THREADS" -m "$method" "$OUT/db.vprs" -o "$OUT/db.$method.vpri"
-  echo "  index file: $(($(stat -c %s "$OUT/db.$method.vpri") / 1000000)) MB"
-  measure "query.$method" "$BUILD/bin/vpr-query" -t "$THREADS" -i "$OUT/db.$method.vpri" "$OUT/queries.vprs" \
-    -k 5 -o "$OUT/rank.$method.tsv" 2>"$OUT/query.$method.log"
-  sed -n 's/^vpr-query: /  /p' "$OUT/query.$method.log"
+  if [ -n "$SHARDS" ]; then
+    sharded "$method"
+    if [ -n "$REAL" ]; then
+      # No planted answer: every query must have 5 references, the best with matches.
+      awk -F'\t' -v m="$method" '!/^#/ { n[$1]++; if ($2 == 0 && $5 == 0) bad = 1 }
+        END { for (q in n) if (n[q] != 5) bad = 1; printf "  %s: %d queries ranked%s\n", m, length(n), bad ? ", INCOMPLETE" : ""; exit bad }' \
+        "$OUT/rank.$method.tsv" || status=1
+      continue
+    fi
+  else
+    measure "index.$method" "$BUILD/bin/vpr-index" -q -t "$THREADS" -m "$method" "$OUT/db.vprs" -o "$OUT/db.$method.vpri"
+    echo "  index file: $(($(stat -c %s "$OUT/db.$method.vpri") / 1000000)) MB"
+    measure "query.$method" "$BUILD/bin/vpr-query" -t "$THREADS" -i "$OUT/db.$method.vpri" "$OUT/queries.vprs" \
+      -k 5 -o "$OUT/rank.$method.tsv" 2>"$OUT/query.$method.log"
+    sed -n 's/^vpr-query: /  /p' "$OUT/query.$method.log"
+  fi
   # Query q/NNNN must rank db/<planted(q)> first, with every descriptor matched by the exact bf and
   # mih and at least half by the approximate methods (hbst finds about 0.7 of them).
   if ! awk -F'\t' -v images="$IMAGES" -v queries="$QUERIES" -v per="$PER_IMAGE" -v m="$method" \

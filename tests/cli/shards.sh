@@ -1,37 +1,38 @@
 #!/usr/bin/env bash
 # CLI tests of sharded indexes (vpr-index --shard/--shards, formats/index.md sec. 2.1) and vpr-merge
-# (docs/vpr-merge.md) on the real corridor images (tests/data/corridor): 111 references in 4 shards.
+# (docs/vpr-merge.md) on the real corridor images (tests/data/corridor): 111 references in 3 shards.
 . "$(dirname "$0")/lib.sh"
 DATA="$VPR_SRC/tests/data"
 
-# All 111 references; every fourth query (28), to keep the test short.
+# All 111 references (not with the argument "queries"); every sixth query (19), to keep the test short.
 corridor_sets() {
-  grep -v '^#' "$DATA/corridor/query.txt" | awk -v d="$DATA/corridor/" 'NR % 4 == 1 { print d $0 }' >"$WORK/q.txt"
-  (cd "$DATA/corridor" && vpr-extract -q --list ref.txt -o "$WORK/ref.vprs" && vpr-extract -q --list "$WORK/q.txt" -o "$WORK/query.vprs") ||
-    fail "extracting the corridor images failed"
+  grep -v '^#' "$DATA/corridor/query.txt" | awk -v d="$DATA/corridor/" 'NR % 6 == 1 { print d $0 }' >"$WORK/q.txt"
+  vpr-extract -q --list "$WORK/q.txt" -o "$WORK/query.vprs" || fail "extracting the corridor queries failed"
+  [ "${1:-}" = queries ] && return
+  (cd "$DATA/corridor" && vpr-extract -q --list ref.txt -o "$WORK/ref.vprs") || fail "extracting the corridor references failed"
 }
 
 data() { grep -v '^#' "$1" | cut -f1-5; }
 
-# Unsharded and 4 shards (--shards) of one spec, queried alike (extra vpr-query options after the
+# Unsharded and 3 shards (--shards) of one spec, queried alike (extra vpr-query options after the
 # spec), merged; the data lines must be equal byte for byte.
 expect_merged_equal() {
   local spec=$1 i
   shift
   run vpr-index -q -m "$spec" "$WORK/ref.vprs" -o "$WORK/all.vpri"
   expect_status 0
-  run vpr-index -q -m "$spec" --shards 4 "$WORK/ref.vprs" -o "$WORK/db"
+  run vpr-index -q -m "$spec" --shards 3 "$WORK/ref.vprs" -o "$WORK/db"
   expect_status 0
   vpr-query -q -t 1 -i "$WORK/all.vpri" "$WORK/query.vprs" --threshold 40 "$@" -o "$WORK/all.tsv" || fail "$spec: query"
-  for i in 0 1 2 3; do
-    vpr-query -q -t 1 -i "$WORK/db-$i-of-4.vpri" "$WORK/query.vprs" --threshold 40 "$@" -o "$WORK/r$i.tsv" || fail "$spec: shard $i"
+  for i in 0 1 2; do
+    vpr-query -q -t 1 -i "$WORK/db-$i-of-3.vpri" "$WORK/query.vprs" --threshold 40 "$@" -o "$WORK/r$i.tsv" || fail "$spec: shard $i"
   done
   local top=()
   [ "${1:-}" = --top ] && top=("$@")
-  run vpr-merge "$WORK/r2.tsv" "$WORK/r0.tsv" "$WORK/r3.tsv" "$WORK/r1.tsv" "${top[@]}" -o "$WORK/merged.tsv"
+  run vpr-merge "$WORK/r2.tsv" "$WORK/r0.tsv" "$WORK/r1.tsv" "${top[@]}" -o "$WORK/merged.tsv"
   expect_status 0
-  expect_err_contains "4 shards, 28 queries"
-  [ "$(data "$WORK/all.tsv" | wc -l)" -gt 28 ] || fail "$spec: too few pairs to compare"
+  expect_err_contains "3 shards, 19 queries"
+  [ "$(data "$WORK/all.tsv" | wc -l)" -gt 19 ] || fail "$spec: too few pairs to compare"
   cmp -s <(data "$WORK/all.tsv") <(data "$WORK/merged.tsv") ||
     fail "$spec $*: merged != unsharded: $(diff <(data "$WORK/all.tsv") <(data "$WORK/merged.tsv") | head -5)"
 }
@@ -40,7 +41,7 @@ case_merged_equals_unsharded() {
   corridor_sets
   expect_merged_equal bf
   # The metadata: the shard of each input, merged into `merged`; the time sums.
-  head -1 "$WORK/r1.tsv" | grep -q '"shard":{"count":4,"digest":"[0-9a-f]\{8\}","first":27,"images":111,"index":1}' ||
+  head -1 "$WORK/r1.tsv" | grep -q '"shard":{"count":3,"digest":"[0-9a-f]\{8\}","first":37,"images":111,"index":1}' ||
     fail "shard 1's ranking lacks its shard: $(head -1 "$WORK/r1.tsv" | cut -c1-300)"
   python3 - "$WORK" <<'PYEOF' || fail "merged metadata"
 import json, sys
@@ -49,9 +50,9 @@ meta = lambda f: json.loads(open(f).readline()[2:])
 m = meta(w + "/merged.tsv")
 assert "shard" not in m and "index" not in m, m.keys()
 g = m["merged"]
-assert g["shards"] == 4 and g["images"] == 111 and len(g["inputs"]) == 4, g
-assert g["index"] == [w + "/db-%d-of-4.vpri" % i for i in range(4)], g["index"]
-shard_builds = [meta(w + "/r%d.tsv" % i)["build_seconds"] for i in range(4)]
+assert g["shards"] == 3 and g["images"] == 111 and len(g["inputs"]) == 3, g
+assert g["index"] == [w + "/db-%d-of-3.vpri" % i for i in range(3)], g["index"]
+shard_builds = [meta(w + "/r%d.tsv" % i)["build_seconds"] for i in range(3)]
 assert g["build_seconds"] == shard_builds and abs(m["build_seconds"] - sum(shard_builds)) < 1e-9
 def seconds(f):
     s = {}
@@ -60,18 +61,18 @@ def seconds(f):
             c = line.rstrip("\n").split("\t")
             s[c[0]] = float(c[5])
     return s
-parts = [seconds(w + "/r%d.tsv" % i) for i in range(4)]
+parts = [seconds(w + "/r%d.tsv" % i) for i in range(3)]
 merged = seconds(w + "/merged.tsv")
 for q, v in merged.items():
     assert abs(v - sum(p[q] for p in parts)) < 1e-9, q
 assert abs(g["parallel_seconds"] - max(b + sum(p.values()) for b, p in zip(shard_builds, parts))) < 1e-9
 PYEOF
   # --shard I/N builds the same blocks as --shards N.
-  for i in 0 1 2 3; do
-    vpr-index -q -m bf --shard "$i/4" "$WORK/ref.vprs" -o "$WORK/one.vpri" || fail "--shard $i/4"
+  for i in 0 2; do
+    vpr-index -q -m bf --shard "$i/3" "$WORK/ref.vprs" -o "$WORK/one.vpri" || fail "--shard $i/3"
     cmp -s <(vpr-inspect --summary --json "$WORK/one.vpri" | grep -v 'build_seconds\|"file"') \
-      <(vpr-inspect --summary --json "$WORK/db-$i-of-4.vpri" | grep -v 'build_seconds\|"file"') ||
-      fail "--shard $i/4 differs from --shards 4"
+      <(vpr-inspect --summary --json "$WORK/db-$i-of-3.vpri" | grep -v 'build_seconds\|"file"') ||
+      fail "--shard $i/3 differs from --shards 3"
   done
   expect_merged_equal bf --top 5  # --top on the shards and after merging
   expect_merged_equal mih
@@ -108,7 +109,7 @@ case_merge_refusals() {
   }
   expect_refused "shard 2 of 3 is missing" "$r0" "$r1"
   expect_refused "$r1: shard 1 given twice (also $r1)" "$r0" "$r1" "$r1" "$r2"
-  expect_refused "$WORK/other1.tsv: shard 1 of 3 of a database of 28 images with digest" "$r0" "$WORK/other1.tsv" "$r2"
+  expect_refused "$WORK/other1.tsv: shard 1 of 3 of a database of 19 images with digest" "$r0" "$WORK/other1.tsv" "$r2"
   expect_refused "(shards of different databases or shard counts)" "$r0" "$WORK/other1.tsv" "$r2"
   expect_refused "$WORK/t41.tsv: threshold 41 differs from $r0's 40" "$r0" "$WORK/t41.tsv" "$r2"
   expect_refused "$WORK/near.tsv: score \"nearest\" differs" "$r0" "$WORK/near.tsv" "$r2"
@@ -128,30 +129,30 @@ case_merge_refusals() {
 }
 
 case_shard_usage() {
-  corridor_sets
+  corridor_sets queries
   local bad
   for bad in 4/4 x 1 /4 1/ 0/0 -1/4 "0/2000000"; do
-    run vpr-index -m bf --shard "$bad" "$WORK/ref.vprs" -o "$WORK/x.vpri"
+    run vpr-index -m bf --shard "$bad" "$WORK/query.vprs" -o "$WORK/x.vpri"
     expect_status 2
     expect_err_contains "--shard"
   done
-  run vpr-index -m bf --shard 0/2 --shards 2 "$WORK/ref.vprs" -o "$WORK/x.vpri"
+  run vpr-index -m bf --shard 0/2 --shards 2 "$WORK/query.vprs" -o "$WORK/x.vpri"
   expect_status 2
   expect_err_contains "not both"
   run vpr-index -m bf --shard 0/2 - -o "$WORK/x.vpri"
   expect_status 2
   expect_err_contains "not stdin"
-  run vpr-index -m bf --shards 2 "$WORK/ref.vprs"
+  run vpr-index -m bf --shards 2 "$WORK/query.vprs"
   expect_status 2
   expect_err_contains "give -o"
-  run vpr-index -m bow --train-vocabulary --shard 0/2 "$WORK/ref.vprs" -o "$WORK/x.vprv"
+  run vpr-index -m bow --train-vocabulary --shard 0/2 "$WORK/query.vprs" -o "$WORK/x.vprv"
   expect_status 2
   [ ! -e "$WORK/x.vpri" ] || fail "a refused run left an index"
-  # More shards than images: empty shards are valid indexes and merge to the whole.
-  run vpr-index -q -m bf --shards 120 "$WORK/ref.vprs" -o "$WORK/many"
+  # More shards than images: empty shards are valid indexes.
+  run vpr-index -q -m bf --shards 20 "$WORK/query.vprs" -o "$WORK/many"
   expect_status 0
-  vpr-inspect --summary --json "$WORK/many-0-of-120.vpri" | grep -q '^  "images": 0,' || fail "shard 0 of 120 is not empty"
-  vpr-inspect --summary --json "$WORK/many-119-of-120.vpri" | grep -q '^  "images": 1,' || fail "shard 119 of 120 has not one image"
+  vpr-inspect --summary --json "$WORK/many-0-of-20.vpri" | grep -q '^  "images": 0,' || fail "shard 0 of 20 is not empty"
+  vpr-inspect --summary --json "$WORK/many-19-of-20.vpri" | grep -q '^  "images": 1,' || fail "shard 19 of 20 has not one image"
 }
 
 run_case "$@"

@@ -93,6 +93,9 @@ void print_index_summary(const nlohmann::json& j, const Header& h) {
             << " augmented bits\n";
   std::cout << "images:              " << j["images"] << "\n";
   std::cout << "descriptors:         " << j["descriptors"] << "\n";
+  if (const nlohmann::json& s = j["shard"]; s["count"] != 1)
+    std::cout << "shard:               " << s["index"] << " of " << s["count"] << " (database positions " << s["first"]
+              << " on, of " << s["images"] << " images; digest " << s["digest"].get<std::string>() << ")\n";
   std::cout << "memory:              " << j["memory_bytes"] << " bytes ("
             << fmt(j["bytes_per_descriptor"].get<double>(), 1) << " per descriptor)\n";
   for (const auto& [key, value] : j["stats"].items()) {

@@ -110,7 +110,7 @@ eval::QueryResult merge_query(std::vector<eval::QueryResult>& parts, std::size_t
 
 int RunMerge(int argc, char** argv) {
   cli::Tool tool("vpr-merge",
-                 "Merge the rankings of all shards of a database (vpr-query on the indexes of vpr-index --shard)\n"
+                 "Merge the rankings of all shards of a database (vpr-query on each shard index of vpr-index)\n"
                  "into the ranking of the whole database, query by query (formats/ranking.md).");
   std::vector<std::string> inputs;
   std::size_t top = 0;
