@@ -41,16 +41,18 @@ measure() {
   local label=$1
   shift
   "$TIME" -v -o "$OUT/time.$label" "$@"
-  local wall rss
+  local wall rss cpu
   wall=$(awk -F': ' '/Elapsed \(wall clock\)/ { n = split($2, t, ":"); s = 0; for (i = 1; i <= n; ++i) s = s * 60 + t[i]; print s }' "$OUT/time.$label")
   rss=$(awk -F': ' '/Maximum resident set size/ { printf "%.0f", $2 / 1024 }' "$OUT/time.$label")
-  echo "$label $wall $rss" >>"$OUT/measures"
-  printf '%-14s %9.1f s  %7s MB peak RSS\n' "$label" "$wall" "$rss"
+  # CPU seconds too: on a shared machine the wall time includes waiting for a core.
+  cpu=$(awk -F': ' '/User time|System time/ { s += $2 } END { printf "%.1f", s }' "$OUT/time.$label")
+  echo "$label $wall $rss $cpu" >>"$OUT/measures"
+  printf '%-14s %9.1f s  %7s MB peak RSS  %7s s CPU\n' "$label" "$wall" "$rss" "$cpu"
 }
 
 : >"$OUT/measures"
 descriptors=$((IMAGES * PER_IMAGE))
-echo "scale: $IMAGES images x $PER_IMAGE descriptors = $descriptors 256-bit descriptors${REAL:+ (real-derived)}, $QUERIES ${REAL:-planted }queries, -t $THREADS${SHARDS:+, $SHARDS shards}"
+echo "scale: $IMAGES images x $PER_IMAGE descriptors = $descriptors 256-bit descriptors${REAL:+ (real-derived)}, $QUERIES ${REAL:+real-derived }queries, -t $THREADS${SHARDS:+, $SHARDS shards}"
 measure generate "$BUILD/bench/scale_data" ${REAL:+--real} "$IMAGES" "$PER_IMAGE" "$QUERIES" "$OUT/db.vprs" "$OUT/queries.vprs"
 echo "  descriptor stream: $(($(stat -c %s "$OUT/db.vprs") / 1000000)) MB ($(($(stat -c %s "$OUT/db.vprs") / descriptors)) bytes per descriptor with its keypoint)"
 
