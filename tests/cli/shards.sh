@@ -136,6 +136,11 @@ case_shard_usage() {
     expect_status 2
     expect_err_contains "--shard"
   done
+  for bad in 0 2000000; do
+    run vpr-index -m bf --shards "$bad" "$WORK/query.vprs" -o "$WORK/x"
+    expect_status 2
+    expect_err_contains "the shard count must be in 1..1048576"
+  done
   run vpr-index -m bf --shard 0/2 --shards 2 "$WORK/query.vprs" -o "$WORK/x.vpri"
   expect_status 2
   expect_err_contains "not both"

@@ -241,8 +241,8 @@ int RunIndex(int argc, char** argv) {
   app.add_option("--shard", shard_arg,
                  "build only shard I (0-based) of N of the database: the images at positions floor(I n / N) to "
                  "floor((I + 1) n / N) - 1 of the n input images in input order (reads the inputs twice; not stdin)");
-  app.add_option("--shards", shards,
-                 "build all N shards in one run, shard I to the file PREFIX-I-of-N.vpri for -o PREFIX");
+  CLI::Option* shards_option = app.add_option(
+      "--shards", shards, "build all N shards in one run, shard I to the file PREFIX-I-of-N.vpri for -o PREFIX");
   app.add_flag("--train-vocabulary", train_vocabulary,
                "with -m bow:...: train a vocabulary on the inputs and write it to -o instead of an index "
                "(formats/vocabulary.md; a name ending in .txt gets ORB-SLAM's text format)");
@@ -259,6 +259,9 @@ int RunIndex(int argc, char** argv) {
       train_vocabulary_file(tool, inputs, params);
       return;
     }
+    if (shards_option->count() > 0 && (shards == 0 || shards > search::kMaxShards))
+      throw UsageError("--shards " + std::to_string(shards) + ": the shard count must be in 1.." +
+                       std::to_string(search::kMaxShards));
     if (shard_arg.empty() && shards == 0) {
       tool.refuse_binary_terminal(tool.common().output);
       build(tool, inputs, *method, params, 1, {0});
