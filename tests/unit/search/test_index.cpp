@@ -205,3 +205,54 @@ TEST_CASE("search: index files declaring huge sizes fail cleanly in bounded memo
     if (test::kMemoryMeasurable) CHECK(probe.peak_growth < (8U << 20));
   }
 }
+
+TEST_CASE("search: shard blocks cut the database into contiguous blocks in order (formats/index.md 2.1)", "[search]") {
+  for (std::uint64_t n : {0ULL, 1ULL, 7ULL, 111ULL, 1000003ULL, 1ULL << 40})
+    for (std::uint64_t count : {1ULL, 2ULL, 3ULL, 8ULL, 13ULL, 1ULL << 20}) {
+      INFO(n << " images in " << count << " shards");
+      std::uint64_t end = 0, smallest = ~0ULL, largest = 0;
+      for (std::uint64_t i = 0; i < count; i += std::max<std::uint64_t>(1, count / 64)) {
+        const auto [first, last] = search::shard_block(i, count, n);
+        if (count <= 64) CHECK(first == end);  // every shard listed: no gap, no overlap
+        CHECK(first == static_cast<std::uint64_t>(static_cast<long double>(i) * n / count));
+        smallest = std::min(smallest, last - first);
+        largest = std::max(largest, last - first);
+        end = last;
+      }
+      if (count <= 64) CHECK(end == n);
+      CHECK(largest - smallest <= 1);
+    }
+  CHECK_THROWS_AS(search::shard_block(2, 2, 10), UsageError);
+  CHECK_THROWS_AS(search::shard_block(0, 0, 10), UsageError);
+  CHECK_THROWS_AS(search::shard_block(0, search::kMaxShards + 1, 10), UsageError);
+}
+
+TEST_CASE("search: an index file records its shard; unsharded files are shard 0 of 1", "[search]") {
+  test::TempDir dir;
+  Built b = build("bf", {256, 0, 0, 0, 0, 6, 20, 5});
+  search::save_index(*b.index, b.set.header, 0, dir.file("whole.vpri"));
+  const auto whole = search::load_index(dir.file("whole.vpri"));
+  CHECK(whole.version.str() == "1.3");
+  CHECK(whole.shard == search::whole_database(b.index->images()));
+  CHECK(whole.shard.count == 1);
+  CHECK(whole.shard.images == 6);
+  // The digest: CRC-32 of every name with its LF.
+  std::string names;
+  for (const auto& image : b.index->images()) names += image.name + "\n";
+  char hex[9];
+  std::snprintf(hex, sizeof hex, "%08x", static_cast<unsigned>(io::crc32_update(0, names.data(), names.size())));
+  CHECK(whole.shard.digest == hex);
+  // The 6 images as shard 1 of 3 of a database of 18: positions 6..11.
+  const search::ShardInfo shard{1, 3, 6, 18, "0badcafe"};
+  search::save_index(*b.index, b.set.header, 0, dir.file("shard.vpri"), shard);
+  CHECK(search::load_index(dir.file("shard.vpri")).shard == shard);
+  CHECK(search::index_summary(search::load_index(dir.file("shard.vpri")), "s")["shard"] == shard.to_json());
+  // A shard that does not fit the rule is refused on writing.
+  CHECK_THROWS_AS(
+      search::save_index(*b.index, b.set.header, 0, dir.file("bad.vpri"), search::ShardInfo{1, 3, 5, 18, "0badcafe"}),
+      UsageError);
+  CHECK_THROWS_AS(
+      search::save_index(*b.index, b.set.header, 0, dir.file("bad.vpri"), search::ShardInfo{0, 2, 0, 18, "0badcafe"}),
+      UsageError);
+  CHECK(!std::filesystem::exists(dir.file("bad.vpri")));
+}
