@@ -14,32 +14,39 @@ corridor_sets() {
 
 data() { grep -v '^#' "$1" | cut -f1-5; }
 
-# Unsharded and 3 shards (--shards) of one spec, queried alike (extra vpr-query options after the
-# spec), merged; the data lines must be equal byte for byte.
+# Unsharded and 3 shards (--shards) of one spec, each queried with every option set given after
+# the spec (one word-split string each; none: no options), merged; the data lines must be equal byte
+# for byte.
 expect_merged_equal() {
-  local spec=$1 i
+  local spec=$1 i opts
   shift
+  [ $# -gt 0 ] || set -- ""
   run vpr-index -q -m "$spec" "$WORK/ref.vprs" -o "$WORK/all.vpri"
   expect_status 0
   run vpr-index -q -m "$spec" --shards 3 "$WORK/ref.vprs" -o "$WORK/db"
   expect_status 0
-  vpr-query -q -t 1 -i "$WORK/all.vpri" "$WORK/query.vprs" --threshold 40 "$@" -o "$WORK/all.tsv" || fail "$spec: query"
-  for i in 0 1 2; do
-    vpr-query -q -t 1 -i "$WORK/db-$i-of-3.vpri" "$WORK/query.vprs" --threshold 40 "$@" -o "$WORK/r$i.tsv" || fail "$spec: shard $i"
+  for opts in "$@"; do
+    # shellcheck disable=SC2086 # an option set is word-split on purpose
+    vpr-query -q -t 1 -i "$WORK/all.vpri" "$WORK/query.vprs" --threshold 40 $opts -o "$WORK/all.tsv" || fail "$spec: query"
+    for i in 0 1 2; do
+      # shellcheck disable=SC2086
+      vpr-query -q -t 1 -i "$WORK/db-$i-of-3.vpri" "$WORK/query.vprs" --threshold 40 $opts -o "$WORK/r$i.tsv" ||
+        fail "$spec $opts: shard $i"
+    done
+    local top=()
+    [[ $opts == --top* ]] && read -ra top <<<"$opts"
+    run vpr-merge "$WORK/r2.tsv" "$WORK/r0.tsv" "$WORK/r1.tsv" "${top[@]}" -o "$WORK/merged.tsv"
+    expect_status 0
+    expect_err_contains "3 shards, 19 queries"
+    [ "$(data "$WORK/all.tsv" | wc -l)" -gt 19 ] || fail "$spec $opts: too few pairs to compare"
+    cmp -s <(data "$WORK/all.tsv") <(data "$WORK/merged.tsv") ||
+      fail "$spec $opts: merged != unsharded: $(diff <(data "$WORK/all.tsv") <(data "$WORK/merged.tsv") | head -5)"
   done
-  local top=()
-  [ "${1:-}" = --top ] && top=("$@")
-  run vpr-merge "$WORK/r2.tsv" "$WORK/r0.tsv" "$WORK/r1.tsv" "${top[@]}" -o "$WORK/merged.tsv"
-  expect_status 0
-  expect_err_contains "3 shards, 19 queries"
-  [ "$(data "$WORK/all.tsv" | wc -l)" -gt 19 ] || fail "$spec: too few pairs to compare"
-  cmp -s <(data "$WORK/all.tsv") <(data "$WORK/merged.tsv") ||
-    fail "$spec $*: merged != unsharded: $(diff <(data "$WORK/all.tsv") <(data "$WORK/merged.tsv") | head -5)"
 }
 
 case_merged_equals_unsharded() {
   corridor_sets
-  expect_merged_equal bf
+  expect_merged_equal bf "" "--score nearest" "--top 5"  # --top on the shards and after merging
   # The metadata: the shard of each input, merged into `merged`; the time sums.
   head -1 "$WORK/r1.tsv" | grep -q '"shard":{"count":3,"digest":"[0-9a-f]\{8\}","first":37,"images":111,"index":1}' ||
     fail "shard 1's ranking lacks its shard: $(head -1 "$WORK/r1.tsv" | cut -c1-300)"
@@ -74,13 +81,11 @@ PYEOF
       <(vpr-inspect --summary --json "$WORK/db-$i-of-3.vpri" | grep -v 'build_seconds\|"file"') ||
       fail "--shard $i/3 differs from --shards 3"
   done
-  expect_merged_equal bf --top 5  # --top on the shards and after merging
   expect_merged_equal mih
   expect_merged_equal lsh
   run vpr-index -q --train-vocabulary -m bow:k=6,levels=3 "$WORK/ref.vprs" -o "$WORK/voc.vprv"
   expect_status 0
-  expect_merged_equal "bow:vocabulary=$WORK/voc.vprv"
-  expect_merged_equal "bow:vocabulary=$WORK/voc.vprv" --score associations
+  expect_merged_equal "bow:vocabulary=$WORK/voc.vprv" "" "--score associations"
 }
 
 case_merge_refusals() {
