@@ -191,10 +191,9 @@ int RunMerge(int argc, char** argv) {
       if (!meta.contains("history") || !meta["history"].is_array()) meta["history"] = nlohmann::json::array();
       meta["history"].push_back(to_json(tool.provenance({{"inputs", names}, {"top", top}})));
     }
-    io::ByteSink out(tool.common().output);
-    out.write(eval::ranking_preamble(meta));
-    out.write(body);
-    out.commit();
+    io::OutputSet outputs;  // all or nothing: nothing appears when any input fails
+    outputs.write(tool.common().output, eval::ranking_preamble(meta) + body);
+    outputs.commit();
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     char line[200];
     std::snprintf(line, sizeof line, "%zu shards, %llu queries, %llu pairs merged in %.2f s", shards.size(),
