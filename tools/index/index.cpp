@@ -156,7 +156,7 @@ void build(cli::Tool& tool, const std::vector<std::string>& inputs, const search
         },
         "vpr-index names");
   }
-  // Database position -> place in `selected` (or none), walking the blocks in order.
+  // The database positions of each selected shard; a record goes to the shard whose block holds it.
   std::vector<std::pair<std::uint64_t, std::uint64_t>> blocks;
   for (std::uint64_t s : selected) blocks.push_back(search::shard_block(s, count, total));
   std::uint64_t position = 0;
@@ -213,11 +213,10 @@ void build(cli::Tool& tool, const std::vector<std::string>& inputs, const search
                            : 0.0;
     char line[256];
     std::snprintf(line, sizeof line,
-                  "%s%zu images, %llu descriptors in %.2f s; %.1f MB in memory (%.1f bytes per descriptor): ",
-                  count > 1 ? (output + ": ").c_str() : "", index.images().size(),
-                  static_cast<unsigned long long>(index.descriptors()), seconds[k],
+                  "%zu images, %llu descriptors in %.2f s; %.1f MB in memory (%.1f bytes per descriptor): ",
+                  index.images().size(), static_cast<unsigned long long>(index.descriptors()), seconds[k],
                   static_cast<double>(index.memory_bytes()) / 1e6, per);
-    tool.info(line + index.spec() + " over " + header.layout_string());
+    tool.info((count > 1 ? output + ": " : std::string()) + line + index.spec() + " over " + header.layout_string());
   }
 }
 
