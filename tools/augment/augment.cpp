@@ -6,6 +6,7 @@
 
 #include <vpr/cli/tool.hpp>
 #include <vpr/core/error.hpp>
+#include <vpr/core/utc_time.hpp>
 #include <vpr/cues/augmenter.hpp>
 #include <vpr/cues/cue_spec.hpp>
 
@@ -79,7 +80,7 @@ int RunAugment(int argc, char** argv) {
     const cues::AugmentStats stats = cues::augment_stream(*reader, *writer, augmenter, tool.threads(), bar.callback());
     writer->finish();
     bar.finish();
-    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const double seconds = seconds_since(start);
 
     char line[256];
     std::snprintf(line, sizeof line, "%llu images, %llu descriptors in %.2f s (%.0f descriptors/s): ",

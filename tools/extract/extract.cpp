@@ -7,6 +7,7 @@
 
 #include <vpr/cli/tool.hpp>
 #include <vpr/core/error.hpp>
+#include <vpr/core/utc_time.hpp>
 #include <vpr/features/extract_images.hpp>
 #include <vpr/features/extractor.hpp>
 #include <vpr/features/image.hpp>
@@ -97,7 +98,7 @@ int RunExtract(int argc, char** argv) {
         features::extract_images(entries, ids, cli_opt.limits, extractor, *writer, threads, bar.callback());
     writer->finish();
     bar.finish();
-    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const double seconds = seconds_since(start);
     char line[256];
     std::snprintf(line, sizeof line, "%zu images, %llu descriptors (%s, %u bits) in %.2f s (%.1f images/s)",
                   stats.images, static_cast<unsigned long long>(stats.descriptors), extractor.type().c_str(),

@@ -8,6 +8,7 @@
 #include <vpr/core/error.hpp>
 #include <vpr/core/name.hpp>
 #include <vpr/core/number.hpp>
+#include <vpr/core/utc_time.hpp>
 #include <vpr/io/byte_io.hpp>
 #include <vpr/search/bow/bow.hpp>
 #include <vpr/search/bow/vocabulary.hpp>
@@ -101,7 +102,7 @@ void train_vocabulary_file(cli::Tool& tool, const std::vector<std::string>& inpu
   } else {
     voc.save(output);
   }
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double seconds = seconds_since(start);
   char line[256];
   std::snprintf(line, sizeof line,
                 "vocabulary of %zu words (%zu nodes, k=%u, L=%u) from %zu images, %zu descriptors in %.2f s",
@@ -172,7 +173,7 @@ void build(cli::Tool& tool, const std::vector<std::string>& inputs, const search
       if (p >= blocks[k].first && p < blocks[k].second) {
         const auto t0 = std::chrono::steady_clock::now();
         indexes[k]->add(record);
-        seconds[k] += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        seconds[k] += seconds_since(t0);
       }
   });
   if (count == 1) input_names = read_names;
@@ -192,8 +193,8 @@ void build(cli::Tool& tool, const std::vector<std::string>& inputs, const search
                    bar(done, all);
                  }});
     if (reported) training.finish();
-    seconds[k] += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    if (count == 1) seconds[k] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    seconds[k] += seconds_since(t0);
+    if (count == 1) seconds[k] = seconds_since(start);
     std::optional<search::ShardInfo> shard;
     nlohmann::json entry = {{"inputs", input_names},
                             {"method", index.spec()},

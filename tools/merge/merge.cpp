@@ -10,6 +10,7 @@
 
 #include <vpr/cli/tool.hpp>
 #include <vpr/core/error.hpp>
+#include <vpr/core/utc_time.hpp>
 #include <vpr/eval/ranking.hpp>
 #include <vpr/io/byte_io.hpp>
 
@@ -194,7 +195,7 @@ int RunMerge(int argc, char** argv) {
     io::OutputSet outputs;  // all or nothing: nothing appears when any input fails
     outputs.write(tool.common().output, eval::ranking_preamble(meta) + body);
     outputs.commit();
-    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const double seconds = seconds_since(start);
     char line[200];
     std::snprintf(line, sizeof line, "%zu shards, %llu queries, %llu pairs merged in %.2f s", shards.size(),
                   static_cast<unsigned long long>(queries), static_cast<unsigned long long>(pairs), seconds);

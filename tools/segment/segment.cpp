@@ -12,6 +12,7 @@
 #include <vpr/core/number.hpp>
 #include <vpr/core/parallel.hpp>
 #include <vpr/core/params.hpp>
+#include <vpr/core/utc_time.hpp>
 #include <vpr/features/image.hpp>
 #include <vpr/io/byte_io.hpp>
 #include <vpr/segment/label_maps.hpp>
@@ -175,7 +176,7 @@ int RunSegment(int argc, char** argv) {
     files.write(o.output + "/classes.json", segment::classes_text(maps));
     files.commit();
 
-    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const double seconds = seconds_since(start);
     char line[256];
     std::snprintf(line, sizeof line, "%llu label maps (%s, %u classes) in %.2f s (%.1f images/s)",
                   static_cast<unsigned long long>(maps.images), o.model.empty() ? "built-in labeller" : "ONNX model",

@@ -147,7 +147,7 @@ ProgressFn ProgressBar::callback() {
 }
 
 void ProgressBar::draw(std::uint64_t done, std::optional<std::uint64_t> total, bool final) {
-  const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  const double elapsed = seconds_since(start_);
   const double rate = elapsed > 0 ? static_cast<double>(done) / elapsed : 0.0;
   std::string line = "\r\033[K" + label_ + "  " + std::to_string(done);
   if (total) line += "/" + std::to_string(*total);
