@@ -10,7 +10,7 @@
 using namespace vpr;
 
 TEST_CASE("name_problem: UTF-8, non-empty, no TAB/CR/LF/NUL, at most 4 KiB", "[name]") {
-  for (const std::string good :
+  for (const std::string& good :
        std::initializer_list<std::string>{"a.png", "query/0000000.jpg", "caf\xC3\xA9.jpg", "\xE2\x82\xAC",
                                           "\xF0\x9F\x98\x80.png", "with space.png", std::string(kMaxNameBytes, 'x')})
     CHECK(name_problem(good).empty());
@@ -22,8 +22,8 @@ TEST_CASE("name_problem: UTF-8, non-empty, no TAB/CR/LF/NUL, at most 4 KiB", "[n
   CHECK(name_problem(std::string(kMaxNameBytes + 1, 'x')) == "is longer than 4096 bytes (4097)");
   // Bytes that are not well-formed UTF-8: a stray continuation byte, 0xFF, an overlong '/', a
   // surrogate, past U+10FFFF, a sequence cut at the end.
-  for (const std::string bad : std::initializer_list<std::string>{"a\x80", "a\xFF.png", "\xC0\xAF", "\xED\xA0\x80",
-                                                                  "\xF4\x90\x80\x80", "\xE2\x82"})
+  for (const std::string& bad : std::initializer_list<std::string>{"a\x80", "a\xFF.png", "\xC0\xAF", "\xED\xA0\x80",
+                                                                   "\xF4\x90\x80\x80", "\xE2\x82"})
     CHECK(name_problem(bad) == "is not valid UTF-8");
 }
 
