@@ -162,16 +162,28 @@ def _tiled(s, k):
 @pytest.mark.parametrize("what", ["query", "augment", "extract", "evaluate"])
 def test_the_gil_is_released_and_threads_are_honoured(sets, demo, what):
     index = vpr.Index("bf").add(sets["ref"])
-    queries, refs = _tiled(sets["query"], 16), _tiled(sets["ref"], 24)
-    images = [str(CORRIDOR / f"ref/{k:07d}.jpg") for k in range(111)] * 2
-    rankings = [str(r) for r in demo[1]] * 40
-    calls = {  # one call each, of some 0.2 s or more: a held GIL pauses this thread that long
-        "query": lambda t: index.query(queries, threads=t),
-        "augment": lambda t: vpr.augment(refs, ["kc:9x9"], weight=16, threads=t),
-        "extract": lambda t: vpr.extract(images, max_features=300, threads=t),
-        "evaluate": lambda t: vpr.evaluate(rankings, str(demo[0] / "gt.tsv")),
+    images = [str(CORRIDOR / f"ref/{k:07d}.jpg") for k in range(111)]
+    rankings = [str(r) for r in demo[1]]
+    inputs = {  # the input of one call at f times the work
+        "query": lambda f: _tiled(sets["query"], 16 * f),
+        "augment": lambda f: _tiled(sets["ref"], 24 * f),
+        "extract": lambda f: images * 2 * f,
+        "evaluate": lambda f: rankings * 40 * f,
     }
-    gap, seconds, extra = _watch(lambda: calls[what](3))
-    assert seconds > 0.1 and gap < 0.5 * seconds, f"{what}: paused {gap:.3f} s of {seconds:.3f} s"
+    calls = {
+        "query": lambda x: index.query(x, threads=3),
+        "augment": lambda x: vpr.augment(x, ["kc:9x9"], weight=16, threads=3),
+        "extract": lambda x: vpr.extract(x, max_features=300, threads=3),
+        "evaluate": lambda x: vpr.evaluate(x, str(demo[0] / "gt.tsv")),
+    }
+    # A held GIL pauses this thread for about the call's whole time, so the call must last long
+    # enough to tell: the work is doubled until it takes 0.1 s (a fast machine), at most 16 times.
+    for f in (1, 2, 4, 8, 16):
+        x = inputs[what](f)
+        gap, seconds, extra = _watch(lambda: calls[what](x))
+        if seconds > 0.1:
+            break
+    assert seconds > 0.1, f"{what}: {seconds:.3f} s at 16 times the work, too short to tell"
+    assert gap < 0.5 * seconds, f"{what}: paused {gap:.3f} s of {seconds:.3f} s"
     if what != "evaluate":  # evaluation runs on the calling thread
         assert extra >= 2, f"{what}: {extra} worker threads for threads=3"
