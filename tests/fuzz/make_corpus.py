@@ -10,6 +10,9 @@ from these few valid inputs, written from the format specs:
   image_list    docs/vpr-extract.md (image lists) and formats/cues.md (cue tables)
   cue_spec      formats/cues.md sec. 2
   method_spec   lib/vpr/search/registry.cpp (docs/vpr-index.md)
+  image         lib/vpr/image/image.hpp: a mode byte (0 gray, 1 color, 2 unchanged), then a small
+                file of each format with a header parser (PNG, PNM, BMP, TIFF written here; the
+                JPEG a copy of tests/data/corridor/query/0000000.jpg; WebP a header only)
 
 Run from anywhere: python3 tests/fuzz/make_corpus.py
 """
@@ -47,6 +50,36 @@ def text_vocabulary(k, levels, nodes):
     for parent, leaf, data, weight in nodes:
         lines.append("%d %d %s %s" % (parent, leaf, " ".join(str(b) for b in data), repr(weight)))
     return "\n".join(lines) + "\n"
+
+
+def png(width, height, colour_type, depth, rows):
+    """A PNG of the given IHDR whose IDAT holds `rows` (bytes per row, filter 0 prepended)."""
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+    raw = b"".join(b"\x00" + r for r in rows)
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, depth, colour_type, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
+
+
+def bmp24(width, height, pixel):
+    """A bottom-up 24-bit BMP (BITMAPINFOHEADER) with pixel(x, y) -> (b, g, r)."""
+    stride = (3 * width + 3) // 4 * 4
+    data = b"".join(bytes(sum((list(pixel(x, y)) for x in range(width)), [])).ljust(stride, b"\x00")
+                    for y in reversed(range(height)))
+    return (b"BM" + struct.pack("<IHHI", 54 + len(data), 0, 0, 54)
+            + struct.pack("<IiiHHIIiiII", 40, width, height, 1, 24, 0, len(data), 2835, 2835, 0, 0) + data)
+
+
+def tiff_gray(width, height, pixels):
+    """A little-endian uncompressed 8-bit grey TIFF, one strip."""
+    entries = [(256, 3, width), (257, 3, height), (258, 3, 8), (259, 3, 1), (262, 3, 1),
+               (273, 4, None), (277, 3, 1), (278, 3, height), (279, 4, len(pixels))]
+    offset = 8 + 2 + 12 * len(entries) + 4
+    ifd = struct.pack("<H", len(entries))
+    for tag, kind, value in entries:
+        value = offset if value is None else value
+        ifd += struct.pack("<HHI", tag, kind, 1) + (struct.pack("<HH", value, 0) if kind == 3 else struct.pack("<I", value))
+    return b"II*\x00" + struct.pack("<I", 8) + ifd + struct.pack("<I", 0) + pixels
 
 
 def main():
@@ -91,6 +124,23 @@ def main():
     for i, spec in enumerate(["bf", "hbst:leaf=50,delta=0.1", "hbst:delta=0.5,leaf=2", "lsh:tables=10,key=20,probe=2,seed=0",
                               "bow:k=10,levels=6,weighting=tfidf,scoring=l1,direct=-1,seed=0", "bow:vocabulary=db.voc"]):
         write("method_spec", "spec-%d.txt" % i, spec)
+
+    gray = [bytes((x * 30 + y * 7) % 256 for x in range(8)) for y in range(6)]
+    write("image", "gray8.png", b"\x00" + png(8, 6, 0, 8, gray))
+    write("image", "rgb8.png", b"\x01" + png(4, 3, 2, 8, [bytes(range(y * 12, y * 12 + 12)) for y in range(3)]))
+    write("image", "gray16.png", b"\x02" + png(3, 2, 0, 16, [struct.pack(">3H", 0, 1000, 65535), struct.pack(">3H", 7, 8, 9)]))
+    write("image", "rgba8.png", b"\x02" + png(2, 2, 6, 8, [bytes(range(8)), bytes(range(8, 16))]))
+    write("image", "p5.pgm", b"\x00P5\n# comment\n3 2\n255\n" + bytes([1, 2, 3, 4, 5, 6]))
+    write("image", "p2.pgm", b"\x01P2\n3 2\n9\n0 1 2\n3 4 9\n")
+    write("image", "p6.ppm", b"\x01P6\n2 2\n255\n" + bytes(range(12)))
+    write("image", "p1.pbm", b"\x02P1\n4 2\n0 1 0 1\n1 1 0 0\n")
+    write("image", "bgr.bmp", b"\x01" + bmp24(3, 2, lambda x, y: (x * 80, y * 120, 200)))
+    write("image", "gray.tif", b"\x00" + tiff_gray(4, 3, bytes(range(0, 240, 20))))
+    jpeg = os.path.join(os.path.dirname(HERE), "..", "data", "corridor", "query", "0000000.jpg")
+    with open(jpeg, "rb") as f:
+        write("image", "corridor.jpg", b"\x00" + f.read())
+    vp8l = b"RIFF" + struct.pack("<I", 22) + b"WEBPVP8L" + struct.pack("<I", 10) + b"\x2f" + struct.pack("<I", 639 | 479 << 14)
+    write("image", "header-only.webp", b"\x00" + vp8l.ljust(30, b"\x00"))
 
 
 if __name__ == "__main__":

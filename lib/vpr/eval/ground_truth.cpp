@@ -341,9 +341,10 @@ GroundTruth read_oxford(const std::string& folder, bool paris, const NameStyle& 
     for (const auto& [suffix, rel] : kinds) {
       const std::string file = (fs::path(folder) / (stem + suffix)).string();
       if (!fs::exists(file)) throw IoError(file + ": cannot open (every query needs _good, _ok and _junk lists)");
-      for_each_record(file, [&](const std::vector<std::string>& t, std::size_t n) {
+      // rel by value: a structured binding cannot be captured by clang 14 (the fuzz build's compiler).
+      for_each_record(file, [&, relevance = rel](const std::vector<std::string>& t, std::size_t n) {
         if (t.size() != 1) bad_line(file, n, "expected one image name, got " + std::to_string(t.size()) + " fields");
-        gt.add(query, image(t[0], file, n), rel);
+        gt.add(query, image(t[0], file, n), relevance);
       });
     }
   }
