@@ -151,20 +151,25 @@ Header tiff_header(Bytes b, const std::string& name) {
     truncated(name, Format::tiff, "the first IFD lies past the end of the file");
   const std::size_t entries = u16(ifd);
   if ((b.size() - ifd - 2) / 12 < entries) truncated(name, Format::tiff, "the file ends inside the first IFD");
+  // The pixel cap holds only if these are the sizes the decoder uses: an entry libtiff would read
+  // otherwise (a second ImageWidth, which it ignores; a count other than 1) makes the file damaged.
   std::optional<std::uint64_t> width, height;
   for (std::size_t i = 0; i < entries; ++i) {
     const std::size_t e = ifd + 2 + 12 * i;
     const std::uint32_t tag = u16(e), type = u16(e + 2);
     if (tag != 256 && tag != 257) continue;
+    const char* field = tag == 256 ? "ImageWidth" : "ImageLength";
+    if ((tag == 256 ? width : height).has_value())
+      damaged(name, Format::tiff, std::string("the first IFD has ") + field + " twice");
+    if (const std::uint32_t count = u32(e + 4); count != 1)
+      damaged(name, Format::tiff, std::string(field) + " has " + std::to_string(count) + " values (1 expected)");
     std::uint64_t value = 0;
     if (type == 3)
       value = u16(e + 8);  // SHORT, left-justified in the value field
     else if (type == 4)
       value = u32(e + 8);  // LONG
     else
-      damaged(name, Format::tiff,
-              std::string(tag == 256 ? "ImageWidth" : "ImageLength") + " has type " + std::to_string(type) +
-                  " (SHORT or LONG expected)");
+      damaged(name, Format::tiff, std::string(field) + " has type " + std::to_string(type) + " (SHORT or LONG expected)");
     (tag == 256 ? width : height) = value;
   }
   if (!width || !height) damaged(name, Format::tiff, "the first IFD has no ImageWidth or ImageLength");

@@ -148,6 +148,16 @@ TEST_CASE("image: header sizes of every format with a parser", "[image]") {
   const auto tb = vi::read_header(tiff_be, "f.tif");
   REQUIRE(tb);
   CHECK((tb->width == 20000 && tb->height == 20000));
+  // Sizes the decoder would read otherwise are damage, not a size (tests/fuzz/README.md, finding 9:
+  // libtiff keeps the first of two ImageWidth entries; the cap was checked on the second).
+  Bytes twice = tiff_le;
+  twice[8] = 3;
+  twice.insert(twice.begin() + 34, {0, 1, 3, 0, 1, 0, 0, 0, 1, 0, 0, 0});  // a second ImageWidth, 1
+  CHECK(message_of([&] { vi::read_header(twice, "h.tif"); }) == "h.tif: damaged TIFF image: the first IFD has ImageWidth twice");
+  Bytes counted = tiff_le;
+  counted[14] = 2;  // ImageWidth with 2 values
+  CHECK(message_of([&] { vi::read_header(counted, "i.tif"); }) ==
+        "i.tif: damaged TIFF image: ImageWidth has 2 values (1 expected)");
 
   Bytes webp = {'R', 'I', 'F', 'F', 22, 0, 0, 0, 'W', 'E', 'B', 'P', 'V', 'P', '8', 'L', 10, 0, 0, 0, 0x2F};
   const std::uint32_t bits = (640 - 1) | (480 - 1) << 14;
