@@ -153,27 +153,45 @@ Header tiff_header(Bytes b, const std::string& name) {
   if ((b.size() - ifd - 2) / 12 < entries) truncated(name, Format::tiff, "the file ends inside the first IFD");
   // The pixel cap holds only if these are the sizes the decoder uses: an entry libtiff would read
   // otherwise (a second ImageWidth, which it ignores; a count other than 1) makes the file damaged.
-  std::optional<std::uint64_t> width, height;
+  // The same for the fields that size the decoder's strip or tile buffer.
+  constexpr std::uint32_t kWidth = 256, kLength = 257, kRowsPerStrip = 278, kTileWidth = 322, kTileLength = 323;
+  std::optional<std::uint64_t> width, height, rows_per_strip, tile_width, tile_length;
   for (std::size_t i = 0; i < entries; ++i) {
     const std::size_t e = ifd + 2 + 12 * i;
     const std::uint32_t tag = u16(e), type = u16(e + 2);
-    if (tag != 256 && tag != 257) continue;
-    const char* field = tag == 256 ? "ImageWidth" : "ImageLength";
-    if ((tag == 256 ? width : height).has_value())
-      damaged(name, Format::tiff, std::string("the first IFD has ") + field + " twice");
+    std::optional<std::uint64_t>* slot = tag == kWidth         ? &width
+                                         : tag == kLength       ? &height
+                                         : tag == kRowsPerStrip ? &rows_per_strip
+                                         : tag == kTileWidth    ? &tile_width
+                                         : tag == kTileLength   ? &tile_length
+                                                                : nullptr;
+    if (slot == nullptr) continue;
+    const std::string field = tag == kWidth         ? "ImageWidth"
+                              : tag == kLength       ? "ImageLength"
+                              : tag == kRowsPerStrip ? "RowsPerStrip"
+                              : tag == kTileWidth    ? "TileWidth"
+                                                     : "TileLength";
+    if (slot->has_value()) damaged(name, Format::tiff, "the first IFD has " + field + " twice");
     if (const std::uint32_t count = u32(e + 4); count != 1)
-      damaged(name, Format::tiff, std::string(field) + " has " + std::to_string(count) + " values (1 expected)");
-    std::uint64_t value = 0;
+      damaged(name, Format::tiff, field + " has " + std::to_string(count) + " values (1 expected)");
     if (type == 3)
-      value = u16(e + 8);  // SHORT, left-justified in the value field
+      *slot = u16(e + 8);  // SHORT, left-justified in the value field
     else if (type == 4)
-      value = u32(e + 8);  // LONG
+      *slot = u32(e + 8);  // LONG
     else
-      damaged(name, Format::tiff, std::string(field) + " has type " + std::to_string(type) + " (SHORT or LONG expected)");
-    (tag == 256 ? width : height) = value;
+      damaged(name, Format::tiff, field + " has type " + std::to_string(type) + " (SHORT or LONG expected)");
   }
   if (!width || !height) damaged(name, Format::tiff, "the first IFD has no ImageWidth or ImageLength");
-  return {Format::tiff, *width, *height};
+  Header h{Format::tiff, *width, *height};
+  // As the decoder sizes its buffer: a tile, or a strip of RowsPerStrip rows of the image's width
+  // (0 and 2^32 - 1, "one strip", are the image's height).
+  if (tile_width || tile_length) {
+    h.block_pixels = tile_width.value_or(0) * tile_length.value_or(0);
+  } else {
+    const std::uint64_t rows = rows_per_strip.value_or(0);
+    h.block_pixels = *width * (rows == 0 || rows == 0xFFFFFFFF ? *height : rows);
+  }
+  return h;
 }
 
 Header webp_header(Bytes b, const std::string& name) {
@@ -433,6 +451,10 @@ void check(Bytes bytes, const std::string& name, const Limits& limits) {
     throw FormatError(name + ": " + std::to_string(header->width) + " x " + std::to_string(header->height) +
                       " pixels (" + std::to_string(pixels) + ") is more than the cap of " +
                       std::to_string(limits.max_pixels) + " pixels (--max-pixels)");
+  if (limits.max_pixels != 0 && header->block_pixels > limits.max_pixels)
+    throw FormatError(name + ": a TIFF strip or tile of " + std::to_string(header->block_pixels) +
+                      " pixels (RowsPerStrip or TileWidth x TileLength) is more than the cap of " +
+                      std::to_string(limits.max_pixels) + " pixels (--max-pixels): the decoder buffers one whole");
   check_intact(bytes, *header, name);
 }
 

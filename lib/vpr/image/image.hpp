@@ -56,6 +56,10 @@ const char* format_name(Format f);
 struct Header {
   Format format;
   std::uint64_t width = 0, height = 0;
+  // TIFF: the pixels of one strip or tile, which OpenCV's decoder buffers at once (as 32-bit RGBA)
+  // and sizes from the file's RowsPerStrip or TileWidth x TileLength, not from the image's size;
+  // check() holds it to the pixel cap too. 0 for the other formats.
+  std::uint64_t block_pixels = 0;
 };
 
 // The format of `bytes` by its magic, or nothing if it is none of Format.

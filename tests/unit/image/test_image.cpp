@@ -158,6 +158,19 @@ TEST_CASE("image: header sizes of every format with a parser", "[image]") {
   counted[14] = 2;  // ImageWidth with 2 values
   CHECK(message_of([&] { vi::read_header(counted, "i.tif"); }) ==
         "i.tif: damaged TIFF image: ImageWidth has 2 values (1 expected)");
+  // The decoder buffers a strip of RowsPerStrip rows (finding 10: 4 x 3 pixels, RowsPerStrip 12090,
+  // width 23812: 1.15 GB asked of the allocator): the strip is held to the pixel cap as well.
+  Bytes strip = tiff_le;
+  strip[8] = 3;
+  strip.insert(strip.begin() + 34, {0x16, 1, 4, 0, 1, 0, 0, 0, 0x3A, 0x2F, 0, 0});  // RowsPerStrip LONG 12090
+  CHECK(vi::read_header(strip, "j.tif")->block_pixels == 320ULL * 12090);
+  vi::Limits small;
+  small.max_pixels = 1000000;
+  CHECK(message_of([&] { vi::check(strip, "j.tif", small); }) ==
+        "j.tif: a TIFF strip or tile of 3868800 pixels (RowsPerStrip or TileWidth x TileLength) is more than the cap "
+        "of 1000000 pixels (--max-pixels): the decoder buffers one whole");
+  strip[42] = strip[43] = strip[44] = strip[45] = 0xFF;  // 2^32 - 1: one strip, the image's height
+  CHECK(vi::read_header(strip, "k.tif")->block_pixels == 320ULL * 240);
 
   Bytes webp = {'R', 'I', 'F', 'F', 22, 0, 0, 0, 'W', 'E', 'B', 'P', 'V', 'P', '8', 'L', 10, 0, 0, 0, 0x2F};
   const std::uint32_t bits = (640 - 1) | (480 - 1) << 14;
