@@ -121,6 +121,9 @@ PnmHeader pnm_header(Bytes b, const std::string& name) {
               std::string("the header's ") + kField[i] + " '" + std::string(text) + "' " +
                   (text.empty() ? "is missing" : number_problem<std::uint64_t>(text)));
     values[i] = *value;
+    // OpenCV's decoder takes the byte after a number as its end, whatever it is (a '#' there starts
+    // no comment): so does this parser, so that both read the same sizes (fuzz finding 11).
+    if (i + 1 < fields) ++at;
   }
   if (fields == 3 && (values[2] == 0 || values[2] > 65535))
     damaged(name, Format::pnm, "maxval " + std::to_string(values[2]) + " is not in 1..65535");
@@ -354,6 +357,36 @@ std::optional<Header> read_header(Bytes b, const std::string& name) {
   return std::nullopt;
 }
 
+// The pixel values of an ASCII PNM (P1-P3) from `at` (past the one separator after the header, as
+// OpenCV's decoder reads them): decimal numbers (P1: single digits, which may touch) between white
+// space and '#' comments, at least `values` of them, a P2/P3 number not running into the end of the
+// file; anything else is damage (OpenCV's decoder would fail on it, after printing its own message).
+void check_ascii_pnm(Bytes b, const std::string& name, std::size_t at, std::uint64_t values, bool bits) {
+  std::uint64_t seen = 0;
+  while (seen < values) {
+    if (at >= b.size())
+      truncated(name, Format::pnm,
+                "the pixel values end after " + std::to_string(seen) + " of " + std::to_string(values));
+    const std::uint8_t c = b[at];
+    if (c == '#') {
+      while (at < b.size() && b[at] != '\n' && b[at] != '\r') ++at;
+    } else if (c != 0 && std::strchr(" \t\r\n\v\f", c)) {
+      ++at;
+    } else if (c >= '0' && c <= '9') {
+      ++seen;
+      ++at;
+      if (!bits) {
+        while (at < b.size() && b[at] >= '0' && b[at] <= '9') ++at;
+        if (at == b.size()) truncated(name, Format::pnm, "the last pixel value runs into the end of the file");
+        ++at;  // the byte that ends a number is the decoder's, as in the header
+      }
+    } else {
+      damaged(name, Format::pnm,
+              "byte " + std::to_string(c) + " at offset " + std::to_string(at) + " among the pixel values (digits expected)");
+    }
+  }
+}
+
 void check_intact(Bytes b, const Header& h, const std::string& name) {
   switch (h.format) {
     case Format::png:
@@ -367,8 +400,11 @@ void check_intact(Bytes b, const Header& h, const std::string& name) {
     }
     case Format::pnm: {
       const int kind = b[1] - '0';
-      if (kind < 4) return;  // ASCII kinds: the decoder finds missing values
       const PnmHeader p = pnm_header(b, name);
+      if (kind < 4) {
+        check_ascii_pnm(b, name, p.data_offset, h.width * h.height * (kind == 3 ? 3 : 1), kind == 1);
+        return;
+      }
       const std::uint64_t channels = kind == 6 ? 3 : 1, sample = p.maxval > 255 ? 2 : 1;
       const std::uint64_t row = kind == 4 ? (h.width + 7) / 8 : h.width * channels * sample;
       check_pixel_bytes(b, name, Format::pnm, p.data_offset, row, h.height);
@@ -377,6 +413,8 @@ void check_intact(Bytes b, const Header& h, const std::string& name) {
     case Format::bmp: {
       if (le32(b, 14) < 40 || b.size() < 34) return;
       const std::uint32_t bpp = le16(b, 28), compression = le32(b, 30);
+      if (compression > 3)
+        damaged(name, Format::bmp, "compression " + std::to_string(compression) + " (0-3 are read: none, RLE8, RLE4, bit fields)");
       if (compression != 0) return;  // RLE and bit fields: the decoder checks them
       check_pixel_bytes(b, name, Format::bmp, le32(b, 10), (h.width * bpp + 31) / 32 * 4, h.height);
       return;

@@ -122,6 +122,30 @@ TEST_CASE("image: header sizes of every format with a parser", "[image]") {
   // Cut the pixels short: damaged, not decoded as a partial image.
   pgm.pop_back();
   CHECK_THROWS_AS(vi::decode_mat(pgm, vi::Mode::gray, "c.pgm"), vpr::TruncatedError);
+  // ASCII: numbers between white space and comments, all of them (OpenCV's decoder would print its
+  // own message on stderr before failing).
+  const auto ascii = [](const std::string& text) { return Bytes(text.begin(), text.end()); };
+  const cv::Mat a = vi::decode_mat(ascii("P2 3 2 255\n0 1 2 # row\n3 4 9\n"), vi::Mode::unchanged, "d.pgm");
+  REQUIRE((a.rows == 2 && a.cols == 3));
+  CHECK((a.at<std::uint8_t>(0, 1) == 1 && a.at<std::uint8_t>(1, 2) == 9));
+  // The one separator after maxval is the decoder's; a comment there is read as pixel values.
+  CHECK(message_of([&] { vi::check(ascii("P2 3 2 9# max\n0 1 2 3 4 9\n"), "d.pgm", {}); }) ==
+        "d.pgm: damaged PNM image: byte 109 at offset 10 among the pixel values (digits expected)");
+  CHECK(message_of([&] { vi::check(ascii("P2 3 2 9 0 1 2 3 4 9"), "d.pgm", {}); }) ==
+        "d.pgm: damaged PNM image: truncated: the last pixel value runs into the end of the file");
+  CHECK(message_of([&] { vi::check(ascii("P2 3 2 9\n0 1 2 3 x 5\n"), "e.pgm", {}); }) ==
+        "e.pgm: damaged PNM image: byte 120 at offset 17 among the pixel values (digits expected)");
+  CHECK(message_of([&] { vi::check(ascii("P3 2 1 255\n1 2 3 4 5\n"), "f.ppm", {}); }) ==
+        "f.ppm: damaged PNM image: truncated: the pixel values end after 5 of 6");
+  CHECK(vi::decode_mat(ascii("P1 4 1 0101"), vi::Mode::unchanged, "g.pbm").cols == 4);
+  // The byte after a number ends it, even a '#' (fuzz finding 11: "1# 2" is width 1, height 2 for
+  // OpenCV's decoder, and was width 1, height 3 here).
+  const auto sizes = vi::read_header(ascii("P2\n1# 2\n3 4 9\n"), "h.pgm");
+  REQUIRE(sizes);
+  CHECK((sizes->width == 1 && sizes->height == 2));
+  CHECK(vi::decode_mat(ascii("P2\n1# 2\n3 4 9\n"), vi::Mode::unchanged, "h.pgm").rows == 2);
+  CHECK(message_of([&] { vi::check(ascii("P2 3 1 9\n0 1# x\n2\n"), "i.pgm", {}); }) ==
+        "i.pgm: damaged PNM image: byte 120 at offset 14 among the pixel values (digits expected)");
 
   // BMP (BITMAPINFOHEADER, bottom-up), TIFF (little- and big-endian), WebP (VP8L, VP8X).
   Bytes bmp(54, 0);
