@@ -144,6 +144,8 @@ TEST_CASE("image: header sizes of every format with a parser", "[image]") {
   REQUIRE(sizes);
   CHECK((sizes->width == 1 && sizes->height == 2));
   CHECK(vi::decode_mat(ascii("P2\n1# 2\n3 4 9\n"), vi::Mode::unchanged, "h.pgm").rows == 2);
+  CHECK(message_of([&] { vi::check(ascii("P5 65535#65535\n1\n255\n"), "big.pgm", {}); }) ==
+        "big.pgm: 65535 x 65535 pixels (4294836225) is more than the cap of 100000000 pixels (--max-pixels)");
   CHECK(message_of([&] { vi::check(ascii("P2 3 1 9\n0 1# x\n2\n"), "i.pgm", {}); }) ==
         "i.pgm: damaged PNM image: byte 120 at offset 14 among the pixel values (digits expected)");
 
