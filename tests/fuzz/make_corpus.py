@@ -140,7 +140,7 @@ def main():
     with open(jpeg, "rb") as f:
         write("image", "corridor.jpg", b"\x00" + f.read())
     vp8l = b"RIFF" + struct.pack("<I", 22) + b"WEBPVP8L" + struct.pack("<I", 10) + b"\x2f" + struct.pack("<I", 639 | 479 << 14)
-    write("image", "header-only.webp", b"\x00" + vp8l.ljust(30, b"\x00"))
+    write("image", "header-only.webp", b"\x00" + vp8l.ljust(32, b"\x00"))
 
 
 if __name__ == "__main__":

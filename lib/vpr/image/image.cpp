@@ -198,7 +198,7 @@ Header tiff_header(Bytes b, const std::string& name) {
 }
 
 Header webp_header(Bytes b, const std::string& name) {
-  need(b, 30, name, Format::webp, "first chunk");
+  need(b, 32, name, Format::webp, "first chunk");  // OpenCV's WebP decoder claims files of 32 bytes and more
   if (std::memcmp(b.data() + 12, "VP8 ", 4) == 0) {
     if (b[23] != 0x9D || b[24] != 0x01 || b[25] != 0x2A) damaged(name, Format::webp, "no VP8 start code");
     return {Format::webp, le16(b, 26) & 0x3FFF, le16(b, 28) & 0x3FFF};
@@ -328,12 +328,17 @@ const char* format_name(Format f) {
 std::optional<Format> sniff(Bytes b) {
   if (starts_with(b, "\x89PNG\r\n\x1a\n")) return Format::png;
   if (starts_with(b, "\xFF\xD8\xFF")) return Format::jpeg;
-  if (b.size() >= 2 && b[0] == 'P' && b[1] >= '1' && b[1] <= '6') return Format::pnm;
+  // Each rule at least as strict as the signature OpenCV's decoder of that format claims a file by,
+  // so that the decoder OpenCV picks is the one whose header was checked here (fuzz finding 12: "P44"
+  // was PNM here, and OpenCV, whose PNM decoder wants white space after the digit, handed it to the
+  // DICOM decoder, which aborts on a malformed file).
+  if (b.size() >= 3 && b[0] == 'P' && b[1] >= '1' && b[1] <= '6' && b[2] != 0 && std::strchr(" \t\r\n\v\f", b[2]))
+    return Format::pnm;
   if (starts_with(b, "BM")) return Format::bmp;
   if (starts_with(b, std::string_view("II*\0", 4)) || starts_with(b, std::string_view("MM\0*", 4)) ||
       starts_with(b, std::string_view("II+\0", 4)) || starts_with(b, std::string_view("MM\0+", 4)))
     return Format::tiff;
-  if (b.size() >= 12 && starts_with(b, "RIFF") && std::memcmp(b.data() + 8, "WEBP", 4) == 0) return Format::webp;
+  if (b.size() >= 15 && starts_with(b, "RIFF") && std::memcmp(b.data() + 8, "WEBPVP8", 7) == 0) return Format::webp;
   return std::nullopt;
 }
 

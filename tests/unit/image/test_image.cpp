@@ -201,10 +201,16 @@ TEST_CASE("image: header sizes of every format with a parser", "[image]") {
   Bytes webp = {'R', 'I', 'F', 'F', 22, 0, 0, 0, 'W', 'E', 'B', 'P', 'V', 'P', '8', 'L', 10, 0, 0, 0, 0x2F};
   const std::uint32_t bits = (640 - 1) | (480 - 1) << 14;
   for (int s = 0; s < 32; s += 8) webp.push_back(static_cast<std::uint8_t>(bits >> s));
-  webp.resize(30, 0);
+  webp.resize(32, 0);
   const auto w = vi::read_header(webp, "g.webp");
   REQUIRE(w);
   CHECK((w->format == vi::Format::webp && w->width == 640 && w->height == 480));
+  // Recognised only as OpenCV's decoders recognise them (fuzz finding 12): a WebP of fewer than 32
+  // bytes is cut; "P4" followed by no white space is no PNM (OpenCV hands it to other decoders).
+  webp.resize(31);
+  CHECK_THROWS_AS(vi::read_header(webp, "g.webp"), vpr::TruncatedError);
+  const std::string p44 = "P44 \n4 255\n";
+  CHECK_FALSE(vi::read_header(Bytes(p44.begin(), p44.end()), "p44"));
 
   const Bytes text = {'h', 'e', 'l', 'l', 'o'};
   CHECK_FALSE(vi::read_header(text, "h.txt"));
