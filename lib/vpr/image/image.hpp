@@ -9,9 +9,12 @@
 //   (so /dev/zero fails at once).
 // - Pixel cap: the width and height are parsed from the header here (PNG IHDR, JPEG SOFn, PNM P1-P6,
 //   BMP, TIFF first IFD, WebP VP8/VP8L/VP8X) and width * height is checked against the cap before
-//   anything is decoded. Other formats OpenCV could read (OpenEXR, JPEG 2000, Radiance HDR, PFM,
-//   PAM, Sun raster, ...) have no header parser here, so they are refused while a cap is set; with
-//   the cap 0 (no cap) they are handed to OpenCV unchecked.
+//   anything is decoded (for a TIFF also the strip or tile its decoder buffers). The parsers read
+//   the sizes as OpenCV's decoders do, and a format is recognised only by the signature OpenCV's
+//   decoder for it claims a file by, so the decoder that runs is the one whose header was checked
+//   (tests/fuzz/README.md, findings 9-12). Other formats OpenCV could read (OpenEXR, JPEG 2000,
+//   Radiance HDR, PFM, PAM, Sun raster, ...) have no header parser here, so they are refused while a
+//   cap is set; with the cap 0 (no cap) they are handed to OpenCV unchecked.
 // - Damage check: a damaged image is an unreadable image. PNG chunks are walked to IEND with their
 //   CRCs; JPEG marker segments and entropy-coded data are walked to EOI and the image is then
 //   decoded once by libjpeg (grey, 1/8 scale: every component's entropy-coded data, where the
