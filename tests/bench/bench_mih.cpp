@@ -16,6 +16,8 @@
 // --loop: stage 1 on the loop sequence of real warped images (loop_sequence.hpp, 1000 ORB per frame)
 // instead of the jittered copies, and mih's max F1 and recall at 100% precision over its loop pairs
 // (equal to bf's, mih being exact).
+// Last, the cost of an independent random 8-byte read on this machine (random_read_ns), the floor
+// under each probe and candidate of mih.
 // --figure DIR writes DIR/mih-scale-ms.svg (ms per query image against database size, log10 axes)
 // and DIR/mih-scale-hbst-completeness.svg.
 #include <algorithm>
@@ -26,6 +28,7 @@
 #include <ctime>
 #include <fstream>
 #include <memory>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -248,6 +251,23 @@ Point scale(std::size_t n, const std::string& spec, std::uint32_t threshold, std
   return p;
 }
 
+// CPU nanoseconds per independent random 8-byte read from an array of `bytes` (the indices drawn
+// beforehand, so the reads overlap as the core allows): the floor under each of mih's probes and
+// candidates, against which bf streams (docs/performance.md, "Where the time goes").
+double random_read_ns(std::size_t bytes) {
+  std::vector<std::uint64_t> a(bytes / 8);
+  for (std::size_t i = 0; i < a.size(); ++i) a[i] = i;
+  std::mt19937_64 rng(1);
+  std::vector<std::uint32_t> at(std::size_t{1} << 22);
+  for (auto& x : at) x = static_cast<std::uint32_t>(rng() % a.size());
+  std::uint64_t sum = 0;
+  const double t0 = now();
+  for (std::uint32_t x : at) sum += a[x];
+  const double t = now() - t0;
+  if (sum == 0) std::printf(" ");  // keeps the reads
+  return 1e9 * t / static_cast<double>(at.size());
+}
+
 void write_file(const std::string& path, const std::string& text) {
   std::ofstream out(path, std::ios::binary);
   out << text;
@@ -313,6 +333,8 @@ int main(int argc, char** argv) {
   }
   std::vector<Point> points;
   for (std::size_t n : sizes) points.push_back(scale(n, spec, threshold, hbst_max, faiss_max));
+  std::printf("machine: independent random 8-byte reads %.2f ns each over 32 MB, %.2f ns over 400 MB (CPU time)\n",
+              random_read_ns(std::size_t{32} << 20), random_read_ns(std::size_t{400} << 20));
   if (!figure.empty() && !points.empty()) {
     std::vector<vpr::eval::Series> ms{{"bf", {}}, {spec, {}}, {"hbst (approximate)", {}}};
     std::vector<vpr::eval::Series> completeness{{"hbst", {}}};

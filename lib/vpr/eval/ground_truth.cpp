@@ -461,7 +461,7 @@ GroundTruth read_native(const std::string& form, const std::string& path, const 
     return read_kitti_poses(path, kitti);
   }
   std::string known = "tsv";
-  for (const char* f : kNativeForms) known += (known.empty() ? "" : ", ") + std::string(f);
+  for (const char* f : kNativeForms) known += ", " + std::string(f);
   throw UsageError("ground truth form '" + form + "' is not one of " + known);
 }
 

@@ -7,6 +7,7 @@
 
 #include <zlib.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 #include <limits>
@@ -157,30 +158,29 @@ Header tiff_header(Bytes b, const std::string& name) {
   // The pixel cap holds only if these are the sizes the decoder uses: an entry libtiff would read
   // otherwise (a second ImageWidth, which it ignores; a count other than 1) makes the file damaged.
   // The same for the fields that size the decoder's strip or tile buffer.
-  constexpr std::uint32_t kWidth = 256, kLength = 257, kRowsPerStrip = 278, kTileWidth = 322, kTileLength = 323;
   std::optional<std::uint64_t> width, height, rows_per_strip, tile_width, tile_length;
+  const struct {
+    std::uint32_t tag;
+    const char* field;
+    std::optional<std::uint64_t>* value;
+  } fields[] = {{256, "ImageWidth", &width},
+                 {257, "ImageLength", &height},
+                 {278, "RowsPerStrip", &rows_per_strip},
+                 {322, "TileWidth", &tile_width},
+                 {323, "TileLength", &tile_length}};
   for (std::size_t i = 0; i < entries; ++i) {
     const std::size_t e = ifd + 2 + 12 * i;
     const std::uint32_t tag = u16(e), type = u16(e + 2);
-    std::optional<std::uint64_t>* slot = tag == kWidth         ? &width
-                                         : tag == kLength       ? &height
-                                         : tag == kRowsPerStrip ? &rows_per_strip
-                                         : tag == kTileWidth    ? &tile_width
-                                         : tag == kTileLength   ? &tile_length
-                                                                : nullptr;
-    if (slot == nullptr) continue;
-    const std::string field = tag == kWidth         ? "ImageWidth"
-                              : tag == kLength       ? "ImageLength"
-                              : tag == kRowsPerStrip ? "RowsPerStrip"
-                              : tag == kTileWidth    ? "TileWidth"
-                                                     : "TileLength";
-    if (slot->has_value()) damaged(name, Format::tiff, "the first IFD has " + field + " twice");
+    const auto f = std::find_if(std::begin(fields), std::end(fields), [&](const auto& k) { return k.tag == tag; });
+    if (f == std::end(fields)) continue;
+    const std::string field = f->field;
+    if (f->value->has_value()) damaged(name, Format::tiff, "the first IFD has " + field + " twice");
     if (const std::uint32_t count = u32(e + 4); count != 1)
       damaged(name, Format::tiff, field + " has " + std::to_string(count) + " values (1 expected)");
     if (type == 3)
-      *slot = u16(e + 8);  // SHORT, left-justified in the value field
+      *f->value = u16(e + 8);  // SHORT, left-justified in the value field
     else if (type == 4)
-      *slot = u32(e + 8);  // LONG
+      *f->value = u32(e + 8);  // LONG
     else
       damaged(name, Format::tiff, field + " has type " + std::to_string(type) + " (SHORT or LONG expected)");
   }
