@@ -429,13 +429,20 @@ void MultiIndex::build(std::size_t n) {
   std::vector<std::uint64_t> keys(n), by_low(n);
   std::vector<std::uint32_t> ids_by_low(n);
   std::vector<std::pair<std::uint64_t, std::uint32_t>> cell;
+  constexpr std::size_t kAhead = 32;
   for (std::size_t t = 0; t < m; ++t) {
     Table& tab = tables[t];
     const std::uint64_t mask = tab.low_mask();
     std::vector<std::uint32_t> lows(tab.low_bits <= 8 ? 257 : 0, 0);
+    for (std::size_t r = 0; r < n; ++r) keys[r] = keys_.key(rows_.row(r), t);
+    // The directory and the filter are accessed at random (megabytes at 10^7 rows): prefetched
+    // kAhead rows ahead, so the misses overlap.
     for (std::size_t r = 0; r < n; ++r) {
-      const std::uint64_t key = keys_.key(rows_.row(r), t);
-      keys[r] = key;
+      if (r + kAhead < n) {
+        __builtin_prefetch(tab.dir.data() + tab.cell_of(keys[r + kAhead]) + 1, 1);
+        tab.filter.prefetch(keys[r + kAhead]);
+      }
+      const std::uint64_t key = keys[r];
       ++tab.dir[tab.cell_of(key) + 1];
       if (!lows.empty()) ++lows[(key & mask) + 1];
       tab.filter.set(key);
@@ -449,6 +456,12 @@ void MultiIndex::build(std::size_t n) {
         ids_by_low[j] = static_cast<std::uint32_t>(r);
       }
       for (std::size_t j = 0; j < n; ++j) {
+        if (j + 2 * kAhead < n) __builtin_prefetch(tab.dir.data() + tab.cell_of(by_low[j + 2 * kAhead]), 1);
+        if (j + kAhead < n) {
+          const std::uint32_t next = tab.dir[tab.cell_of(by_low[j + kAhead])];
+          __builtin_prefetch(tab.ids.data() + next, 1);
+          __builtin_prefetch(tab.low8.data() + next, 1);
+        }
         const std::uint32_t at = tab.dir[tab.cell_of(by_low[j])]++;
         tab.ids[at] = ids_by_low[j];
         tab.low8[at] = static_cast<std::uint8_t>(by_low[j] & mask);
