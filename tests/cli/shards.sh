@@ -165,4 +165,20 @@ case_shard_usage() {
   vpr-inspect --summary --json "$WORK/many-19-of-20.vpri" | grep -q '^  "images": 1,' || fail "shard 19 of 20 has not one image"
 }
 
+# --shards N writes all N files or none: shard 1's name is a folder, so its file cannot be created
+# after shard 0 was built and written; neither shard 0 nor 2 may appear, nor a temporary file.
+case_shards_all_or_nothing() {
+  corridor_sets queries
+  mkdir "$WORK/out" "$WORK/out/db-1-of-3.vpri"
+  run vpr-index -q -m bf --shards 3 "$WORK/query.vprs" -o "$WORK/out/db"
+  expect_status 1
+  expect_err_contains "db-1-of-3.vpri: is a directory"
+  [ "$(ls -A "$WORK/out")" = db-1-of-3.vpri ] || fail "a failed --shards run left files: $(ls -A "$WORK/out")"
+  rmdir "$WORK/out/db-1-of-3.vpri"
+  run vpr-index -q -m bf --shards 3 "$WORK/query.vprs" -o "$WORK/out/db"
+  expect_status 0
+  [ "$(ls -A "$WORK/out" | tr '\n' ' ')" = "db-0-of-3.vpri db-1-of-3.vpri db-2-of-3.vpri " ] ||
+    fail "--shards 3 wrote $(ls -A "$WORK/out")"
+}
+
 run_case "$@"

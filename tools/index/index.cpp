@@ -3,6 +3,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <memory>
 
 #include <vpr/cli/tool.hpp>
 #include <vpr/core/error.hpp>
@@ -180,6 +181,11 @@ void build(cli::Tool& tool, const std::vector<std::string>& inputs, const search
   if (position != total && count > 1)
     throw FormatError("the inputs changed while vpr-index read them (" + std::to_string(total) + " images, then " +
                       std::to_string(position) + ")");
+  // Each index is written to a temporary file as soon as it is trained; the files are committed
+  // together after the last: a failure (a training error, a file that cannot be created, a full disk)
+  // leaves none of them (DESIGN.md sec. 5).
+  std::vector<std::unique_ptr<io::ByteSink>> sinks;
+  std::vector<std::string> lines;
   for (std::size_t k = 0; k < selected.size(); ++k) {
     search::Index& index = *indexes[k];
     const std::string label =
@@ -207,7 +213,8 @@ void build(cli::Tool& tool, const std::vector<std::string>& inputs, const search
     Header h = header;
     tool.add_history(h, entry);
     const std::string output = prefix ? shard_file(tool.common().output, selected[k], count) : tool.common().output;
-    search::save_index(index, h, seconds[k], output, shard);
+    sinks.push_back(std::make_unique<io::ByteSink>(output));
+    search::write_index(index, h, seconds[k], *sinks.back(), shard);
 
     const double per = index.descriptors() > 0
                            ? static_cast<double>(index.memory_bytes()) / static_cast<double>(index.descriptors())
@@ -217,8 +224,11 @@ void build(cli::Tool& tool, const std::vector<std::string>& inputs, const search
                   "%zu images, %llu descriptors in %.2f s; %.1f MB in memory (%.1f bytes per descriptor): ",
                   index.images().size(), static_cast<unsigned long long>(index.descriptors()), seconds[k],
                   static_cast<double>(index.memory_bytes()) / 1e6, per);
-    tool.info((count > 1 ? output + ": " : std::string()) + line + index.spec() + " over " + header.layout_string());
+    lines.push_back((count > 1 ? output + ": " : std::string()) + line + index.spec() + " over " +
+                    header.layout_string());
   }
+  for (auto& sink : sinks) sink->commit();
+  for (const std::string& line : lines) tool.info(line);
 }
 
 }  // namespace

@@ -92,6 +92,13 @@ bool is_index_file(std::span<const std::uint8_t> bytes) {
 
 void save_index(const Index& index, const Header& header, double build_seconds, const std::string& path,
                 const std::optional<ShardInfo>& shard) {
+  io::ByteSink sink(path);
+  write_index(index, header, build_seconds, sink, shard);
+  sink.commit();
+}
+
+void write_index(const Index& index, const Header& header, double build_seconds, io::ByteSink& sink,
+                 const std::optional<ShardInfo>& shard) {
   const ShardInfo s = shard ? *shard : whole_database(index.images());
   if (const std::string problem = shard_problem(s, index.images().size()); !problem.empty())
     throw UsageError("cannot save the index as " + problem);
@@ -105,7 +112,6 @@ void save_index(const Index& index, const Header& header, double build_seconds, 
   const std::string text = info.dump();
   if (text.size() > kMaxHeaderBytes) throw UsageError("index header is larger than 64 MiB (too much provenance)");
 
-  io::ByteSink sink(path);
   PayloadWriter out(sink);
   out.write(kMagic.data(), kMagic.size());
   out.put(kIndexVersion.major);
@@ -127,7 +133,6 @@ void save_index(const Index& index, const Header& header, double build_seconds, 
   sink.write(kEndTag.data(), kEndTag.size());
   sink.write(&payload, sizeof payload);
   sink.write(&crc, sizeof crc);
-  sink.commit();
 }
 
 LoadedIndex load_index(const std::string& path) {

@@ -57,6 +57,11 @@ bool is_index_file(std::span<const std::uint8_t> bytes);
 // JSON. Throws UsageError if `shard` does not fit the index's image count (sec. 2.1).
 void save_index(const Index& index, const Header& header, double build_seconds, const std::string& path,
                 const std::optional<ShardInfo>& shard = std::nullopt);
+// The same into `sink` without committing it: several files that must appear together (vpr-index
+// --shards) are written first and committed after (io::ByteSink::commit), so that a failure leaves
+// none of them.
+void write_index(const Index& index, const Header& header, double build_seconds, io::ByteSink& sink,
+                 const std::optional<ShardInfo>& shard = std::nullopt);
 
 struct LoadedIndex {
   std::unique_ptr<Index> index;
