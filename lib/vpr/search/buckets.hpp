@@ -77,9 +77,12 @@ struct Rows {
   std::size_t rows() const { return stride == 0 ? 0 : words.size() / stride; }
   const std::uint64_t* row(std::size_t r) const { return words.data() + r * stride; }
   const std::uint64_t* data() const { return words.data(); }
+  // The rows' bytes, as bf counts them: the vectors grow by doubling, and the part of their capacity
+  // beyond the size is never written, so it is not resident (it would count up to 2x what a loaded
+  // index holds).
   std::uint64_t memory_bytes() const {
-    return words.capacity() * sizeof(std::uint64_t) + image_of.capacity() * sizeof(std::uint32_t) +
-           offsets.capacity() * sizeof(std::uint64_t);
+    return words.size() * sizeof(std::uint64_t) + image_of.size() * sizeof(std::uint32_t) +
+           offsets.size() * sizeof(std::uint64_t);
   }
 
   // Appends the rows of the image at position `image` (Index::add_rows); `what` names the method.

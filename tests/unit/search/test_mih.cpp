@@ -222,6 +222,15 @@ TEST_CASE("mih: built incrementally and loaded from a file it answers as bf", "[
     const Planted p = planted(db, 40, 10, rng);
     check_equal(*bf, *loaded.index, p.query, {0, 24, 60});
   }
+  // Built by adds (its vectors grown by doubling) or loaded at once, the same index counts the same
+  // bytes: what it holds, not the capacity it never wrote.
+  auto grown = search::create_index("mih:substrings=12", db.header);
+  for (const ImageRecord& image : db.images) grown->add(image);
+  grown->train();
+  REQUIRE(grown->stats()["rows_in_tables"] == grown->descriptors());
+  const std::string path = dir.file("grown.mih");
+  search::save_index(*grown, grown->layout(), 0.0, path);
+  CHECK(search::load_index(path).index->memory_bytes() == grown->memory_bytes());
 }
 
 TEST_CASE("mih: the learned bit order spreads correlated bits over the substrings", "[mih]") {
