@@ -296,12 +296,13 @@ using Bucket = std::pair<const std::uint32_t*, std::uint32_t>;
 
 // Appends to `out` every id below `limit` of `buckets` whose bit in `seen` (a bitset over the rows)
 // is clear, and sets it: each row once however many buckets hold it. The caller clears the bits of
-// `out` before the next query descriptor.
+// `out` before the next query descriptor. An entry's id is its bits under `id_mask` (mih keeps other
+// bits above the id, the same within a bucket, so the ids stay sorted).
 inline void collect_new(const std::vector<Bucket>& buckets, std::uint64_t limit, std::uint64_t* seen,
-                        std::vector<std::uint32_t>& out) {
+                        std::vector<std::uint32_t>& out, std::uint32_t id_mask = ~std::uint32_t{0}) {
   for (const auto& [ids, size] : buckets)
     for (std::uint32_t j = 0; j < size; ++j) {
-      const std::uint32_t id = ids[j];
+      const std::uint32_t id = ids[j] & id_mask;
       if (id >= limit) break;  // buckets are sorted
       std::uint64_t& w = seen[id >> 6];
       const std::uint64_t bit = std::uint64_t{1} << (id & 63U);

@@ -9,6 +9,7 @@
 #include <numeric>
 #include <random>
 #include <set>
+#include <tuple>
 
 #include <vpr/core/error.hpp>
 #include <vpr/core/hamming.hpp>
@@ -124,6 +125,31 @@ TEST_CASE("mih: rankings equal bf's for widths 64 to 1024 and every kernel", "[m
     }
   }
   hamming::select(before);
+}
+
+TEST_CASE("mih: wide substrings, their low bits packed above the ids or kept apart", "[mih]") {
+  // 64-bit descriptors, about 180 rows (8-bit ids): one 64-bit substring keeps its low bits apart,
+  // two of 32 and three of 21-22 pack them above the ids (more than a byte: the cells are sorted),
+  // eight of 8 pack them through the counting sort.
+  const auto db = test::random_set({64, 0, 0, 0, 0, 9, 40, 3});
+  const auto bf = build("bf", db);
+  std::mt19937_64 rng(4);
+  for (const auto& [spec, packed, thresholds] :
+       std::vector<std::tuple<std::string, bool, std::vector<std::uint32_t>>>{
+           {"mih:substrings=1", false, {0, 1, 2, 3}},
+           {"mih:substrings=2", true, {0, 1, 3, 6}},
+           {"mih:substrings=3", true, {0, 2, 6, 9}},
+           {"mih:substrings=8", true, {0, 6, 12, 20}}}) {
+    INFO(spec);
+    const auto mih = build(spec, db);
+    const nlohmann::json stats = mih->stats();
+    REQUIRE(stats["rows_in_tables"] == mih->descriptors());
+    for (const auto& p : stats["packed"]) CHECK(p.get<bool>() == packed);
+    for (int trial = 0; trial < 3; ++trial) {
+      const Planted p = planted(db, 20, 3, rng);
+      check_equal(*bf, *mih, p.query, thresholds);
+    }
+  }
 }
 
 TEST_CASE("mih: ties, empty images and queries, no match, threads and the limit", "[mih]") {

@@ -20,8 +20,9 @@
 // correlated with), and substring i is the run i of the descriptor string permuted by that order.
 //
 // Tables: built at once by counting sort (train()), per table a directory over the high bits of the
-// substring value (offsets into the entries), the entries' low bits (one byte when they fit) and row
-// ids, sorted by value then id, and an occupancy filter; about 6-7 bytes per row and table. Rows
+// substring value (offsets into the entries), the entries (a row id with the value's low bits above
+// it in one u32 when they fit, else the id and the low bits apart), sorted by value then id, and an
+// occupancy filter; about 5 bytes per row and table. Rows
 // added after the last build are "pending": a query compares them by brute force (the batched kernel,
 // as bf), and train() rebuilds the tables when the pending rows pass 1/8 of the built ones, so the
 // incremental protocol pays at most about 1/8 of bf's time for them. The bit order (and with `auto`
@@ -212,28 +213,31 @@ struct Pair {
 };
 
 // One substring table over the built rows: the entries sorted by (value, row id); entries with the
-// high bits (value >> low_bits) = c are [dir[c], dir[c + 1]), their low bits in low8 (low_bits <=
-// 8) or low64.
+// high bits (value >> low_bits) = c are [dir[c], dir[c + 1]). Packed (the row ids and the low bits
+// fit in 32 bits together: every table of auto's substrings below 2^24 rows), an entry of `ids` is
+// the row id with the value's low bits above it, so a cell's scan reads its ids too; else `ids` holds
+// the bare ids and low64 the low bits.
 struct Table {
   std::uint32_t width = 0, low_bits = 0;
+  std::uint32_t id_bits = 32;  // packed (< 32): the low id_bits bits of an entry are the row id
   HugeVector<std::uint32_t> dir, ids;
-  HugeVector<std::uint8_t> low8;
   HugeVector<std::uint64_t> low64;
   KeyFilter filter;
 
+  bool packed() const { return id_bits < 32; }
   std::size_t cell_of(std::uint64_t value) const {
     return low_bits >= 64 ? 0 : static_cast<std::size_t>(value >> low_bits);
   }
-  std::uint64_t low_of(std::size_t j) const { return low_bits <= 8 ? low8[j] : low64[j]; }
+  std::uint64_t low_of(std::size_t j) const { return packed() ? ids[j] >> id_bits : low64[j]; }
   std::uint64_t low_mask() const { return low_bits == 0 ? 0 : (~std::uint64_t{0} >> (64 - low_bits)); }
-  // The ids of the rows whose substring is `value`, from the entries [a, b) of its directory cell.
+  // The entries of the rows whose substring is `value`, from the entries [a, b) of its directory cell.
   Bucket run(std::uint64_t value, std::uint32_t a, std::uint32_t b) const {
     const std::uint64_t lo = value & low_mask();
     std::uint32_t j = a;
-    if (low_bits <= 8) {
-      while (j < b && low8[j] < lo) ++j;
+    if (packed()) {
+      while (j < b && (ids[j] >> id_bits) < lo) ++j;
       std::uint32_t e = j;
-      while (e < b && low8[e] == lo) ++e;
+      while (e < b && (ids[e] >> id_bits) == lo) ++e;
       return {ids.data() + j, e - j};
     }
     while (j < b && low64[j] < lo) ++j;
@@ -242,8 +246,8 @@ struct Table {
     return {ids.data() + j, e - j};
   }
   std::uint64_t memory_bytes() const {
-    return (dir.capacity() + ids.capacity()) * sizeof(std::uint32_t) + low8.capacity() +
-           low64.capacity() * sizeof(std::uint64_t) + filter.memory_bytes();
+    return (dir.capacity() + ids.capacity()) * sizeof(std::uint32_t) + low64.capacity() * sizeof(std::uint64_t) +
+           filter.memory_bytes();
   }
   // Non-empty buckets, the largest, and the sum of squared bucket sizes (a row's bucket holds on
   // average sum / rows rows: the collisions a query like the stored rows meets at radius 0).
@@ -311,11 +315,14 @@ class MultiIndex final : public Index {
 
   // vpr-inspect: M, the widths, whether the bit order was learned, the radii at the paper's
   // threshold (floor(0.1 x bits) - 1), the rows in the tables and pending, per table the non-empty
-  // buckets, the largest bucket and the mean bucket size a row meets, the largest of all.
+  // buckets, the largest bucket, the mean bucket size a row meets and whether its entries are
+  // packed (Table), the largest bucket of all.
   nlohmann::json stats() const override {
     std::vector<std::uint64_t> buckets, largest;
     std::vector<double> mean;
+    std::vector<bool> packed;
     for (const auto& t : tables_) {
+      packed.push_back(t.packed());
       const auto c = t.counts();
       buckets.push_back(c.buckets);
       largest.push_back(c.largest);
@@ -332,6 +339,7 @@ class MultiIndex final : public Index {
             {"buckets", buckets},
             {"largest_buckets", largest},
             {"mean_bucket_of_a_row", mean},
+            {"packed", packed},
             {"largest_bucket", largest.empty() ? 0 : *std::max_element(largest.begin(), largest.end())},
             {"kernel", metric().kernel().name}};
   }
@@ -391,6 +399,7 @@ class MultiIndex final : public Index {
   std::vector<std::uint32_t> widths_, first_, order_;
   SubstringKeys keys_;
   std::vector<Table> tables_;
+  std::uint32_t id_mask_ = ~std::uint32_t{0};  // an entry's row id bits (Table::id_mask, one for all)
   std::size_t built_ = 0;  // rows [0, built_) are in the tables, the rest pending
   Rows rows_;
 };
@@ -406,26 +415,27 @@ void MultiIndex::build(std::size_t n) {
   }
   const std::size_t m = widths_.size();
   const auto log_n = static_cast<std::uint32_t>(std::bit_width(n - 1));  // ceil(log2 n)
+  const std::uint32_t id_bits = std::max(1U, log_n);                       // of a row id
+  const std::uint32_t room = id_bits < 32 ? 32 - id_bits : 0;              // low bits that fit above an id
   std::vector<Table> tables(m);
   for (std::size_t t = 0; t < m; ++t) {
     Table& tab = tables[t];
     tab.width = widths_[t];
-    // About 8 entries per directory cell; low bits in one byte when that keeps the directory within
-    // 2^(log n + 2) cells.
+    // About 8 entries per directory cell; low bits in one byte, or else within the room above the
+    // row ids, when that keeps the directory within 2^(log n + 2) cells.
     const std::uint32_t ideal = log_n > 3 ? log_n - 3 : 0;
     std::uint32_t cell_bits = std::min(tab.width, std::max(ideal, tab.width > 8 ? tab.width - 8 : 0));
     if (cell_bits > ideal + 5) cell_bits = std::min(tab.width, ideal);
+    if (tab.width - cell_bits > room && tab.width - room <= ideal + 5) cell_bits = tab.width - room;
     tab.low_bits = tab.width - cell_bits;
+    if (tab.low_bits <= room) tab.id_bits = id_bits;
     tab.dir.assign((std::size_t{1} << cell_bits) + 1, 0);
     tab.ids.resize(n);
-    if (tab.low_bits <= 8)
-      tab.low8.resize(n);
-    else
-      tab.low64.resize(n);
     tab.filter.size_for(tab.width, n);
   }
   // Per table (its directory and filter stay in cache): the values; the entries in order of their
-  // low bits, then (stable) of their cell; so by value, then row id.
+  // low bits, then (stable) of their cell; so by value, then row id. Low bits of more than a byte
+  // (or not packed): the entries by cell, then each cell sorted.
   std::vector<std::uint64_t> keys(n), by_low(n);
   std::vector<std::uint32_t> ids_by_low(n);
   std::vector<std::pair<std::uint64_t, std::uint32_t>> cell;
@@ -433,7 +443,7 @@ void MultiIndex::build(std::size_t n) {
   for (std::size_t t = 0; t < m; ++t) {
     Table& tab = tables[t];
     const std::uint64_t mask = tab.low_mask();
-    std::vector<std::uint32_t> lows(tab.low_bits <= 8 ? 257 : 0, 0);
+    std::vector<std::uint32_t> lows(tab.packed() && tab.low_bits <= 8 ? 257 : 0, 0);
     for (std::size_t r = 0; r < n; ++r) keys[r] = keys_.key(rows_.row(r), t);
     // The directory and the filter are accessed at random (megabytes at 10^7 rows): prefetched
     // kAhead rows ahead, so the misses overlap.
@@ -457,16 +467,12 @@ void MultiIndex::build(std::size_t n) {
       }
       for (std::size_t j = 0; j < n; ++j) {
         if (j + 2 * kAhead < n) __builtin_prefetch(tab.dir.data() + tab.cell_of(by_low[j + 2 * kAhead]), 1);
-        if (j + kAhead < n) {
-          const std::uint32_t next = tab.dir[tab.cell_of(by_low[j + kAhead])];
-          __builtin_prefetch(tab.ids.data() + next, 1);
-          __builtin_prefetch(tab.low8.data() + next, 1);
-        }
+        if (j + kAhead < n) __builtin_prefetch(tab.ids.data() + tab.dir[tab.cell_of(by_low[j + kAhead])], 1);
         const std::uint32_t at = tab.dir[tab.cell_of(by_low[j])]++;
-        tab.ids[at] = ids_by_low[j];
-        tab.low8[at] = static_cast<std::uint8_t>(by_low[j] & mask);
+        tab.ids[at] = ids_by_low[j] | (static_cast<std::uint32_t>(by_low[j] & mask) << id_bits);
       }
     } else {
+      tab.low64.resize(n);  // packed: only while the cells are sorted
       for (std::size_t r = 0; r < n; ++r) {
         const std::uint32_t at = tab.dir[tab.cell_of(keys[r])]++;
         tab.ids[at] = static_cast<std::uint32_t>(r);
@@ -477,7 +483,7 @@ void MultiIndex::build(std::size_t n) {
     for (std::size_t c = tab.dir.size() - 1; c > 0; --c) tab.dir[c] = tab.dir[c - 1];
     tab.dir[0] = 0;
     if (!lows.empty()) continue;
-    for (std::size_t c = 0; c + 1 < tab.dir.size(); ++c) {  // wide low bits (rare): sort each cell
+    for (std::size_t c = 0; c + 1 < tab.dir.size(); ++c) {
       const std::uint32_t a = tab.dir[c], b = tab.dir[c + 1];
       if (b - a < 2) continue;
       cell.clear();
@@ -488,7 +494,13 @@ void MultiIndex::build(std::size_t n) {
         tab.ids[j] = cell[j - a].second;
       }
     }
+    if (tab.packed()) {
+      for (std::size_t j = 0; j < n; ++j) tab.ids[j] |= static_cast<std::uint32_t>(tab.low64[j]) << id_bits;
+      HugeVector<std::uint64_t>().swap(tab.low64);
+    }
   }
+  // Bare ids are below 2^id_bits too, so one mask serves the buckets of every table.
+  id_mask_ = id_bits < 32 ? (std::uint32_t{1} << id_bits) - 1 : ~std::uint32_t{0};
   tables_ = std::move(tables);
   built_ = n;
 }
@@ -526,8 +538,8 @@ void MultiIndex::pairs_of(const std::uint64_t* qrow, std::uint32_t i, const std:
     probe.a = table.dir[c];
     probe.b = table.dir[c + 1];
     if (probe.a == probe.b) continue;
-    if (table.low_bits <= 8)
-      __builtin_prefetch(table.low8.data() + probe.a);
+    if (table.packed())
+      __builtin_prefetch(table.ids.data() + probe.a);
     else
       __builtin_prefetch(table.low64.data() + probe.a);
     s.probes[cells++] = probe;
@@ -537,12 +549,12 @@ void MultiIndex::pairs_of(const std::uint64_t* qrow, std::uint32_t i, const std:
     const Probe& probe = s.probes[k];
     const Bucket b = tables_[probe.table].run(probe.key, probe.a, probe.b);
     if (b.second == 0) continue;
-    __builtin_prefetch(b.first);
+    if (!tables_[probe.table].packed()) __builtin_prefetch(b.first);  // packed: read by the scan
     s.buckets.push_back(b);
   }
   std::uint64_t* seen = s.seen.data();
   s.candidates.clear();
-  collect_new(s.buckets, limit, seen, s.candidates);
+  collect_new(s.buckets, limit, seen, s.candidates, id_mask_);
   constexpr std::size_t kAhead = 16;
   const std::size_t nc = s.candidates.size();
   for (std::size_t j = 0; j < std::min(nc, kAhead); ++j) __builtin_prefetch(rows_.row(s.candidates[j]));
