@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <functional>
+#include <optional>
 #include <unordered_map>
 
 #include <vpr/cli/tool.hpp>
@@ -40,7 +42,8 @@ struct VerifyCli {
   std::string label;
 };
 
-// One descriptor set in memory, its records by name, packed for the matcher.
+// One descriptor set in memory, its records by name: of each, what verification uses (name, size
+// and keypoints) and its descriptors packed for the matcher, which replace the stored ones.
 struct Images {
   Header header;
   std::string name;  // of the file, for messages
@@ -56,16 +59,23 @@ struct Images {
   }
 };
 
-Images load(const std::string& path) {
+// Reads the set at `path`; `matcher_for` gives the matcher for its header (checked before any
+// record is read).
+Images load(const std::string& path, const std::function<const verify::Matcher&(const Images&)>& matcher_for) {
   Images im;
   auto reader = io::open_reader(path);
   im.header = reader->header();
   im.name = reader->name();
+  const verify::Matcher& matcher = matcher_for(im);
   UniqueNames names;
   ImageRecord record;
   for (std::size_t k = 0; reader->next(record); ++k) {
     names.add(record.name, im.name + ": record " + std::to_string(k));
     im.by_name.emplace(record.name, k);
+    im.rows.push_back(matcher.pack(record));
+    record.descriptors = BitMatrix();
+    record.cue_bits = BitMatrix();
+    record.cue_values = {};
     im.records.push_back(std::move(record));
     record = ImageRecord();
   }
@@ -139,18 +149,25 @@ int RunVerify(int argc, char** argv) {
     opt.score = verify::parse_score(o.score, "--score");
     opt.seed = tool.common().seed;
 
-    Images q = load(o.queries);
-    Images db = o.database == o.queries ? q : load(o.database);
-    if (!q.header.same_layout(db.header))
-      throw FormatError(q.name + ": descriptor layout " + q.header.layout_string() + " differs from the database's " +
-                        db.header.layout_string() + " (" + db.name + ")");
-    const verify::Matcher matcher(q.header, o.with_cues);
+    std::optional<verify::Matcher> made;  // from Q's layout, which DB must have too
+    Images q = load(o.queries, [&](const Images& im) -> const verify::Matcher& {
+      made.emplace(im.header, o.with_cues);
+      return *made;
+    });
+    const verify::Matcher& matcher = *made;
+    Images other;  // DB when it is not Q's file
+    if (o.database != o.queries)
+      other = load(o.database, [&](const Images& im) -> const verify::Matcher& {
+        if (!q.header.same_layout(im.header))
+          throw FormatError(q.name + ": descriptor layout " + q.header.layout_string() +
+                            " differs from the database's " + im.header.layout_string() + " (" + im.name + ")");
+        return matcher;
+      });
+    const Images& db = o.database == o.queries ? q : other;
     opt.match.with_cues = o.with_cues;
     opt.match.ratio = o.ratio;
     opt.match.threshold =
         threshold->count() > 0 ? o.threshold : search::threshold_from_ratio(o.threshold_ratio, matcher.distance_bits());
-    for (Images* im : {&q, &db})
-      for (const ImageRecord& r : im->records) im->rows.push_back(matcher.pack(r));
 
     eval::RankingReader ranking(o.ranking);
     nlohmann::json meta = ranking.meta();
