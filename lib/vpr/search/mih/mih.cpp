@@ -214,7 +214,7 @@ struct Pair {
 
 // One substring table over the built rows: the entries sorted by (value, row id); entries with the
 // high bits (value >> low_bits) = c are [dir[c], dir[c + 1]). Packed (the row ids and the low bits
-// fit in 32 bits together: every table of auto's substrings below 2^24 rows), an entry of `ids` is
+// fit in 32 bits together: auto's substrings up to about 2^29 rows), an entry of `ids` is
 // the row id with the value's low bits above it, so a cell's scan reads its ids too; else `ids` holds
 // the bare ids and low64 the low bits.
 struct Table {
@@ -421,12 +421,13 @@ void MultiIndex::build(std::size_t n) {
   for (std::size_t t = 0; t < m; ++t) {
     Table& tab = tables[t];
     tab.width = widths_[t];
-    // About 8 entries per directory cell; low bits in one byte, or else within the room above the
-    // row ids, when that keeps the directory within 2^(log n + 2) cells.
+    // About 8 entries per directory cell; low bits in one byte when that keeps the directory within
+    // 2^(log n + 2) cells; more cells when that makes the low bits fit above the row ids and takes
+    // at most one cell per row (4 bytes, less than the 8 of low bits apart).
     const std::uint32_t ideal = log_n > 3 ? log_n - 3 : 0;
     std::uint32_t cell_bits = std::min(tab.width, std::max(ideal, tab.width > 8 ? tab.width - 8 : 0));
     if (cell_bits > ideal + 5) cell_bits = std::min(tab.width, ideal);
-    if (tab.width - cell_bits > room && tab.width - room <= ideal + 5) cell_bits = tab.width - room;
+    if (tab.width - cell_bits > room && tab.width - room <= log_n) cell_bits = tab.width - room;
     tab.low_bits = tab.width - cell_bits;
     if (tab.low_bits <= room) tab.id_bits = id_bits;
     tab.dir.assign((std::size_t{1} << cell_bits) + 1, 0);
