@@ -179,6 +179,11 @@ case_shards_all_or_nothing() {
   expect_status 0
   [ "$(ls -A "$WORK/out" | tr '\n' ' ')" = "db-0-of-3.vpri db-1-of-3.vpri db-2-of-3.vpri " ] ||
     fail "--shards 3 wrote $(ls -A "$WORK/out")"
+  # The shards wait for the commit closed: more of them than the process may hold open descriptors.
+  mkdir "$WORK/many"
+  (ulimit -n 32 && vpr-index -q -m bf --shards 100 "$WORK/query.vprs" -o "$WORK/many/db") ||
+    fail "--shards 100 with 32 file descriptors failed"
+  [ "$(find "$WORK/many" -name 'db-*-of-100.vpri' | wc -l)" = 100 ] || fail "--shards 100 did not write 100 files"
 }
 
 run_case "$@"

@@ -215,6 +215,7 @@ void build(cli::Tool& tool, const std::vector<std::string>& inputs, const search
     const std::string output = prefix ? shard_file(tool.common().output, selected[k], count) : tool.common().output;
     sinks.push_back(std::make_unique<io::ByteSink>(output));
     search::write_index(index, h, seconds[k], *sinks.back(), shard);
+    sinks.back()->finish();  // closed until the commit: thousands of shards hold no descriptors
 
     const double per = index.descriptors() > 0
                            ? static_cast<double>(index.memory_bytes()) / static_cast<double>(index.descriptors())

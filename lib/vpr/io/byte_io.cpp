@@ -345,6 +345,11 @@ void ByteSink::commit() {
   }
 }
 
+void ByteSink::finish() {
+  flush();
+  if (file_) file_->sync_and_close();
+}
+
 // ---------------------------------------------------------------------------------------------
 // OutputSet
 

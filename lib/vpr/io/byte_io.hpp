@@ -136,6 +136,10 @@ class ByteSink {
   void flush();
   // Flushes; for files, commits (renames onto the final name). Without commit() nothing appears.
   void commit();
+  // Flushes and, for a file, syncs and closes its temporary file (no write may follow): the data is
+  // on disk and commit() only renames, so outputs that appear together need not hold a descriptor
+  // each until then.
+  void finish();
 
  private:
   std::string path_, name_;

@@ -32,6 +32,33 @@ TEST_CASE("an atomic file appears only when committed", "[byte_io]") {
   CHECK(std::distance(fs::directory_iterator(dir.path()), fs::directory_iterator()) == 1);
 }
 
+TEST_CASE("a finished atomic file holds no descriptor and still appears only when committed", "[byte_io]") {
+  test::TempDir dir;
+  const std::string target = dir.file("out.bin");
+  const auto open_fds = [] {
+    return std::distance(fs::directory_iterator("/proc/self/fd"), fs::directory_iterator());
+  };
+  {
+    const auto before = open_fds();
+    io::ByteSink sink(target);
+    CHECK(open_fds() == before + 1);
+    sink.write("held");
+    sink.finish();
+    CHECK(open_fds() == before);
+    CHECK_FALSE(fs::exists(target));
+    CHECK(fs::file_size(fs::directory_iterator(dir.path())->path()) == 4);  // the temporary, flushed
+  }  // destroyed without commit
+  CHECK(fs::is_empty(dir.path()));
+  {
+    io::ByteSink sink(target);
+    sink.write("done");
+    sink.finish();
+    sink.commit();
+  }
+  CHECK(test::read_file(target) == "done");
+  CHECK(std::distance(fs::directory_iterator(dir.path()), fs::directory_iterator()) == 1);
+}
+
 TEST_CASE("an atomic file replaces an existing target only on commit", "[byte_io]") {
   test::TempDir dir;
   const std::string target = dir.file("t.txt");
