@@ -5,8 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
-#include <functional>
-#include <optional>
+#include <memory>
 #include <unordered_map>
 
 #include <vpr/cli/tool.hpp>
@@ -45,7 +44,6 @@ struct VerifyCli {
 // One descriptor set in memory, its records by name: of each, what verification uses (name, size
 // and keypoints) and its descriptors packed for the matcher, which replace the stored ones.
 struct Images {
-  Header header;
   std::string name;  // of the file, for messages
   std::vector<ImageRecord> records;
   std::vector<BitMatrix> rows;
@@ -59,17 +57,13 @@ struct Images {
   }
 };
 
-// Reads the set at `path`; `matcher_for` gives the matcher for its header (checked before any
-// record is read).
-Images load(const std::string& path, const std::function<const verify::Matcher&(const Images&)>& matcher_for) {
+// Reads the rest of `reader`'s set, each record packed by `matcher`.
+Images load(io::DescriptorReader& reader, const verify::Matcher& matcher) {
   Images im;
-  auto reader = io::open_reader(path);
-  im.header = reader->header();
-  im.name = reader->name();
-  const verify::Matcher& matcher = matcher_for(im);
+  im.name = reader.name();
   UniqueNames names;
   ImageRecord record;
-  for (std::size_t k = 0; reader->next(record); ++k) {
+  for (std::size_t k = 0; reader.next(record); ++k) {
     names.add(record.name, im.name + ": record " + std::to_string(k));
     im.by_name.emplace(record.name, k);
     im.rows.push_back(matcher.pack(record));
@@ -149,21 +143,21 @@ int RunVerify(int argc, char** argv) {
     opt.score = verify::parse_score(o.score, "--score");
     opt.seed = tool.common().seed;
 
-    std::optional<verify::Matcher> made;  // from Q's layout, which DB must have too
-    Images q = load(o.queries, [&](const Images& im) -> const verify::Matcher& {
-      made.emplace(im.header, o.with_cues);
-      return *made;
-    });
-    const verify::Matcher& matcher = *made;
-    Images other;  // DB when it is not Q's file
-    if (o.database != o.queries)
-      other = load(o.database, [&](const Images& im) -> const verify::Matcher& {
-        if (!q.header.same_layout(im.header))
-          throw FormatError(q.name + ": descriptor layout " + q.header.layout_string() +
-                            " differs from the database's " + im.header.layout_string() + " (" + im.name + ")");
-        return matcher;
-      });
-    const Images& db = o.database == o.queries ? q : other;
+    // Both layouts are known before any record is read; DB from Q's file is Q.
+    const auto q_reader = io::open_reader(o.queries);
+    const Header& layout = q_reader->header();
+    const verify::Matcher matcher(layout, o.with_cues);
+    std::unique_ptr<io::DescriptorReader> db_reader;
+    if (o.database != o.queries) {
+      db_reader = io::open_reader(o.database);
+      if (!layout.same_layout(db_reader->header()))
+        throw FormatError(q_reader->name() + ": descriptor layout " + layout.layout_string() +
+                          " differs from the database's " + db_reader->header().layout_string() + " (" +
+                          db_reader->name() + ")");
+    }
+    const Images q = load(*q_reader, matcher);
+    const Images other = db_reader ? load(*db_reader, matcher) : Images();
+    const Images& db = db_reader ? other : q;
     opt.match.with_cues = o.with_cues;
     opt.match.ratio = o.ratio;
     opt.match.threshold =

@@ -88,6 +88,9 @@ Header jpeg_header(Bytes b, const std::string& name) {
   }
 }
 
+// White space as PNM and OpenCV's PNM decoder take it (space, tab, CR, LF, VT, FF).
+bool pnm_space(std::uint8_t c) { return c != 0 && std::strchr(" \t\r\n\v\f", c) != nullptr; }
+
 // PNM: "P1".."P6", then width, height and (except P1, P4) maxval, separated by white space with
 // '#' comments to the end of a line; one white-space byte before the data of the binary kinds.
 struct PnmHeader {
@@ -105,7 +108,7 @@ PnmHeader pnm_header(Bytes b, const std::string& name) {
       if (at >= b.size()) truncated(name, Format::pnm, "the file ends inside the header");
       if (b[at] == '#') {
         while (at < b.size() && b[at] != '\n' && b[at] != '\r') ++at;
-      } else if (b[at] != 0 && std::strchr(" \t\r\n\v\f", b[at])) {
+      } else if (pnm_space(b[at])) {
         ++at;
       } else {
         break;
@@ -332,7 +335,7 @@ std::optional<Format> sniff(Bytes b) {
   // so that the decoder OpenCV picks is the one whose header was checked here (fuzz finding 12: "P44"
   // was PNM here, and OpenCV, whose PNM decoder wants white space after the digit, handed it to the
   // DICOM decoder, which aborts on a malformed file).
-  if (b.size() >= 3 && b[0] == 'P' && b[1] >= '1' && b[1] <= '6' && b[2] != 0 && std::strchr(" \t\r\n\v\f", b[2]))
+  if (b.size() >= 3 && b[0] == 'P' && b[1] >= '1' && b[1] <= '6' && pnm_space(b[2]))
     return Format::pnm;
   if (starts_with(b, "BM")) return Format::bmp;
   if (starts_with(b, std::string_view("II*\0", 4)) || starts_with(b, std::string_view("MM\0*", 4)) ||
@@ -375,7 +378,7 @@ void check_ascii_pnm(Bytes b, const std::string& name, std::size_t at, std::uint
     const std::uint8_t c = b[at];
     if (c == '#') {
       while (at < b.size() && b[at] != '\n' && b[at] != '\r') ++at;
-    } else if (c != 0 && std::strchr(" \t\r\n\v\f", c)) {
+    } else if (pnm_space(c)) {
       ++at;
     } else if (c >= '0' && c <= '9') {
       ++seen;

@@ -270,6 +270,9 @@ struct Table {
   }
 };
 
+// The bits of a row id among n >= 1 rows (a packed entry's low bits, Table).
+std::uint32_t id_bits_for(std::size_t n) { return std::max(1U, static_cast<std::uint32_t>(std::bit_width(n - 1))); }
+
 struct Probe {
   std::uint32_t table = 0, a = 0, b = 0;
   std::uint64_t key = 0;
@@ -399,7 +402,6 @@ class MultiIndex final : public Index {
   std::vector<std::uint32_t> widths_, first_, order_;
   SubstringKeys keys_;
   std::vector<Table> tables_;
-  std::uint32_t id_mask_ = ~std::uint32_t{0};  // an entry's row id bits (Table::id_mask, one for all)
   std::size_t built_ = 0;  // rows [0, built_) are in the tables, the rest pending
   Rows rows_;
 };
@@ -415,7 +417,7 @@ void MultiIndex::build(std::size_t n) {
   }
   const std::size_t m = widths_.size();
   const auto log_n = static_cast<std::uint32_t>(std::bit_width(n - 1));  // ceil(log2 n)
-  const std::uint32_t id_bits = std::max(1U, log_n);                       // of a row id
+  const std::uint32_t id_bits = id_bits_for(n);
   const std::uint32_t room = id_bits < 32 ? 32 - id_bits : 0;              // low bits that fit above an id
   std::vector<Table> tables(m);
   for (std::size_t t = 0; t < m; ++t) {
@@ -500,8 +502,6 @@ void MultiIndex::build(std::size_t n) {
       HugeVector<std::uint64_t>().swap(tab.low64);
     }
   }
-  // Bare ids are below 2^id_bits too, so one mask serves the buckets of every table.
-  id_mask_ = id_bits < 32 ? (std::uint32_t{1} << id_bits) - 1 : ~std::uint32_t{0};
   tables_ = std::move(tables);
   built_ = n;
 }
@@ -555,7 +555,9 @@ void MultiIndex::pairs_of(const std::uint64_t* qrow, std::uint32_t i, const std:
   }
   std::uint64_t* seen = s.seen.data();
   s.candidates.clear();
-  collect_new(s.buckets, limit, seen, s.candidates, id_mask_);
+  // Bare ids are below 2^id_bits too, so one mask serves the buckets of every table.
+  const std::uint32_t id_bits = id_bits_for(built_);
+  collect_new(s.buckets, limit, seen, s.candidates, id_bits < 32 ? (std::uint32_t{1} << id_bits) - 1 : ~0U);
   constexpr std::size_t kAhead = 16;
   const std::size_t nc = s.candidates.size();
   for (std::size_t j = 0; j < std::min(nc, kAhead); ++j) __builtin_prefetch(rows_.row(s.candidates[j]));
