@@ -1,5 +1,5 @@
 # Benchmarks: built with the project (VPR_BUILD_BENCHMARKS), never run by ctest. Each prints its
-# speed as a ratio against a peer measured in the same run (DESIGN.md sec. 6).
+# speed as a ratio against a peer measured in the same run (docs/design.md sec. 10).
 #
 # OpenCV is the peer here; it is found and linked in this directory only, so it never becomes a
 # dependency of the libraries.

@@ -1,6 +1,6 @@
 // bench_augment: throughput of the cue augmenter (vpr::cues, paper sec. III) against the extraction
 // of the same images, measured in the same run: the cost of adding cues should be negligible next to
-// computing the descriptors (DESIGN.md sec. 6).
+// computing the descriptors (docs/design.md sec. 10).
 //
 // Data: the corridor images of tests/data (111 query + 111 reference, 160x120 JPEG), ORB-256 with
 // the default options (1000 keypoints at most).

@@ -1,5 +1,5 @@
-// bench_bow: bag of binary words (lib/vpr/search/bow) at the paper's KITTI scale (REFERENCE.md sec.
-// 4-5) on the loop sequence of real warped images (loop_sequence.hpp: 454 frames of 640 x 480, 1000
+// bench_bow: bag of binary words (lib/vpr/search/bow) at the paper's KITTI scale (Schlegel & Grisetti
+// 2019, sec. IV-D) on the loop sequence of real warped images (loop_sequence.hpp: 454 frames of 640 x 480, 1000
 // ORB keypoints each), all on one thread unless said:
 //   - vocabulary training (k=10, L=6) on all descriptors: ours with 1 and 2 threads (the trees must be
 //     identical), and the reference trainer (reference_vocabulary.hpp: DBoW2's algorithm as its paper

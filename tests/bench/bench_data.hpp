@@ -1,4 +1,4 @@
-// Shared benchmark data: a sequence at the paper's KITTI scale (REFERENCE.md sec. 5: 454 frames x
+// Shared benchmark data: a sequence at the paper's KITTI scale (Schlegel & Grisetti 2019, sec. IV-D: 454 frames x
 // 1000 ORB descriptors) made of real ORB descriptors of the repository's images.
 #pragma once
 

@@ -1,5 +1,5 @@
 // bench_hbst: HBST (lib/vpr/search/hbst) on the paper's incremental protocol at KITTI scale
-// (REFERENCE.md sec. 4-5): for every frame of a 454 x 1000 ORB sequence (tests/bench/bench_data.hpp)
+// (Schlegel & Grisetti 2019, sec. IV-D): for every frame of a 454 x 1000 ORB sequence (tests/bench/bench_data.hpp)
 // query it against the index at threshold_from_ratio(0.1, 256) = 24, then add it, then train. Reports
 // per leaf size:
 //   - mean milliseconds per frame of query + add + train (one thread, wall clock; the median of
@@ -9,8 +9,8 @@
 //     10th frame (--every N); the exact pairs come from a brute force with the runtime-dispatched
 //     Hamming kernels, run in the same process (its time is reported as the exact peer);
 //   - bytes per stored descriptor (memory_bytes() / descriptors()) and the tree's shape;
-// and prints them against the original HBST library measured on this machine kind (REFERENCE.md
-// sec. 5: 5.5 ms per frame, completeness 0.27 at leaf 50). Target: <= 2.5 ms per frame at
+// and prints them against the original HBST library (srrg_hbst) measured once on this machine kind
+// (5.5 ms per frame, completeness 0.27 at leaf 50). Target: <= 2.5 ms per frame at
 // completeness >= 0.27. With --loop the data is the loop sequence of real warped images
 // (loop_sequence.hpp; "different real images" then means different places), and each leaf size
 // also reports max F1 and recall at 100% precision over its loop pairs (minimum gap 24).
@@ -30,7 +30,7 @@
 
 namespace {
 
-constexpr double kPeerMsPerFrame = 5.5;     // HBST library, leaf 50 (REFERENCE.md sec. 5)
+constexpr double kPeerMsPerFrame = 5.5;     // HBST library (srrg_hbst), leaf 50, this machine kind
 constexpr double kPeerCompleteness = 0.27;  // its fraction of the exact matches
 constexpr double kTargetMs = 2.5;
 

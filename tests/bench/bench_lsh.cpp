@@ -1,5 +1,5 @@
 // bench_lsh: multi-probe LSH (lib/vpr/search/lsh) on the paper's incremental protocol at KITTI scale
-// (REFERENCE.md sec. 4-5): for every frame of a 454 x 1000 ORB sequence (tests/bench/bench_data.hpp)
+// (Schlegel & Grisetti 2019, sec. IV-D): for every frame of a 454 x 1000 ORB sequence (tests/bench/bench_data.hpp)
 // query it against the index at threshold_from_ratio(0.1, 256) = 24, then add it, then train.
 // Reports:
 //   - mean milliseconds per frame of query + add + train (one thread, wall clock; the median of
@@ -11,7 +11,7 @@
 //   - the peer in the same run: OpenCV's FLANN LSH, cv::FlannBasedMatcher with LshIndexParams(10, 20,
 //     2), rebuilt for each frame from all earlier frames (as the paper's benchmark did: add, train,
 //     knnMatch) on every --flann-every-th frame (default 50; it is slow). FLANN has no radius search and
-//     may return fewer than k neighbours (REFERENCE.md sec. 5): a query descriptor votes for every image
+//     may return fewer than k neighbours (OpenCV 4.6's FLANN): a query descriptor votes for every image
 //     among its k nearest (--k, default 50) within the threshold. Its ms per frame is the mean over
 //     those frames (uniform over the sequence, so an estimate of the protocol's mean), completeness over
 //     the same frames for both;

@@ -1,5 +1,5 @@
-// A reference vocabulary trainer for bench_bow, the quality yardstick of issue 21: hierarchical
-// k-means as Galvez-Lopez & Tardos (2012) describe DBoW2's (REFERENCE.md sec. 3), written plainly
+// A reference vocabulary trainer for bench_bow, its quality yardstick: hierarchical
+// k-means as Galvez-Lopez & Tardos (T-RO 2012) describe DBoW2's, written plainly
 // from the paper and the k-means literature, not from DBoW2's code, and without any shortcut:
 //   - every node with more than k descriptors is clustered: k-means++ seeding (Arthur & Vassilvitskii
 //     2007: the first centre uniformly, each next one with probability proportional to the squared

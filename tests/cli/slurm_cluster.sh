@@ -51,7 +51,7 @@ slurm_cluster_start() {
   local mem ctld_port slurmd_port
   mem=$(awk '/^MemTotal:/ { print int($2 / 1024) - 1024 }' /proc/meminfo)
   ctld_port=$(slurm_cluster_port) && slurmd_port=$(slurm_cluster_port) || return 1
-  # The settings REFERENCE.md sec. 5 found necessary: DefMemPerCPU (else one job at a time) and
+  # The settings Slurm 22.05 needs on one node: DefMemPerCPU (else one job at a time) and
   # immediate scheduling (else seconds between jobs).
   cat >"$dir/slurm.conf" <<EOF
 ClusterName=vprtest

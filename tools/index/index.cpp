@@ -183,7 +183,7 @@ void build(cli::Tool& tool, const std::vector<std::string>& inputs, const search
                       std::to_string(position) + ")");
   // Each index is written to a temporary file as soon as it is trained; the files are committed
   // together after the last: a failure (a training error, a file that cannot be created, a full disk)
-  // leaves none of them (DESIGN.md sec. 5).
+  // leaves none of them (docs/design.md sec. 7).
   std::vector<std::unique_ptr<io::ByteSink>> sinks;
   std::vector<std::string> lines;
   for (std::size_t k = 0; k < selected.size(); ++k) {

@@ -1,4 +1,4 @@
-// The shared CLI skeleton (DESIGN.md sec. 5): common options, exit codes, messages, progress,
+// The shared CLI skeleton (docs/design.md sec. 6): common options, exit codes, messages, progress,
 // provenance, and descriptor-set outputs. Only this layer talks to the terminal and chooses exit codes.
 #pragma once
 

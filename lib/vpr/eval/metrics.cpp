@@ -1,4 +1,4 @@
-// Metrics of formats/metrics.md; the protocols of the paper (REFERENCE.md sec. 4).
+// Metrics of formats/metrics.md; the protocols of the paper (Schlegel & Grisetti 2019, sec. IV-C).
 #include <vpr/eval/metrics.hpp>
 
 #include <algorithm>

@@ -149,7 +149,7 @@ class ByteSink {
   std::vector<std::uint8_t> buf_;
 };
 
-// The file outputs of one run, which appear together or not at all (DESIGN.md sec. 5: a failed run
+// The file outputs of one run, which appear together or not at all (docs/design.md sec. 7: a failed run
 // leaves none of its outputs). write() puts each file's bytes in a temporary file beside it
 // (AtomicFile) at once; "-" and in-place targets (devices, FIFOs) are held here. commit() writes the
 // held ones, then renames every temporary file onto its name, in the order written. Destroyed without

@@ -1,4 +1,4 @@
-// The one interface of every search method (DESIGN.md sec. 3): images are added, the index is trained,
+// The one interface of every search method (docs/design.md sec. 5): images are added, the index is trained,
 // queried with the descriptors of a query image, saved and loaded (formats/index.md). Methods are
 // created by spec strings through the registry (<vpr/search/registry.hpp>).
 #pragma once

@@ -1,7 +1,7 @@
 // Geometric verification of a candidate place (docs/vpr-verify.md): the descriptors of a query image
 // and a reference image are matched as mutual nearest neighbours, and a geometric model (homography,
 // fundamental or essential matrix, affine map) is estimated robustly from the matched keypoints. The
-// inlier count is the evidence a loop-closure detector accepts a place on (REFERENCE.md sec. 6:
+// inlier count is the evidence a loop-closure detector accepts a place on (their defaults:
 // DLoopDetector >= 12 fundamental-matrix inliers, ORB-SLAM about 20 Sim3 inliers, RTAB-Map 20).
 //
 // Matching goes through the Hamming kernels of vpr/core; estimation through OpenCV calib3d (its USAC

@@ -219,7 +219,7 @@ TEST_CASE("hbst: registry entry, parameters and scores", "[hbst]") {
   CHECK(s["leaf_size"]["max"] == 0);
 }
 
-// The HBST library's own unit tests (REFERENCE.md sec. 3): seed 0, 10 images x 1000 descriptors
+// The HBST library's own unit tests (srrg_hbst, Schlegel & Grisetti 2018): seed 0, 10 images x 1000 descriptors
 // made by setting 18 random bits (so some descriptors have fewer than 18); a training image's own
 // descriptors find all 1000 of its descriptors at distance 0 (HBST's tau = 1, distance < tau); the same
 // descriptors with 10 more random bits set find 250..400 of them at HBST's tau = 10 (distance <= 9).

@@ -1,4 +1,4 @@
-// Exact brute-force search (REFERENCE.md sec. 3; payload formats/index.md sec. 4.1): every query
+// Exact brute-force search (payload formats/index.md sec. 4.1): every query
 // descriptor against every database descriptor with the runtime-dispatched Hamming kernels.
 #pragma once
 

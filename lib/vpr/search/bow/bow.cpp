@@ -1,4 +1,4 @@
-// Bag of binary words (bow.hpp; REFERENCE.md sec. 3; payload formats/index.md sec. 4.4).
+// Bag of binary words (bow.hpp; payload formats/index.md sec. 4.4).
 //
 // The index keeps every added descriptor (packed rows, image order), and, once it has a vocabulary,
 // every image's bag-of-words vector in an inverted index (word -> (image, weight)) and its direct

@@ -1,4 +1,4 @@
-// Bag of binary words (Galvez-Lopez & Tardos 2012, DBoW2) as the paper uses it (REFERENCE.md sec. 3):
+// Bag of binary words (Galvez-Lopez & Tardos 2012, DBoW2) as the paper uses it (Schlegel & Grisetti 2019, sec. IV-B):
 // a vocabulary tree (vocabulary.hpp), tf-idf vectors, an inverted index for the vocabulary score and
 // a direct index for the paper's feature-association re-scoring. Payload formats/index.md sec. 4.4.
 #pragma once

@@ -1,4 +1,4 @@
-// The vocabulary tree of the bag of binary words (Galvez-Lopez & Tardos 2012; REFERENCE.md sec. 3):
+// The vocabulary tree of the bag of binary words (Galvez-Lopez & Tardos 2012, DBoW2):
 // hierarchical k-means with k-means++ seeding and bitwise-majority centres, the greedy descent of a
 // descriptor to its word, the weighting and scoring of bag-of-words vectors, and the two vocabulary
 // file formats of formats/vocabulary.md (the fast binary one and ORB-SLAM's text format).

@@ -1,4 +1,4 @@
-// HBST: the Hamming binary search tree of Schlegel & Grisetti (RA-L 2018) as REFERENCE.md sec. 3
+// HBST: the Hamming binary search tree of Schlegel & Grisetti (RA-L 2018) as that paper
 // describes it; payload formats/index.md sec. 4.2.
 //
 // The tree splits a leaf holding at least `leaf` descriptors on the still-unused bit whose fraction

@@ -1,5 +1,5 @@
 // HBST: the Hamming binary search tree of Schlegel & Grisetti (RA-L 2018) as the paper uses it
-// (REFERENCE.md sec. 3; payload formats/index.md sec. 4.2).
+// (Schlegel & Grisetti 2019, sec. IV-B; payload formats/index.md sec. 4.2).
 #pragma once
 
 #include <vpr/search/registry.hpp>

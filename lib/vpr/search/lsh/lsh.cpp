@@ -1,5 +1,5 @@
 // Multi-probe LSH (Lv et al., VLDB 2007) for binary descriptors, as FLANN's LSH for binary codes
-// does it (REFERENCE.md sec. 3); payload formats/index.md sec. 4.3.
+// does it; payload formats/index.md sec. 4.3.
 //
 // Each of `tables` hash tables keys a descriptor by `key` bits of its packed row (descriptor and
 // weighted-cue segments, never padding) at positions sampled from the seed (formats/index.md sec. 4.3

@@ -1,5 +1,5 @@
 // Multi-probe locality-sensitive hashing over sampled bit positions (Lv et al. 2007, as FLANN's LSH
-// for binary codes; REFERENCE.md sec. 3; payload formats/index.md sec. 4.3).
+// for binary codes; payload formats/index.md sec. 4.3).
 #pragma once
 
 #include <vpr/search/registry.hpp>

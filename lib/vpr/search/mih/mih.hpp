@@ -1,4 +1,4 @@
-// Multi-index hashing (Norouzi, Punjani and Fleet, CVPR 2012 / TPAMI 2014; REFERENCE.md sec. 6):
+// Multi-index hashing (Norouzi, Punjani and Fleet, Fast Exact Search in Hamming Space, CVPR 2012):
 // exact search, the answer of bf, from substring hash tables; payload formats/index.md sec. 4.5.
 #pragma once
 
