@@ -36,7 +36,7 @@ set_target_properties(bench_augment PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJEC
 
 # vpr_bench_data: shared benchmark data, a KITTI-scale sequence (454 x 1000) of real ORB descriptors of
 # the repository's images extended by jittered copies (bench_data.hpp).
-# loop_sequence.cpp: the loop sequence of real warped images (issue 21) and its quality measures;
+# loop_sequence.cpp: the loop sequence of real warped images and its quality measures;
 # reference_vocabulary.cpp: the DBoW2-as-described vocabulary trainer, bench_bow's quality yardstick.
 add_library(vpr_bench_data STATIC bench_data.cpp loop_sequence.cpp reference_vocabulary.cpp)
 target_include_directories(vpr_bench_data PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
@@ -105,7 +105,7 @@ endif()
 set_target_properties(bench_mih PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
 
 # bench_startup: CPU seconds per start of vpr-augment --cue kc:9x9 and vpr-evaluate (no PNG) against
-# vpr-query, and vpr-extract of one image for contrast, from getrusage of the children (issue 22:
+# vpr-query, and vpr-extract of one image for contrast, from getrusage of the children (the aim:
 # a tool pays for image decoding only when it decodes an image; target under 0.03 s).
 add_executable(bench_startup bench_startup.cpp)
 target_link_libraries(bench_startup PRIVATE vpr_warnings)

@@ -11,7 +11,7 @@
 //     vocabulary trained by the index itself (the doubling rule of bow.cpp; --inside SPEC, repeatable:
 //     those specs instead of "bow", e.g. bow:min_train=0; --inside-only: nothing else);
 //   - saving and loading the vocabulary, and loading a synthetic full k=10, L=6 vocabulary (1M words).
-// DBoW2 itself is not built here: its figures (issue 21, one run on another 454-frame loop sequence of
+// DBoW2 itself is not built here: its figures (one run on another 454-frame loop sequence of
 // real warped frames: 2.82 ms per frame, 27.5 s training, max F1 0.993 and recall at 100% precision
 // 0.982 for our scoring on its vocabulary) are quoted, never measured. Targets: our vocabulary within
 // 0.01 of the reference's max F1 and recall at 100% precision, trained in <= 6.5 s on one thread.
@@ -37,7 +37,7 @@
 
 namespace {
 
-constexpr double kTargetTrainS = 6.5;  // issue 21: a quarter of DBoW2's 27.5 s, one thread
+constexpr double kTargetTrainS = 6.5;  // a quarter of DBoW2's 27.5 s, one thread
 
 double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 

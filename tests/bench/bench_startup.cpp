@@ -2,7 +2,7 @@
 // for the runs a sweep repeats thousands of times: `vpr-augment --cue kc:9x9` on a small set and
 // `vpr-evaluate` without PNG output, against `vpr-query` as the peer (a tool that never decoded an
 // image), and `vpr-extract` of one image for contrast (it decodes, so it loads the image codecs).
-// Target (issue 22): augment and evaluate under 0.03 s each.
+// Target: augment and evaluate under 0.03 s each.
 //
 //   bench_startup [RUNS]      (default 40 runs of each; tools from VPR_BIN_DIR)
 #include <sys/resource.h>

@@ -1,7 +1,7 @@
 // bench_verify: time per verified pair (vpr::verify, as vpr-verify runs it) at 1000 x 1000
 // descriptors, one thread, matching and estimation separately, against cv::BFMatcher(NORM_HAMMING,
 // crossCheck = true) plus the same estimator in the same run on the same data. Target: at most 1 ms
-// per pair in all (issue 18).
+// per pair in all.
 //
 // The pairs are two views of a textured plane under a known homography (tests/support planar_pair):
 // per image 1000 random 256-bit descriptors, of which `inliers` reappear where the homography puts

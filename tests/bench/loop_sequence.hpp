@@ -1,4 +1,4 @@
-// A loop sequence of real images for the benchmarks (issue 21): places are the repository's real
+// A loop sequence of real images for the benchmarks: places are the repository's real
 // photographs (tests/data), a visit to a place is a few consecutive frames, each a random homography
 // of the place's photograph (zoom, rotation, shift, corner jitter, with a small drift from frame to
 // frame inside the visit) plus gain, bias, Gaussian noise and blur; a place is revisited only after a

@@ -168,7 +168,7 @@ PYEOF
   expect_out_contains "mAP"
 }
 
-# A run that fails leaves none of its outputs (issue 16): the plot's folder does not exist, so no
+# A run that fails leaves none of its outputs: the plot's folder does not exist, so no
 # metrics, no PR TSV, and nothing on stdout; a sweep over a parameter the rankings lack, likewise.
 # Files of an earlier run are left as they were.
 case_no_leftovers() {

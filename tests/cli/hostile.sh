@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# CLI tests of hostile text input (issue 16, docs/reliability.md): every text reader streams its
+# CLI tests of hostile text input (docs/reliability.md): every text reader streams its
 # input with a line limit, every name goes through the one validator, names are unique within a
 # descriptor set, and rankings refuse a reference ranked twice for one query.
 . "$(dirname "$0")/lib.sh"

@@ -139,7 +139,7 @@ assert c["images"] == 1 and c["skipped"][0]["name"] == sys.argv[2], c
 PY
 }
 
-# A run that fails leaves none of its outputs (issue 16): no empty folder when the only image is
+# A run that fails leaves none of its outputs: no empty folder when the only image is
 # unreadable, no maps of the images before an unreadable one, and a folder that was there before
 # keeps what it held.
 case_no_leftovers() {

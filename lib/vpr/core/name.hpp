@@ -28,7 +28,7 @@ void check_name(std::string_view name, const std::string& where, const std::stri
 
 // `text` fit for a message: bytes below 0x20, 0x7F, backslashes and bytes that are not part of
 // well-formed UTF-8 are written as \t, \r, \n, \0, \\ or \xNN; at most `max_bytes` bytes of `text`
-// are shown, then "... (N bytes)". A NUL inside a field no longer cuts the message short.
+// are shown, then "... (N bytes)". A NUL inside a field does not cut the message short.
 std::string printable(std::string_view text, std::size_t max_bytes = 200);
 
 // Names are unique within a descriptor set (formats/descriptor-set.md sec. 2): rankings and ground

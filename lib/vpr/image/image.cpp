@@ -126,7 +126,7 @@ PnmHeader pnm_header(Bytes b, const std::string& name) {
                   (text.empty() ? "is missing" : number_problem<std::uint64_t>(text)));
     values[i] = *value;
     // OpenCV's decoder takes the byte after a number as its end, whatever it is (a '#' there starts
-    // no comment): so does this parser, so that both read the same sizes (fuzz finding 11).
+    // no comment): so does this parser, so that both read the same sizes.
     if (i + 1 < fields) ++at;
   }
   if (fields == 3 && (values[2] == 0 || values[2] > 65535))
@@ -332,8 +332,8 @@ std::optional<Format> sniff(Bytes b) {
   if (starts_with(b, "\x89PNG\r\n\x1a\n")) return Format::png;
   if (starts_with(b, "\xFF\xD8\xFF")) return Format::jpeg;
   // Each rule at least as strict as the signature OpenCV's decoder of that format claims a file by,
-  // so that the decoder OpenCV picks is the one whose header was checked here (fuzz finding 12: "P44"
-  // was PNM here, and OpenCV, whose PNM decoder wants white space after the digit, handed it to the
+  // so that the decoder OpenCV picks is the one whose header was checked here ("P44" is no PNM to
+  // OpenCV, whose PNM decoder wants white space after the digit: it hands the file on to the
   // DICOM decoder, which aborts on a malformed file).
   if (b.size() >= 3 && b[0] == 'P' && b[1] >= '1' && b[1] <= '6' && pnm_space(b[2]))
     return Format::pnm;

@@ -138,8 +138,8 @@ TEST_CASE("image: header sizes of every format with a parser", "[image]") {
   CHECK(message_of([&] { vi::check(ascii("P3 2 1 255\n1 2 3 4 5\n"), "f.ppm", {}); }) ==
         "f.ppm: damaged PNM image: truncated: the pixel values end after 5 of 6");
   CHECK(vi::decode_mat(ascii("P1 4 1 0101"), vi::Mode::unchanged, "g.pbm").cols == 4);
-  // The byte after a number ends it, even a '#' (fuzz finding 11: "1# 2" is width 1, height 2 for
-  // OpenCV's decoder, and was width 1, height 3 here).
+  // The byte after a number ends it, even a '#' ("1# 2" is width 1, height 2, as for
+  // OpenCV's decoder).
   const auto sizes = vi::read_header(ascii("P2\n1# 2\n3 4 9\n"), "h.pgm");
   REQUIRE(sizes);
   CHECK((sizes->width == 1 && sizes->height == 2));
@@ -184,7 +184,7 @@ TEST_CASE("image: header sizes of every format with a parser", "[image]") {
   counted[14] = 2;  // ImageWidth with 2 values
   CHECK(message_of([&] { vi::read_header(counted, "i.tif"); }) ==
         "i.tif: damaged TIFF image: ImageWidth has 2 values (1 expected)");
-  // The decoder buffers a strip of RowsPerStrip rows (finding 10: 4 x 3 pixels, RowsPerStrip 12090,
+  // The decoder buffers a strip of RowsPerStrip rows (a file of 4 x 3 pixels, RowsPerStrip 12090,
   // width 23812: 1.15 GB asked of the allocator): the strip is held to the pixel cap as well.
   Bytes strip = tiff_le;
   strip[8] = 3;
@@ -205,7 +205,7 @@ TEST_CASE("image: header sizes of every format with a parser", "[image]") {
   const auto w = vi::read_header(webp, "g.webp");
   REQUIRE(w);
   CHECK((w->format == vi::Format::webp && w->width == 640 && w->height == 480));
-  // Recognised only as OpenCV's decoders recognise them (fuzz finding 12): a WebP of fewer than 32
+  // Recognised only as OpenCV's decoders recognise them: a WebP of fewer than 32
   // bytes is cut; "P4" followed by no white space is no PNM (OpenCV hands it to other decoders).
   webp.resize(31);
   CHECK_THROWS_AS(vi::read_header(webp, "g.webp"), vpr::TruncatedError);
