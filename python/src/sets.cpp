@@ -2,6 +2,7 @@
 #include <filesystem>
 #include <memory>
 #include <thread>
+#include <unordered_map>
 
 #include <pybind11/numpy.h>
 #include <pybind11/stl.h>
@@ -9,6 +10,7 @@
 #include <opencv2/core.hpp>
 
 #include <vpr/core/error.hpp>
+#include <vpr/core/name.hpp>
 #include <vpr/core/parallel.hpp>
 #include <vpr/cues/augmenter.hpp>
 #include <vpr/cues/cue_spec.hpp>
@@ -148,42 +150,73 @@ py::array view(const py::object& owner, const T* data, std::size_t rows, std::si
   return a;
 }
 
+// The Python side (vpr/__init__.py) checks types and ranges without casting; here the arrays are of
+// their exact dtypes and every record is checked as a reader checks it.
 SetPtr from_arrays(const py::dict& header_json, py::array_t<std::uint8_t, py::array::c_style> descriptors,
                    py::array_t<std::uint64_t, py::array::c_style> offsets, const std::vector<std::string>& names,
-                   py::array_t<Keypoint, py::array::c_style> keypoints, const std::vector<std::uint64_t>& ids,
-                   const std::vector<std::uint32_t>& widths, const std::vector<std::uint32_t>& heights,
+                   py::array_t<Keypoint, py::array::c_style> keypoints,
+                   py::array_t<std::uint64_t, py::array::c_style> ids,
+                   py::array_t<std::uint64_t, py::array::c_style> widths,
+                   py::array_t<std::uint64_t, py::array::c_style> heights,
                    py::array_t<float, py::array::c_style> cue_values,
                    py::array_t<std::uint8_t, py::array::c_style> cue_bits) {
   auto set = std::make_shared<Set>();
   set->header = header_from_json(from_python(header_json), "from_arrays: header");
   validate(set->header, "from_arrays: header");
   const std::size_t images = names.size();
-  if (offsets.ndim() != 1 || static_cast<std::size_t>(offsets.shape(0)) != images + 1)
+  const auto entries = [](const py::array& a) { return a.ndim() == 1 ? static_cast<std::size_t>(a.shape(0)) : 0; };
+  if (offsets.ndim() != 1 || entries(offsets) != images + 1)
     throw UsageError("from_arrays: offsets must have one entry per image plus one (" + std::to_string(images + 1) +
                      ")");
-  if (ids.size() != images || widths.size() != images || heights.size() != images)
-    throw UsageError("from_arrays: ids, widths and heights need one entry per name");
+  for (const auto& [column, a] : {std::pair{"ids", &ids}, {"widths", &widths}, {"heights", &heights}})
+    if (a->ndim() != 1 || entries(*a) != images)
+      throw UsageError(std::string("from_arrays: ") + column + " needs one entry per name (" + std::to_string(images) +
+                       ")");
   const std::size_t rows = static_cast<std::size_t>(keypoints.size());
   const std::size_t rb = set->row_bytes(), cb = set->cue_row_bytes(), ch = set->header.cue_values.size();
+  if (keypoints.ndim() != 1) throw UsageError("from_arrays: keypoints must be 1-D (one per descriptor)");
   if (descriptors.ndim() != 2 || static_cast<std::size_t>(descriptors.shape(0)) != rows ||
       static_cast<std::size_t>(descriptors.shape(1)) != rb)
     throw UsageError("from_arrays: descriptors must be (" + std::to_string(rows) + ", " + std::to_string(rb) +
                      ") uint8 for " + std::to_string(rows) + " keypoints of " +
                      std::to_string(set->header.descriptor_bits) + " bits");
   const std::uint64_t* off = offsets.data();
-  if (off[0] != 0 || off[images] != rows) throw UsageError("from_arrays: offsets must run from 0 to the row count");
+  if (off[0] != 0 || off[images] != rows)
+    throw UsageError("from_arrays: offsets must run from 0 to the row count (" + std::to_string(rows) + ")");
   for (std::size_t k = 0; k < images; ++k)
-    if (off[k + 1] < off[k]) throw UsageError("from_arrays: offsets must not decrease");
-  if (static_cast<std::size_t>(cue_values.size()) != rows * ch)
+    if (off[k + 1] < off[k])
+      throw UsageError("from_arrays: offsets must not decrease (offsets[" + std::to_string(k + 1) + "] = " +
+                       std::to_string(off[k + 1]) + " < offsets[" + std::to_string(k) + "])");
+  const auto shaped = [&](const py::array& a, std::size_t cols) {
+    return a.ndim() == 2 && static_cast<std::size_t>(a.shape(0)) == rows && static_cast<std::size_t>(a.shape(1)) == cols;
+  };
+  if (!shaped(cue_values, ch))
     throw UsageError("from_arrays: cue_values must be (" + std::to_string(rows) + ", " + std::to_string(ch) + ")");
-  if (static_cast<std::size_t>(cue_bits.size()) != rows * cb)
+  if (!shaped(cue_bits, cb))
     throw UsageError("from_arrays: cue_bits must be (" + std::to_string(rows) + ", " + std::to_string(cb) + ")");
+  // Names as the readers that rely on them check them (formats/descriptor-set.md sec. 2: valid and
+  // unique), ids unique as vpr-inspect --check wants them.
+  UniqueNames unique;
+  std::unordered_map<std::uint64_t, std::size_t> first_id;
+  for (std::size_t k = 0; k < images; ++k) {
+    const std::string where = "from_arrays: names[" + std::to_string(k) + "]";
+    unique.add(names[k], where);
+    for (const auto& [column, a] : {std::pair{"widths", &widths}, {"heights", &heights}})
+      if (a->data()[k] > std::numeric_limits<std::uint32_t>::max())
+        throw UsageError(std::string("from_arrays: ") + column + "[" + std::to_string(k) + "] = " +
+                         std::to_string(a->data()[k]) + " is out of range (0..4294967295)");
+    if (const auto [it, fresh] = first_id.emplace(ids.data()[k], k); !fresh)
+      throw FormatError("from_arrays: ids[" + std::to_string(k) + "] = " + std::to_string(ids.data()[k]) +
+                        " is used by ids[" + std::to_string(it->second) + "]; ids are unique within a set");
+  }
   set->descriptors.assign(descriptors.data(), descriptors.data() + rows * rb);
   set->keypoints.assign(keypoints.data(), keypoints.data() + rows);
   set->cue_values.assign(cue_values.data(), cue_values.data() + rows * ch);
   set->cue_bits.assign(cue_bits.data(), cue_bits.data() + rows * cb);
   set->offsets.assign(off, off + images + 1);
-  for (std::size_t k = 0; k < images; ++k) set->images.push_back({ids[k], names[k], widths[k], heights[k]});
+  for (std::size_t k = 0; k < images; ++k)
+    set->images.push_back({ids.data()[k], names[k], static_cast<std::uint32_t>(widths.data()[k]),
+                           static_cast<std::uint32_t>(heights.data()[k])});
   // Every record as a reader would check it (widths, padding bits, finite values, names).
   SetReader check(*set, "from_arrays");
   ImageRecord record;

@@ -78,19 +78,80 @@ def _repr(self):
     return f"<vpr.DescriptorSet {self.layout}: {len(self)} images, {self.size} descriptors>"
 
 
+def _whole_numbers(values, arg, top):
+    """`values` (a sequence or a 1-D array of integers, each in 0..top) as a uint64 array; TypeError for
+    another type (floats, bools, strings), ValueError naming the first value out of range."""
+    if isinstance(values, (str, bytes)):
+        raise TypeError(f"from_arrays: {arg} must be a sequence of integers, not {type(values).__name__}")
+    # A sequence that is no array is checked value by value: numpy would make [2**64 - 1, 0] float64.
+    a = values if isinstance(values, np.ndarray) else np.array(list(values), dtype=object)
+    if a.ndim != 1:
+        raise ValueError(f"from_arrays: {arg} must be 1-D, not {a.ndim}-D")
+    if a.dtype.kind == "O":
+        for k, v in enumerate(a):
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+                raise TypeError(f"from_arrays: {arg}[{k}] must be an integer, not {type(v).__name__}")
+            if not 0 <= int(v) <= top:
+                raise ValueError(f"from_arrays: {arg}[{k}] = {int(v)} is out of range (0..{top})")
+        return np.array([int(v) for v in a], dtype=np.uint64)
+    if a.dtype.kind not in "iu":
+        raise TypeError(f"from_arrays: {arg} must hold integers, not {a.dtype}")
+    bad = np.flatnonzero((a < 0) | (a > top)) if a.dtype.kind == "i" else np.flatnonzero(a > top)
+    if bad.size:
+        k = int(bad[0])
+        raise ValueError(f"from_arrays: {arg}[{k}] = {int(a[k])} is out of range (0..{top})")
+    return a.astype(np.uint64)
+
+
+def _names(names, images):
+    """The image names: str each (TypeError naming the index otherwise), UTF-8-encodable; the rules
+    of image names themselves (non-empty, no tab... unique) are the library's (vpr.FormatError)."""
+    if names is None:
+        return [str(k) for k in range(images)]
+    if isinstance(names, (str, bytes)):
+        raise TypeError(f"from_arrays: names must be a sequence of str, not one {type(names).__name__}")
+    out = list(names)
+    for k, n in enumerate(out):
+        if not isinstance(n, str):
+            raise TypeError(f"from_arrays: names[{k}] must be a str, not {type(n).__name__} ({n!r})")
+        try:
+            n.encode("utf-8")
+        except UnicodeEncodeError as e:
+            raise ValueError(f"from_arrays: names[{k}] {n!r} is not valid UTF-8 ({e.reason})") from None
+    return out
+
+
+def _reals(values, arg):
+    """`values` as a numpy array of real numbers (float or integer dtype; TypeError otherwise)."""
+    a = np.asarray(values)
+    if a.dtype.kind not in "fiu":
+        raise TypeError(f"from_arrays: {arg} must hold real numbers, not {a.dtype}")
+    return a
+
+
+def _bytes_array(values, arg):
+    """`values` as a C-contiguous uint8 array: exactly uint8 (TypeError otherwise; nothing is cast)."""
+    a = np.asarray(values)
+    if a.dtype != np.uint8:
+        raise TypeError(f"from_arrays: {arg} must be a uint8 array, not {a.dtype}")
+    return np.ascontiguousarray(a)
+
+
 def from_arrays(descriptors, offsets=None, names=None, *, keypoints=None, ids=None, widths=None, heights=None,
                 descriptor="custom", bits=None, header=None, cue_values=None, cue_bits=None):
     """A DescriptorSet from numpy arrays: descriptors (N, bytes) uint8 in file bit order, offsets
-    (images + 1: image k owns rows offsets[k]..offsets[k+1]; default: one image), names (one per image),
-    keypoints (a keypoint_dtype array, or (N, 2) x, y; default zeros). `header` (a dict as
-    DescriptorSet.header) replaces descriptor= and bits=. The result is a copy, validated as a file is."""
-    descriptors = np.ascontiguousarray(descriptors, dtype=np.uint8)
+    (images + 1 integers: image k owns rows offsets[k]..offsets[k+1]; default: one image), names (one
+    str per image), keypoints (a keypoint_dtype array, or (N, 2) x, y; default zeros). `header` (a dict
+    as DescriptorSet.header) replaces descriptor= and bits=. The result is a copy, validated as a file
+    is; nothing is cast that would change a value (TypeError for a wrong dtype, ValueError for a
+    shape or a value out of range, vpr.FormatError for what a reader refuses)."""
+    descriptors = _bytes_array(descriptors, "descriptors")
     if descriptors.ndim != 2:
         raise ValueError(f"from_arrays: descriptors must be 2-D (N, bytes), not {descriptors.ndim}-D")
     rows = descriptors.shape[0]
-    offsets = np.array([0, rows] if offsets is None else offsets, dtype=np.uint64)
+    offsets = _whole_numbers([0, rows] if offsets is None else offsets, "offsets", 2**64 - 1)
     images = len(offsets) - 1
-    names = [str(k) for k in range(images)] if names is None else [str(n) for n in names]
+    names = _names(names, images)
     if keypoints is None:
         kp = np.zeros(rows, keypoint_dtype)
         kp["angle"] = -1
@@ -99,26 +160,37 @@ def from_arrays(descriptors, offsets=None, names=None, *, keypoints=None, ids=No
         if keypoints.dtype == keypoint_dtype:
             kp = np.ascontiguousarray(keypoints)
         elif keypoints.ndim == 2 and keypoints.shape[1] == 2:
+            keypoints = _reals(keypoints, "keypoints")
             kp = np.zeros(len(keypoints), keypoint_dtype)
             kp["angle"] = -1
-            kp["x"], kp["y"] = keypoints[:, 0], keypoints[:, 1]
+            with np.errstate(over="ignore"):  # a value past float32 becomes inf, which validation refuses
+                kp["x"], kp["y"] = keypoints[:, 0], keypoints[:, 1]
         else:
             raise ValueError("from_arrays: keypoints must be a vpr.keypoint_dtype array or (N, 2) x, y")
+    if not isinstance(descriptor, str):
+        raise TypeError(f"from_arrays: descriptor must be a str, not {type(descriptor).__name__}")
     if header is None:
-        bits = 8 * descriptors.shape[1] if bits is None else int(bits)
+        if bits is None:
+            bits = 8 * descriptors.shape[1]
+        elif isinstance(bits, bool) or not isinstance(bits, (int, np.integer)):
+            raise TypeError(f"from_arrays: bits must be an integer, not {type(bits).__name__}")
+        bits = int(bits)
         header = {"descriptor": {"type": descriptor, "bits": bits, "base_bits": bits}, "cues": [], "cue_bits": 0,
                   "cue_values": [], "extractor": {}, "history": []}
     channels = len(header.get("cue_values", []))
-    cue_values = np.zeros((rows, channels), np.float32) if cue_values is None else cue_values
+    if cue_values is None:
+        cue_values = np.zeros((rows, channels), np.float32)
+    else:
+        with np.errstate(over="ignore"):
+            cue_values = _reals(cue_values, "cue_values").astype(np.float32)
     cue_bytes = (int(header.get("cue_bits", 0)) + 7) // 8
-    cue_bits = np.zeros((rows, cue_bytes), np.uint8) if cue_bits is None else cue_bits
-    zeros = [0] * images
+    cue_bits = np.zeros((rows, cue_bytes), np.uint8) if cue_bits is None else _bytes_array(cue_bits, "cue_bits")
+    zeros = np.zeros(images, np.uint64)
     return _vpr._from_arrays(header, descriptors, offsets, names, kp,
-                             list(range(images)) if ids is None else [int(i) for i in ids],
-                             zeros if widths is None else [int(w) for w in widths],
-                             zeros if heights is None else [int(h) for h in heights],
-                             np.ascontiguousarray(cue_values, dtype=np.float32),
-                             np.ascontiguousarray(cue_bits, dtype=np.uint8))
+                             np.arange(images, dtype=np.uint64) if ids is None else _whole_numbers(ids, "ids", 2**64 - 1),
+                             zeros if widths is None else _whole_numbers(widths, "widths", 2**32 - 1),
+                             zeros if heights is None else _whole_numbers(heights, "heights", 2**32 - 1),
+                             np.ascontiguousarray(cue_values, dtype=np.float32), cue_bits)
 
 
 DescriptorSet.images = property(_images, doc="the images: a structured array (id, name, width, height)")
