@@ -1,6 +1,7 @@
 // The search and evaluation half of the module: Index, rankings, the incremental protocol, ground
 // truth, the metrics document; and the module itself.
 #include <chrono>
+#include <limits>
 #include <memory>
 #include <mutex>
 #include <shared_mutex>
@@ -122,25 +123,59 @@ class PyIndex {
     spec_ = index_->spec();
     if (info_.contains("build_seconds") && info_["build_seconds"].is_number())
       build_seconds_ = info_["build_seconds"].get<double>();
+    restore_names();
   }
 
+  // All of `set` or none of it: everything that can refuse it (the layout, each record as a reader
+  // checks it, names new to the index and unique, the index's image and descriptor counts) is checked
+  // before the index changes. What can still fail while adding (memory) leaves the index unusable
+  // rather than holding part of the set.
   void add(const Set& set) {
     py::gil_scoped_release release;
     std::unique_lock lock(mutex_);
     const auto start = std::chrono::steady_clock::now();
+    if (!broken_.empty()) throw Error(broken_);
+    std::unique_ptr<search::Index> created;  // the first set's index, kept only if the set is added
     if (!index_) {
       auto [method, params] = search::parse_method_spec(spec_, "method");
       search::apply_seed(params, seed_);
-      index_ = method->create(params, set.header);
-      header_ = set.header;
+      created = method->create(params, set.header);
     } else {
       index_->check_layout(set.header, "the added set");
     }
-    SetReader reader(set);
-    ImageRecord record;
-    for (std::size_t k = 0; reader.next(record); ++k) {
-      names_.add(record.name, "image " + std::to_string(k) + " of an added set");
-      index_->add(record);
+    search::Index& index = created ? *created : *index_;
+    const std::size_t before = index.images().size();
+    if (set.images.size() > std::numeric_limits<std::uint32_t>::max() - before)
+      throw UsageError("an index holds at most 2^32 - 1 images: it has " + std::to_string(before) +
+                       ", the set adds " + std::to_string(set.images.size()));
+    try {
+      SetReader check(set, "the added set");
+      ImageRecord record;
+      for (std::size_t k = 0; check.next(record); ++k) {
+        names_.add(record.name,
+                   "image " + std::to_string(k) + " of the added set (index image " + std::to_string(before + k) + ")");
+        if (record.size() > std::numeric_limits<std::uint32_t>::max())
+          throw FormatError("image " + std::to_string(k) + " of the added set: too many descriptors for one image");
+      }
+    } catch (...) {
+      restore_names();
+      throw;
+    }
+    std::size_t k = 0;
+    try {
+      for (; k < set.images.size(); ++k) index.add(set.record(k));
+    } catch (const std::exception& e) {
+      if (created) {  // the new index is dropped: the Index stays empty
+        restore_names();
+        throw;
+      }
+      broken_ = "the index is unusable: adding a set failed after " + std::to_string(k) + " of its " +
+                std::to_string(set.images.size()) + " images (" + e.what() + "); make a new one";
+      throw Error(broken_);
+    }
+    if (created) {
+      index_ = std::move(created);
+      header_ = set.header;
     }
     build_seconds_ += seconds_since(start);
   }
@@ -176,10 +211,12 @@ class PyIndex {
     search::save_index(built(), header_, build_seconds_, path);
   }
   const search::Index& built() const {
+    if (!broken_.empty()) throw Error(broken_);
     if (!index_) throw UsageError("the index is empty: add a descriptor set first");
     return *index_;
   }
   search::Index& built() {
+    if (!broken_.empty()) throw Error(broken_);
     if (!index_) throw UsageError("the index is empty: add a descriptor set first");
     return *index_;
   }
@@ -195,7 +232,16 @@ class PyIndex {
   std::string name_ = "python";
   bool index_from_file_ = false;
   double build_seconds_ = 0;
+  // Image names of the index (rankings name images: unique across the added sets and a loaded file's).
+  void restore_names() {
+    names_ = UniqueNames();
+    if (index_)
+      for (std::size_t p = 0; p < index_->images().size(); ++p)
+        names_.add(index_->images()[p].name, "index image " + std::to_string(p));
+  }
+
   UniqueNames names_;
+  std::string broken_;  // why the index is unusable (an add that failed part-way), or empty
   mutable std::shared_mutex mutex_;
 };
 
