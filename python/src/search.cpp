@@ -5,6 +5,7 @@
 #include <memory>
 #include <mutex>
 #include <shared_mutex>
+#include <unordered_set>
 
 #include <pybind11/numpy.h>
 #include <pybind11/stl.h>
@@ -70,11 +71,25 @@ std::string ranking_tsv(const py::dict& meta, const std::vector<std::string>& qu
   if (rank.size() != n || reference.size() != n || score.size() != n || matches.size() != n || seconds.size() != n)
     throw UsageError("ranking: every column needs one entry per row");
   std::string out = eval::ranking_preamble(from_python(meta));
+  std::unordered_set<std::string_view> done;  // a query's rows are contiguous, as the reader wants them
   for (std::size_t i = 0; i < n;) {
+    const std::string where = "ranking: row " + std::to_string(i) + " (query '" + printable(query[i]) + "')";
+    if (!done.insert(query[i]).second)
+      throw FormatError(where + ": the rows of a query must be contiguous (an earlier row has it)");
     eval::QueryResult r{query[i], {}, seconds[i]};
-    std::size_t j = i;
-    for (; j < n && query[j] == query[i]; ++j)
-      if (reference[j] != "-") r.items.push_back({rank[j], reference[j], score[j], matches[j]});
+    std::size_t j = i, empty = 0;
+    for (; j < n && query[j] == query[i]; ++j) {
+      if (seconds[j] != seconds[i] && !(std::isnan(seconds[j]) && std::isnan(seconds[i])))
+        throw FormatError(where + ": seconds differ between its rows (row " + std::to_string(j) +
+                          "); a query's lines share its time");
+      if (reference[j] == "-") {
+        ++empty;
+      } else {
+        r.items.push_back({rank[j], reference[j], score[j], matches[j]});
+      }
+    }
+    if (empty > 1 || (empty == 1 && !r.items.empty()))
+      throw FormatError(where + ": a query without hits has one row with reference '-', and no other");
     out += eval::ranking_lines(r);
     i = j;
   }
@@ -146,8 +161,8 @@ class PyIndex {
     search::Index& index = created ? *created : *index_;
     const std::size_t before = index.images().size();
     if (set.images.size() > std::numeric_limits<std::uint32_t>::max() - before)
-      throw UsageError("an index holds at most 2^32 - 1 images: it has " + std::to_string(before) +
-                       ", the set adds " + std::to_string(set.images.size()));
+      throw UsageError("an index holds at most 2^32 - 1 images: it has " + std::to_string(before) + ", the set adds " +
+                       std::to_string(set.images.size()));
     try {
       SetReader check(set, "the added set");
       ImageRecord record;

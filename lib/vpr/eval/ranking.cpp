@@ -211,11 +211,36 @@ std::string shortest(double v) {
 
 }  // namespace
 
+// The writer refuses what the reader above refuses (FormatError naming the query and the field).
 std::string ranking_preamble(const nlohmann::json& meta) {
-  return "#! " + meta.dump() + "\n# query\trank\treference\tscore\tmatches\tseconds\n";
+  if (!meta.is_object()) throw FormatError("ranking: metadata must be a JSON object");
+  std::string line = "#! " + meta.dump();
+  if (line.size() > io::kMaxLineBytes)
+    throw FormatError("ranking: the metadata line is " + std::to_string(line.size()) + " bytes; a line holds at most " +
+                      std::to_string(io::kMaxLineBytes));
+  return line + "\n# query\trank\treference\tscore\tmatches\tseconds\n";
 }
 
 std::string ranking_lines(const QueryResult& result) {
+  check_name(result.query, "ranking", "query name");
+  const std::string where = "ranking: query '" + printable(result.query) + "'";
+  // A line starting with '#' is a comment (formats/ranking.md sec. 1): the query would vanish.
+  if (result.query.front() == '#') throw FormatError(where + ": a query name starting with '#' reads as a comment");
+  if (!std::isfinite(result.seconds) || result.seconds < 0)
+    throw FormatError(where + ": seconds " + shortest(result.seconds) + " is not a non-negative number");
+  std::unordered_set<std::size_t> ranks;
+  std::unordered_set<std::string_view> references;
+  for (const RankedItem& item : result.items) {
+    check_name(item.reference, where, "reference name");
+    if (item.reference == "-") throw FormatError(where + ": reference '-' means no result (formats/ranking.md sec. 3)");
+    if (!std::isfinite(item.score))
+      throw FormatError(where + ": reference '" + printable(item.reference) + "': score " + shortest(item.score) +
+                        " is not a finite number");
+    if (!ranks.insert(item.rank).second)
+      throw FormatError(where + ": rank " + std::to_string(item.rank) + " given twice");
+    if (!references.insert(item.reference).second)
+      throw FormatError(where + ": reference '" + printable(item.reference) + "' ranked twice");
+  }
   // Appended piece by piece: GCC 12 warns falsely (-Wrestrict, bug 105329) on long chains of +.
   const std::string seconds = shortest(result.seconds);
   std::string out;
