@@ -53,6 +53,9 @@ case_bad_usage() {
   run verify --camera 100,100,80,60 "$WORK/rank.tsv"
   expect_status 2
   expect_err_contains "--camera is for --model essential"
+  run verify --model essential --camera 1e-300,1e-300,320,240 "$WORK/rank.tsv"
+  expect_status 2
+  expect_err_contains "--camera '1e-300,1e-300,320,240': fx = 1e-300 is out of range [1, 1e6]"
   for bad in "--confidence 1" "--inlier-px 0" "--max-iterations 0" "--ratio 1.5" "--threshold-ratio 2" \
     "--score votes" "--estimator lmeds" "--top -1"; do
     # shellcheck disable=SC2086

@@ -90,6 +90,29 @@ std::size_t minimal_sample(Model model) {
   return 0;
 }
 
+namespace {
+
+// A pinhole camera the estimator can use: fx, fy in [kMinFocal, kMaxFocal] pixels, cx, cy within
+// kMaxPrincipal pixels of the image origin. OpenCV divides the epipolar threshold by the mean focal
+// length and image coordinates by fx, fy: a focal length of 1e-300 makes every normalised point
+// overflow and every pair 0 inliers, without an error. 1 pixel is a field of view of 179.7 degrees
+// across 640 pixels; 1e6 pixels is past any lens on any sensor (an 800 mm lens on 3.76 um pixels:
+// 2.1e5), and a principal point 1e6 pixels off is far outside any image.
+constexpr double kMinFocal = 1, kMaxFocal = 1e6, kMaxPrincipal = 1e6;
+
+void check_camera(const Camera& c, const std::string& what) {
+  const auto out = [&](const char* field, double v, const std::string& range) {
+    throw UsageError(what + ": " + field + " = " + nlohmann::json(v).dump() + " is out of range " + range +
+                     " (fx,fy,cx,cy in pixels: focal lengths in [1, 1e6], principal point in [-1e6, 1e6])");
+  };
+  if (!(c.fx >= kMinFocal && c.fx <= kMaxFocal)) out("fx", c.fx, "[1, 1e6]");
+  if (!(c.fy >= kMinFocal && c.fy <= kMaxFocal)) out("fy", c.fy, "[1, 1e6]");
+  if (!(std::abs(c.cx) <= kMaxPrincipal)) out("cx", c.cx, "[-1e6, 1e6]");
+  if (!(std::abs(c.cy) <= kMaxPrincipal)) out("cy", c.cy, "[-1e6, 1e6]");
+}
+
+}  // namespace
+
 Camera parse_camera(const std::string& text, const std::string& what) {
   const auto parts = split(text, ',');
   std::array<double, 4> v{};
@@ -99,9 +122,10 @@ Camera parse_camera(const std::string& text, const std::string& what) {
     ok = x.has_value();
     if (ok) v[k] = *x;
   }
-  if (!ok || !(v[0] > 0) || !(v[1] > 0))
-    throw UsageError(what + ": '" + text + "' is not fx,fy,cx,cy (four numbers, fx and fy positive)");
-  return {v[0], v[1], v[2], v[3]};
+  if (!ok) throw UsageError(what + ": '" + text + "' is not fx,fy,cx,cy (four finite numbers, pixels)");
+  const Camera c{v[0], v[1], v[2], v[3]};
+  check_camera(c, what + " '" + text + "'");
+  return c;
 }
 
 void check(const ModelOptions& o) {
@@ -110,6 +134,7 @@ void check(const ModelOptions& o) {
   if (o.max_iterations < 1) throw UsageError("--max-iterations must be at least 1");
   if (o.model == Model::essential && !o.camera) throw UsageError("--model essential needs --camera fx,fy,cx,cy");
   if (o.model != Model::essential && o.camera) throw UsageError("--camera is for --model essential");
+  if (o.camera) check_camera(*o.camera, "--camera");
 }
 
 std::uint64_t pair_seed(std::uint64_t seed, std::string_view query, std::string_view reference) {

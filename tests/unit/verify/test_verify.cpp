@@ -217,6 +217,25 @@ TEST_CASE("verify: option checks and names", "[verify]") {
   CHECK_THROWS_AS(check(o), UsageError);
 }
 
+TEST_CASE("verify: a degenerate camera is refused, naming the field and the range", "[verify]") {
+  // A focal length of 1e-300 normalises every point past double's range: 0 inliers on every pair.
+  for (const char* bad : {"1e-300,1e-300,320,240", "0.5,500,320,240", "500,2e6,320,240", "500,500,1e300,240",
+                          "500,500,320,-1e7", "-500,500,320,240", "inf,500,320,240"}) {
+    INFO(bad);
+    CHECK_THROWS_AS(parse_camera(bad, "--camera"), UsageError);
+  }
+  CHECK_THROWS_WITH(parse_camera("1e-300,500,320,240", "--camera"),
+                    Catch::Contains("--camera '1e-300,500,320,240': fx = 1e-300 is out of range "
+                                    "[1, 1e6]"));
+  CHECK_THROWS_WITH(parse_camera("500,500,320,5e6", "--camera"),
+                    Catch::Contains("cy = 5000000.0 is out of range [-1e6, 1e6]"));
+  CHECK_NOTHROW(parse_camera("1,1e6,-1e6,1e6", "--camera"));  // the bounds themselves
+  ModelOptions o;                                             // a Camera set in code is checked as one parsed
+  o.model = Model::essential;
+  o.camera = Camera{1e-300, 1e-300, 0, 0};
+  CHECK_THROWS_WITH(check(o), Catch::Contains("--camera: fx = 1e-300 is out of range"));
+}
+
 TEST_CASE("verify: real images, a plane under its known homography and unrelated places", "[verify][real]") {
   // graf1 -> graf3 (Mikolajczyk's sequence, H1to3p): a strong viewpoint change of a planar mural.
   const auto graf = test::orb_records("opencv_graf_homography", {"graf1.png", "graf3.png"});
