@@ -151,7 +151,8 @@ def _watch(call):
 
 def _tiled(s, k):
     """The set's images k times over (names made unique), for a longer call."""
-    off = np.concatenate([[0]] + [s.offsets[1:] + i * s.size for i in range(k)])
+    # uint64 throughout: numpy makes int64 with uint64 float64, which from_arrays refuses for offsets.
+    off = np.concatenate([np.zeros(1, np.uint64)] + [s.offsets[1:] + i * s.size for i in range(k)])
     images = s.images
     return vpr.DescriptorSet.from_arrays(np.tile(s.descriptors, (k, 1)), off,
                                          [f"{n}#{i}" for i in range(k) for n in images["name"]],
