@@ -185,10 +185,11 @@ SetPtr from_arrays(const py::dict& header_json, py::array_t<std::uint8_t, py::ar
     throw UsageError("from_arrays: offsets must run from 0 to the row count (" + std::to_string(rows) + ")");
   for (std::size_t k = 0; k < images; ++k)
     if (off[k + 1] < off[k])
-      throw UsageError("from_arrays: offsets must not decrease (offsets[" + std::to_string(k + 1) + "] = " +
-                       std::to_string(off[k + 1]) + " < offsets[" + std::to_string(k) + "])");
+      throw UsageError("from_arrays: offsets must not decrease (offsets[" + std::to_string(k + 1) +
+                       "] = " + std::to_string(off[k + 1]) + " < offsets[" + std::to_string(k) + "])");
   const auto shaped = [&](const py::array& a, std::size_t cols) {
-    return a.ndim() == 2 && static_cast<std::size_t>(a.shape(0)) == rows && static_cast<std::size_t>(a.shape(1)) == cols;
+    return a.ndim() == 2 && static_cast<std::size_t>(a.shape(0)) == rows &&
+           static_cast<std::size_t>(a.shape(1)) == cols;
   };
   if (!shaped(cue_values, ch))
     throw UsageError("from_arrays: cue_values must be (" + std::to_string(rows) + ", " + std::to_string(ch) + ")");
@@ -203,8 +204,8 @@ SetPtr from_arrays(const py::dict& header_json, py::array_t<std::uint8_t, py::ar
     unique.add(names[k], where);
     for (const auto& [column, a] : {std::pair{"widths", &widths}, {"heights", &heights}})
       if (a->data()[k] > std::numeric_limits<std::uint32_t>::max())
-        throw UsageError(std::string("from_arrays: ") + column + "[" + std::to_string(k) + "] = " +
-                         std::to_string(a->data()[k]) + " is out of range (0..4294967295)");
+        throw UsageError(std::string("from_arrays: ") + column + "[" + std::to_string(k) +
+                         "] = " + std::to_string(a->data()[k]) + " is out of range (0..4294967295)");
     if (const auto [it, fresh] = first_id.emplace(ids.data()[k], k); !fresh)
       throw FormatError("from_arrays: ids[" + std::to_string(k) + "] = " + std::to_string(ids.data()[k]) +
                         " is used by ids[" + std::to_string(it->second) + "]; ids are unique within a set");
@@ -254,6 +255,8 @@ SetPtr extract_paths(const std::vector<std::string>& paths, const std::string& l
 SetPtr extract_arrays(const std::vector<py::array_t<std::uint8_t, py::array::c_style>>& images,
                       const std::vector<std::string>& names, const std::string& descriptor, const std::string& detector,
                       std::uint32_t max_features, unsigned threads) {
+  UniqueNames unique;  // as from_arrays: the names the readers that rely on them would take
+  for (std::size_t k = 0; k < names.size(); ++k) unique.add(names[k], "extract: names[" + std::to_string(k) + "]");
   std::vector<cv::Mat> mats;
   for (const auto& a : images) {
     if (a.ndim() != 2)

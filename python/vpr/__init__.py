@@ -103,21 +103,21 @@ def _whole_numbers(values, arg, top):
     return a.astype(np.uint64)
 
 
-def _names(names, images):
+def _names(names, images, where="from_arrays"):
     """The image names: str each (TypeError naming the index otherwise), UTF-8-encodable; the rules
     of image names themselves (non-empty, no tab... unique) are the library's (vpr.FormatError)."""
     if names is None:
         return [str(k) for k in range(images)]
     if isinstance(names, (str, bytes)):
-        raise TypeError(f"from_arrays: names must be a sequence of str, not one {type(names).__name__}")
+        raise TypeError(f"{where}: names must be a sequence of str, not one {type(names).__name__}")
     out = list(names)
     for k, n in enumerate(out):
         if not isinstance(n, str):
-            raise TypeError(f"from_arrays: names[{k}] must be a str, not {type(n).__name__} ({n!r})")
+            raise TypeError(f"{where}: names[{k}] must be a str, not {type(n).__name__} ({n!r})")
         try:
             n.encode("utf-8")
         except UnicodeEncodeError as e:
-            raise ValueError(f"from_arrays: names[{k}] {n!r} is not valid UTF-8 ({e.reason})") from None
+            raise ValueError(f"{where}: names[{k}] {n!r} is not valid UTF-8 ({e.reason})") from None
     return out
 
 
@@ -234,7 +234,7 @@ def extract(images=(), descriptor="orb", max_features=1000, threads=0, detector=
         return _vpr._extract_paths([], os.fspath(list), descriptor, detector, max_features, threads)
     images = [i for i in images]
     if all(isinstance(i, np.ndarray) for i in images) and images:
-        names = [str(k) for k in range(len(images))] if names is None else [str(n) for n in names]
+        names = _names(names, len(images), "extract")
         if len(names) != len(images):
             raise ValueError("extract: names needs one name per image")
         arrays = [np.ascontiguousarray(i) for i in images]

@@ -85,6 +85,19 @@ def test_from_arrays_refuses_instead_of_casting(changed, error, text):
     assert text in str(e.value) and str(e.value).startswith("from_arrays: ")
 
 
+@pytest.mark.parametrize("names, error, text", [
+    ([None], TypeError, "extract: names[0] must be a str, not NoneType"),
+    ([b"a.png"], TypeError, "extract: names[0] must be a str, not bytes"),
+    ([""], vpr.FormatError, "extract: names[0]: image name '' is empty"),
+])
+def test_extract_names_are_checked_as_from_arrays_checks_them(names, error, text):
+    with pytest.raises(error) as e:
+        vpr.extract([np.zeros((64, 64), np.uint8)], names=names)
+    assert text in str(e.value)
+    with pytest.raises(vpr.FormatError, match=r"names\[1\]: image name 'a' was already used"):
+        vpr.extract([np.zeros((64, 64), np.uint8)] * 2, names=["a", "a"])
+
+
 def test_what_from_arrays_accepts_the_readers_accept(tmp_path):
     s = vpr.DescriptorSet.from_arrays(**arrays(names=["é ü.png", "-"], ids=[5, 2**63]))
     for encoding in ("stream", "h5", "text"):
