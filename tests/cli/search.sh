@@ -314,7 +314,7 @@ case_threads_agree() {
 }
 
 # --train-vocabulary over two sets: the vocabulary file (binary or ORB-SLAM text) serves as
-# vocabulary= of an index, which ranks as one trained on the same descriptors in place; a set of
+# vocabulary= of an index, which ranks and scores as one trained on the same descriptors in place; a set of
 # another layout and a method that is not bow are refused.
 case_train_vocabulary() {
   corridor_sets
@@ -334,6 +334,22 @@ case_train_vocabulary() {
   cmp -s <(grep -v '^#' "$WORK/voc.vprv.tsv" | cut -f1-5) <(grep -v '^#' "$WORK/voc.txt.tsv" | cut -f1-5) ||
     fail "the binary and the text vocabulary rank differently"
   [ "$(data_lines "$WORK/voc.vprv.tsv")" -gt 111 ] || fail "the vocabulary index ranked nothing"
+  # One meaning per score: trained on ref alone, saved and loaded, it scores as trained in place,
+  # min_train's scaling (ref's descriptors / 10^7) included.
+  run vpr-index -q -m bow:k=4,levels=3 --train-vocabulary "$WORK/ref.vprs" -o "$WORK/ref.vprv"
+  expect_status 0
+  local spec
+  for spec in "bow:k=4,levels=3,min_train=10000000" "bow:k=4,levels=3,min_train=10000000,vocabulary=$WORK/ref.vprv"; do
+    run vpr-index -q -m "$spec" "$WORK/ref.vprs" -o "$WORK/scaled.vpri"
+    expect_status 0
+    vpr-query -q -i "$WORK/scaled.vpri" "$WORK/query.vprs" | grep -v '^#' | cut -f1-5 >>"$WORK/scaled.tsv" ||
+      fail "query failed"
+  done
+  local half
+  half=$(($(wc -l <"$WORK/scaled.tsv") / 2))
+  [ "$half" -gt 111 ] || fail "the scaled indexes ranked nothing"
+  cmp -s <(head -n "$half" "$WORK/scaled.tsv") <(tail -n "$half" "$WORK/scaled.tsv") ||
+    fail "a vocabulary from its file scores unlike the same vocabulary trained in place"
   vpr-augment -q --cue kc:9x9,weight=2 "$WORK/query.vprs" -o "$WORK/query.kc.vprs" || fail "augment failed"
   run vpr-index -m bow:k=4,levels=3 --train-vocabulary "$WORK/ref.vprs" "$WORK/query.kc.vprs" -o "$WORK/bad.vprv"
   expect_status 1

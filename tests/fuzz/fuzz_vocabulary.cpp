@@ -1,5 +1,6 @@
 // Fuzz target 'vocabulary': vocabulary files (formats/vocabulary.md), binary and ORB-SLAM text, for
-// 256-bit ORB descriptors. A vocabulary the reader accepts must come back equal from both writers.
+// 256-bit ORB descriptors. A vocabulary the reader accepts must come back equal from both writers
+// (from the text format, whose lines carry no trained-on count, with the count 0).
 #include "fuzz_target.hpp"
 
 #include <filesystem>
@@ -47,7 +48,8 @@ VPR_FUZZ_TARGET(vocabulary) {
     v.write_text(text, metric);
     vpr::io::ByteSource in(vpr::io::ByteSource::InMemory{}, text.str(), "text round trip");
     const Vocabulary back = Vocabulary::read_text(in, metric, layout_string);
-    vpr::fuzz::check(back == v, "target vocabulary: the text round trip changed the vocabulary");
+    vpr::fuzz::check(back.same_tree(v) && back.trained_on() == 0,
+                     "target vocabulary: the text round trip changed the vocabulary");
   } catch (const vpr::Error& e) {
     vpr::fuzz::fail(std::string("target vocabulary: a vocabulary the reader accepted does not round-trip: ") +
                     e.what());

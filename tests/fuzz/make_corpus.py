@@ -32,12 +32,16 @@ def write(target, name, data):
         f.write(data)
 
 
-def binary_vocabulary(k, levels, parents, weights, rows, layout="orb 256 bits = 256 stored bits"):
-    """parents: parent of nodes 1..M-1; rows: 4 u64 words per node 1..M-1."""
+def binary_vocabulary(k, levels, parents, weights, rows, layout="orb 256 bits = 256 stored bits", trained_on=None):
+    """parents: parent of nodes 1..M-1; rows: 4 u64 words per node 1..M-1. Version 1.0 without
+    trained_on, 2.0 (the trained-on count after the layout) with it."""
     m = len(parents) + 1
     parent = [0xFFFFFFFF] + parents
     count = [sum(1 for p in parent[1:] if p == i) for i in range(m)]
-    body = b"\x89VPRVOC\n" + struct.pack("<HHIIBBHII", 1, 0, k, levels, 0, 0, 0, 4, len(layout)) + layout.encode()
+    major = 1 if trained_on is None else 2
+    body = b"\x89VPRVOC\n" + struct.pack("<HHIIBBHII", major, 0, k, levels, 0, 0, 0, 4, len(layout)) + layout.encode()
+    if trained_on is not None:
+        body += struct.pack("<Q", trained_on)
     body += struct.pack("<Q", m)
     body += struct.pack("<%dI" % m, *parent) + struct.pack("<%dI" % m, *count)
     body += struct.pack("<%dd" % m, *([0.0] + weights))
@@ -87,6 +91,8 @@ def main():
     write("vocabulary", "two-words.bin", binary_vocabulary(2, 1, [0, 0], [0.5, 1.0], [[0] * 4, ones]))
     write("vocabulary", "two-levels.bin",
           binary_vocabulary(2, 2, [0, 0, 1, 1], [0.0, 0.7, 0.1, 0.2], [[1, 0, 0, 0], ones, [3, 0, 0, 0], [5, 0, 0, 0]]))
+    write("vocabulary", "two-words-2.0.bin",
+          binary_vocabulary(2, 1, [0, 0], [0.5, 1.0], [[0] * 4, ones], trained_on=1000))
     write("vocabulary", "two-words.txt", text_vocabulary(2, 1, [(0, 1, [0] * 32, 0.5), (0, 1, [255] * 32, 1.0)]))
     write("vocabulary", "two-levels.txt",
           text_vocabulary(3, 2, [(0, 0, [1] * 32, 0), (0, 1, [200] * 32, 0.25), (1, 1, [7] * 32, 1.5), (1, 1, [9] * 32, 2)]))

@@ -216,9 +216,21 @@ TEST_CASE("bow: binary vocabulary round trip and malformed files", "[bow]") {
   flipped[bytes.size() - 10] = static_cast<char>(flipped[bytes.size() - 10] ^ 0x10);
   test::write_file(path, flipped);
   CHECK_THROWS_WITH(Vocabulary::load(path, m, h.layout_string()), Catch::Contains("CRC"));
+  // Version 1.0 (no trained-on count after the layout) reads with the count 0.
+  CHECK(v.trained_on() == c.rows.rows());
+  const std::size_t count_at = 32 + h.layout_string().size();
+  std::string v1 = bytes.substr(0, count_at) + bytes.substr(count_at + 8, bytes.size() - count_at - 12);
+  v1[8] = 1;
+  const std::uint32_t crc1 = io::crc32_update(0, v1.data(), v1.size());
+  v1.append(reinterpret_cast<const char*>(&crc1), 4);
+  test::write_file(path, v1);
+  const Vocabulary old = Vocabulary::load(path, m, h.layout_string());
+  CHECK(old.trained_on() == 0);
+  CHECK(old.nodes() == v.nodes());
+  CHECK(old.word_weight(0) == v.word_weight(0));
   // A newer major version.
   std::string newer = bytes;
-  newer[8] = 2;
+  newer[8] = 3;
   test::write_file(path, newer);
   CHECK_THROWS_AS(Vocabulary::load(path, m, h.layout_string()), VersionError);
   // Another layout is refused naming both.
@@ -475,10 +487,58 @@ TEST_CASE("bow: vocabulary scores of a vocabulary trained on fewer than min_trai
       }
     }
   }
-  // A vocabulary file is trusted whatever it was trained on.
-  const auto from_file = build("bow:vocabulary=" + vpath + ",min_train=4800");
+  // A vocabulary file records the descriptors it was trained on (480) and is scaled by the same rule.
   const auto plain = build("bow:vocabulary=" + vpath + ",min_train=0");
-  CHECK(from_file->query(imgs[2], {}) == plain->query(imgs[2], {}));
+  const auto scaled = build("bow:vocabulary=" + vpath + ",min_train=4800");
+  const auto want = plain->query(imgs[2], {}), got = scaled->query(imgs[2], {});
+  REQUIRE(got.size() == want.size());
+  REQUIRE(!want.empty());
+  for (std::size_t i = 0; i < got.size(); ++i) CHECK(got[i].score == Approx(0.1 * want[i].score).epsilon(1e-12));
+}
+
+// One meaning per score: the vocabulary an index trains in place, saved to a file and loaded by
+// another index (as vpr-index --train-vocabulary and bow:vocabulary=FILE do), gives the same scores,
+// the min_train scaling included; an index file saved and loaded keeps them too.
+TEST_CASE("bow: a vocabulary trained in place and the same one loaded from its file score alike", "[bow]") {
+  test::TempDir dir;
+  const Header h = plain_header();
+  const Clustered c = clustered(8, 60, 30, 9);
+  std::vector<ImageRecord> imgs;
+  for (std::size_t i = 0; i < 8; ++i) {
+    BitMatrix d(256, 60);
+    std::copy_n(c.rows.row(i * 60), 60 * 4, d.row(0));
+    imgs.push_back(record(h, i, d));
+  }
+  const std::string vpath = dir.file("v.voc");
+  const Vocabulary v = train_on(c.rows, 8, 4, 3, 1);
+  CHECK(v.trained_on() == 480);
+  v.save(vpath);
+  const search::Metric m(h);
+  CHECK(Vocabulary::load(vpath, m, h.layout_string()) == v);
+  const auto build = [&](const std::string& spec) {
+    auto index = search::create_index(spec, h);
+    for (const auto& r : imgs) index->add(r);
+    index->train();
+    return index;
+  };
+  for (const char* min_train : {"auto", "960", "0"}) {
+    INFO(min_train);
+    const auto in_place = build(std::string("bow:k=4,levels=3,min_train=") + min_train);
+    const auto from_file = build("bow:k=4,levels=3,vocabulary=" + vpath + ",min_train=" + min_train);
+    const std::string saved = dir.file(std::string("i-") + min_train + ".vpri");
+    search::save_index(*from_file, h, 0.0, saved);
+    const auto reloaded = search::load_index(saved).index;
+    for (std::size_t q = 0; q < imgs.size(); ++q) {
+      const auto want = in_place->query(imgs[q], {});
+      REQUIRE(!want.empty());
+      CHECK(from_file->query(imgs[q], {}) == want);
+      CHECK(reloaded->query(imgs[q], {}) == want);
+    }
+  }
+  // At min_train=960 the scores are halved (480 of 960): the scaling is applied, not skipped.
+  const auto halved = build("bow:k=4,levels=3,vocabulary=" + vpath + ",min_train=960");
+  const auto full = build("bow:k=4,levels=3,vocabulary=" + vpath + ",min_train=0");
+  CHECK(halved->query(imgs[0], {}).front().score == Approx(0.5 * full->query(imgs[0], {}).front().score));
 }
 
 // Ranking quality on UKBench's first 56 images (14 objects x 4 views), every image as the query

@@ -139,16 +139,25 @@ class BowIndex final : public Index {
   // A vocabulary trained on fewer than min_train descriptors (the ones of the incremental protocol's
   // first frames) has coarse words in which unrelated images share much; its vocabulary scores are
   // scaled by trained_on / min_train, so that they rank below the scores of vocabularies trained on
-  // enough descriptors in one PR curve (docs/performance.md, bow). A ranking is unchanged by it.
+  // enough descriptors in one PR curve (docs/performance.md, bow). A ranking is unchanged by it. The
+  // count is the vocabulary's own (formats/vocabulary.md sec. 2), so a vocabulary trained in place and
+  // the same one saved by vpr-index --train-vocabulary and loaded from its file score alike; a
+  // vocabulary that records no count (ORB-SLAM's text format) is not scaled.
   double vocabulary_trust() const {
+    if (!voc_) return 1.0;
     const std::uint64_t m = min_train();
-    if (state_ != kStateDatabase || trained_on_ >= m) return 1.0;
-    return static_cast<double>(trained_on_) / static_cast<double>(m);
+    // In place, the payload's count (index files whose embedded vocabulary predates its own count).
+    const std::uint64_t n = state_ == kStateDatabase ? trained_on_ : voc_->trained_on();
+    if (n == 0 || n >= m) return 1.0;
+    return static_cast<double>(n) / static_cast<double>(m);
   }
+  // auto: k^(levels-1) of the vocabulary in use (a file's own k and levels, which may differ from the
+  // parameters').
   std::uint64_t min_train() const {
     if (s_.min_train >= 0) return static_cast<std::uint64_t>(s_.min_train);
+    const std::uint32_t k = voc_ ? voc_->k() : s_.k, levels = voc_ ? voc_->levels() : s_.levels;
     std::uint64_t n = 1;
-    for (std::uint32_t l = 1; l < s_.levels; ++l) n *= s_.k;  // at most 64^9 < 2^63
+    for (std::uint32_t l = 1; l < levels; ++l) n *= k;  // at most 64^9 < 2^63
     return n;
   }
 
@@ -481,8 +490,8 @@ Method method() {
        0,
        9007199254740991.0,
        false,
-       "a vocabulary trained on the database's n < min_train descriptors scales its vocabulary scores by "
-       "n / min_train (auto = k^(levels-1); 0 = never)",
+       "a vocabulary trained on n < min_train descriptors (in place, or a file that records n) scales its "
+       "vocabulary scores by n / min_train (auto = k^(levels-1); 0 = never)",
        {"auto"},
        "auto"},
       {"retrain",

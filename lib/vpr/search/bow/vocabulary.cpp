@@ -41,7 +41,7 @@ namespace vpr::search::bow {
 namespace {
 
 constexpr std::array<std::uint8_t, 8> kMagic{0x89, 'V', 'P', 'R', 'V', 'O', 'C', '\n'};
-constexpr std::uint16_t kMajor = 1;
+constexpr std::uint16_t kMajor = 2;
 constexpr std::uint16_t kMinor = 0;
 constexpr std::uint32_t kMaxChildren = 64;
 constexpr std::uint32_t kMaxLevels = 10;
@@ -389,6 +389,7 @@ Vocabulary Vocabulary::train(const Metric& metric, const std::string& layout, co
   v.scoring_ = opt.scoring;
   v.row_words_ = R;
   v.layout_ = layout;
+  v.trained_on_ = n;
   std::vector<std::pair<std::size_t, std::size_t>> range{{0, n}};
   v.parent_.push_back(kNone);
   v.first_.push_back(0);
@@ -550,6 +551,12 @@ void Vocabulary::check_layout(const Metric& metric, const std::string& layout, c
         throw FormatError(what + ": vocabulary node " + std::to_string(i) + " has padding bits set");
 }
 
+bool Vocabulary::same_tree(const Vocabulary& other) const {
+  Vocabulary a = other;
+  a.trained_on_ = trained_on_;
+  return a == *this;
+}
+
 std::uint64_t Vocabulary::memory_bytes() const {
   return parent_.capacity() * 4 + first_.capacity() * 4 + count_.capacity() * 4 + weight_.capacity() * 8 +
          desc_.capacity() * 8 + depth_.capacity() + word_.capacity() * 4 + word_node_.capacity() * 4 +
@@ -570,6 +577,7 @@ void Vocabulary::write(PayloadWriter& out) const {
   out.put(static_cast<std::uint32_t>(row_words_));
   out.put(static_cast<std::uint32_t>(layout_.size()));
   out.write(layout_.data(), layout_.size());
+  out.put(trained_on_);
   out.put(static_cast<std::uint64_t>(parent_.size()));
   out.write(parent_.data(), parent_.size() * 4);
   out.write(count_.data(), count_.size() * 4);
@@ -610,6 +618,7 @@ Vocabulary Vocabulary::read(PayloadReader& in) {
   v.scoring_ = static_cast<Scoring>(scoring);
   v.row_words_ = R;
   v.layout_ = in.get_string(length, what + " layout");
+  if (major >= 2) v.trained_on_ = in.get<std::uint64_t>(what + " trained-on count");
   const auto m = in.get<std::uint64_t>(what + " node count");
   if (m == 0 || m > std::numeric_limits<std::uint32_t>::max() - 1)
     in.fail("vocabulary: node count " + std::to_string(m) + " is not in [1, 2^32 - 2]");

@@ -77,6 +77,9 @@ class Vocabulary {
 
   std::uint32_t k() const { return k_; }
   std::uint32_t levels() const { return levels_; }
+  // The number of descriptors it was trained on (formats/vocabulary.md sec. 2): the bow index's
+  // min_train rule needs it; 0 when not recorded (ORB-SLAM's text format, binary files of 1.x).
+  std::uint64_t trained_on() const { return trained_on_; }
   Weighting weighting() const { return weighting_; }
   Scoring scoring() const { return scoring_; }
   std::size_t row_words() const { return row_words_; }
@@ -122,6 +125,8 @@ class Vocabulary {
 
   std::uint64_t memory_bytes() const;
   friend bool operator==(const Vocabulary&, const Vocabulary&) = default;
+  // Equal but for the trained-on count, which ORB-SLAM's text format does not carry.
+  bool same_tree(const Vocabulary& other) const;
 
  private:
   void finish();  // derives depth_, word_, word_node_ from the tree arrays
@@ -129,6 +134,7 @@ class Vocabulary {
   Weighting weighting_ = Weighting::tfidf;
   Scoring scoring_ = Scoring::l1;
   std::size_t row_words_ = 0;
+  std::uint64_t trained_on_ = 0;
   std::string layout_;
   std::vector<std::uint32_t> parent_;  // kNone for the root (node 0)
   std::vector<std::uint32_t> first_;   // first child (children are contiguous), 0 for a leaf
