@@ -12,6 +12,7 @@ target_link_libraries(vpr_testdata PUBLIC vpr::core PRIVATE vpr_warnings)
 vpr_add_test(test_core
   SOURCES unit/core/test_bits.cpp unit/core/test_descriptor_set.cpp unit/core/test_summary.cpp unit/core/test_hamming.cpp
     unit/core/test_parallel.cpp unit/core/test_params.cpp unit/core/test_number.cpp unit/core/test_name.cpp
+    unit/core/test_json_fields.cpp
   DEPS vpr::core vpr_testdata)
 vpr_add_test(test_io
   SOURCES unit/io/test_byte_io.cpp unit/io/test_stream.cpp unit/io/test_text.cpp unit/io/test_hdf5.cpp unit/io/test_roundtrip.cpp

@@ -10,6 +10,7 @@
 #include <opencv2/core.hpp>
 
 #include <vpr/core/error.hpp>
+#include <vpr/core/json_fields.hpp>
 #include <vpr/core/name.hpp>
 #include <vpr/core/parallel.hpp>
 #include <vpr/cues/augmenter.hpp>
@@ -71,7 +72,7 @@ void SetWriter::write(const ImageRecord& record) {
 py::object to_python(const nlohmann::json& j) { return py::module_::import("json").attr("loads")(j.dump()); }
 
 nlohmann::json from_python(const py::handle& o) {
-  return nlohmann::json::parse(py::module_::import("json").attr("dumps")(o).cast<std::string>());
+  return json_fields::parse(py::module_::import("json").attr("dumps")(o).cast<std::string>(), "Python value");
 }
 
 unsigned threads_or_cores(unsigned threads) {

@@ -5,6 +5,62 @@
 
 namespace vpr::json_fields {
 
+nlohmann::json parse(std::string_view text, const std::string& what) {
+  std::size_t depth = 0;
+  bool in_string = false, escaped = false;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    if (in_string) {
+      if (escaped)
+        escaped = false;
+      else if (c == '\\')
+        escaped = true;
+      else if (c == '"')
+        in_string = false;
+    } else if (c == '"') {
+      in_string = true;
+    } else if (c == '[' || c == '{') {
+      if (++depth > kMaxDepth)
+        throw FormatError(what + ": JSON nested deeper than " + std::to_string(kMaxDepth) + " levels (at byte " +
+                          std::to_string(i) + "; formats/README.md, \"JSON\")");
+    } else if ((c == ']' || c == '}') && depth > 0) {
+      --depth;
+    }
+  }
+  return nlohmann::json::parse(text);
+}
+
+namespace {
+
+void dump_to(std::string& out, const nlohmann::json& j, int level, int levels) {
+  if (!j.is_structured() || j.empty() || level >= levels) {
+    out += j.dump();
+    return;
+  }
+  const bool object = j.is_object();
+  out += object ? "{\n" : "[\n";
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    if (it != j.begin()) out += ",\n";
+    out.append(2 * static_cast<std::size_t>(level + 1), ' ');
+    if (object) {
+      out += nlohmann::json(it.key()).dump();
+      out += ": ";
+    }
+    dump_to(out, *it, level + 1, levels);
+  }
+  out += '\n';
+  out.append(2 * static_cast<std::size_t>(level), ' ');
+  out += object ? '}' : ']';
+}
+
+}  // namespace
+
+std::string dump_indented(const nlohmann::json& j, int levels) {
+  std::string out;
+  dump_to(out, j, 0, levels);
+  return out;
+}
+
 [[noreturn]] void fail(const std::string& what, const std::string& field, const std::string& msg) {
   throw FormatError(what + ": " + field + ": " + msg);
 }

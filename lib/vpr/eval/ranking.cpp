@@ -11,6 +11,7 @@
 #include <unordered_set>
 
 #include <vpr/core/error.hpp>
+#include <vpr/core/json_fields.hpp>
 #include <vpr/core/name.hpp>
 #include <vpr/core/number.hpp>
 #include <vpr/core/params.hpp>
@@ -87,7 +88,7 @@ RankingReader::RankingReader(std::unique_ptr<io::ByteSource> source)
     if (line.rfind("#!", 0) == 0) {
       nlohmann::json j;
       try {
-        j = nlohmann::json::parse(line.substr(2));
+        j = json_fields::parse(std::string_view(line).substr(2), st.in.where() + ": metadata");
       } catch (const nlohmann::json::exception& e) {
         st.in.fail(std::string("metadata is not valid JSON: ") + e.what());
       }

@@ -33,6 +33,7 @@
 
 #include <vpr/core/descriptor_set.hpp>
 #include <vpr/core/error.hpp>
+#include <vpr/core/json_fields.hpp>
 #include <vpr/io/byte_io.hpp>
 
 // Defined by the sanitizer runtimes only (weak: null in a normal build).
@@ -1217,7 +1218,7 @@ class Hdf5Reader final : public DescriptorReader {
     const std::string text = read_string_attribute("header");
     nlohmann::json j;
     try {
-      j = nlohmann::json::parse(text);
+      j = json_fields::parse(text, name_ + ": attribute 'header'");
     } catch (const nlohmann::json::exception& e) {
       bad("attribute 'header'", std::string("not valid JSON: ") + e.what());
     }

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include <vpr/core/error.hpp>
+#include <vpr/core/json_fields.hpp>
 #include <vpr/io/codecs.hpp>
 #include <vpr/io/little_endian.hpp>
 
@@ -134,7 +135,7 @@ class StreamReader final : public DescriptorReader {
     std::string json = read_payload(header_len, "the header");
     nlohmann::json j;
     try {
-      j = nlohmann::json::parse(json);
+      j = json_fields::parse(json, name_ + ": header");
     } catch (const nlohmann::json::exception& e) {
       throw FormatError(name_ + ": header: invalid JSON: " + e.what());
     }

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include <vpr/core/error.hpp>
+#include <vpr/core/json_fields.hpp>
 #include <vpr/core/name.hpp>
 #include <vpr/core/number.hpp>
 #include <vpr/io/codecs.hpp>
@@ -212,7 +213,7 @@ class TextReader final : public DescriptorReader {
       line_no_ = lines_.line_number();
       if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
       try {
-        out = json::parse(line);
+        out = json_fields::parse(line, name_ + ": line " + std::to_string(line_no_));
       } catch (const json::exception& e) {
         // A broken last line is where a killed writer or producer stopped: the end line never came.
         if (src_->peek(1).empty())

@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include <vpr/core/error.hpp>
+#include <vpr/core/json_fields.hpp>
 #include <vpr/core/name.hpp>
 #include <vpr/io/byte_io.hpp>
 #include <vpr/search/payload.hpp>
@@ -171,7 +172,7 @@ LoadedIndex load_index(io::ByteSource& source) {
   std::uint64_t images = 0, descriptors = 0;
   bool has_shard = false;
   try {
-    loaded.info = nlohmann::json::parse(text);
+    loaded.info = json_fields::parse(text, name + ": header");
     if (!loaded.info.is_object()) in.fail("header is not a JSON object");
     method = &search::method(loaded.info.at("method").get<std::string>());
     loaded.header = header_from_json(loaded.info.at("layout"), name);

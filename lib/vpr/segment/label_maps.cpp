@@ -111,8 +111,12 @@ LabelMaps label_maps_from_json(const nlohmann::json& j, const std::string& what)
 LabelMaps read_classes(const std::string& path) {
   io::ByteSource src(path);
   const auto bytes = src.read_all();
-  const auto j = nlohmann::json::parse(bytes.begin(), bytes.end(), nullptr, false);
-  if (j.is_discarded()) throw FormatError(src.name() + ": not a JSON document");
+  nlohmann::json j;
+  try {
+    j = json_fields::parse(std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()), src.name());
+  } catch (const nlohmann::json::exception&) {
+    throw FormatError(src.name() + ": not a JSON document");
+  }
   return label_maps_from_json(j, src.name());
 }
 
