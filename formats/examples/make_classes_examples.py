@@ -69,6 +69,8 @@ def main():
     invalid("skipped-entry.json", "format", "skipped[0].error: missing", lambda d: d["skipped"][0].pop("error"))
     invalid("history-argv.json", "format", "history[0].argv[1]: expected a string",
             lambda d: d["history"][0]["argv"].__setitem__(1, 4))
+    invalid("too-deep.json", "format", "JSON nested deeper than 128 levels",
+            lambda d: d.update(deep=json.loads("[" * 200 + "]" * 200)))
     with open(os.path.join(HERE, "invalid/not-json.json"), "w") as f:
         f.write('{"format": "vpr-classes",\n')
     bad.append(("not-json.json", "format", "not a JSON document"))

@@ -235,6 +235,11 @@ def main():
     t = text(orb, orb_imgs).split(b"\n")
     t[1] = t[1].replace(b'"descriptors":["', b'"descriptors":["zz', 1)
     bad("text-bad-hex.jsonl", b"\n".join(t), "format", "not a hexadecimal digit")
+    # Headers nested deeper than the JSON limit (formats/README.md, "JSON"): refused before parsing.
+    too_deep = dict(orb, extractor={"descriptor": "orb", "deep": json.loads("[" * 200 + "]" * 200)})
+    deep_message = "JSON nested deeper than"
+    bad("header-too-deep.vprs", stream(too_deep, orb_imgs), "format", deep_message)
+    bad("text-header-too-deep.jsonl", text(too_deep, orb_imgs), "format", deep_message)
     bad("text-newer-major.jsonl", text(orb, orb_imgs, version="2.0"), "version", "newer than this program reads")
     bad("text-not-a-set.jsonl", b'{"map": 0.5}\n', "format", "not a descriptor-set text preamble")
     if have_h5py:
@@ -253,7 +258,11 @@ def main():
         def newer(f):
             f.attrs["version_major"] = np.uint16(2)
 
+        def too_deep_header(f):
+            f.attrs["header"] = np.bytes_(json.dumps(too_deep, separators=(",", ":")).encode())
+
         for name, fn, kind, msg in [("h5-bad-offsets.h5", bad_offsets, "format", "keypoint_offset"),
+                                    ("h5-header-too-deep.h5", too_deep_header, "format", deep_message),
                                     ("h5-no-descriptors.h5", no_descriptors, "format", "descriptors"),
                                     ("h5-wrong-bits-attribute.h5", wrong_bits, "format", "descriptor_bits"),
                                     ("h5-newer-major.h5", newer, "version", "newer than this program reads")]:

@@ -747,6 +747,9 @@ def main():
         "exceeds 64 MiB")
     bad("header-not-json.vpri", tiny_file(header=b'{"method":"bf",'), "format", "parse error")
     bad("header-not-object.vpri", tiny_file(header=b'["bf"]'), "format", "header is not a JSON object")
+    # Nested deeper than the JSON limit (formats/README.md, "JSON"), with a valid checksum.
+    bad("header-too-deep.vpri", tiny_file(header=tiny_header[:-1] + b',"deep":' + b"[" * 200 + b"]" * 200 + b"}"),
+        "format", "header: JSON nested deeper than 129 levels")
     bad("header-missing-layout.vpri", tiny_file(header=header_json_without("layout", tiny_header)), "format",
         "key 'layout' not found")
     bad("unknown-method.vpri", tiny_file(header=header_json("nosuch", {}, ORB, 3, n_tiny)), "format",

@@ -40,5 +40,6 @@ set_tests_properties(cli.slurm.cluster_sweeps_equal_local cli.slurm.cluster_swee
 vpr_cli_cases(shards merged_equals_unsharded merge_refusals shard_usage shards_all_or_nothing)
 vpr_cli_cases(options unsigned_options signed_and_real_options decimal_only threads_capped thread_start_failure)
 vpr_cli_cases(hostile unbounded_lines invalid_names duplicate_names rankings)
+vpr_cli_cases(nesting ranking headers headers_at_limit output_growth)
 vpr_cli_cases(faults
   killed_producer_descriptor_sets killed_producer_index killed_producer_text killed_real_producer kill_writer file_size_limit full_tmpfs sigpipe)

@@ -2,7 +2,7 @@
 # ctest per target that replays the committed regressions and the seed corpora through it. With
 # VPR_BUILD_FUZZERS (clang; `make -f Makefile.examples fuzz` configures it): one libFuzzer executable
 # per target, fuzz-<target>, in <build>/fuzz.
-set(VPR_FUZZ_TARGETS stream hdf5 text index vocabulary ranking ground_truth native_ground_truth image_list image cue_spec method_spec)
+set(VPR_FUZZ_TARGETS stream hdf5 text index vocabulary ranking ground_truth native_ground_truth image_list image cue_spec method_spec json)
 set(VPR_FUZZ_DEPS vpr::io vpr::search vpr::eval vpr::cues vpr::features vpr::image)
 
 # Seeds beyond tests/fuzz/corpus/<target>: the format examples.

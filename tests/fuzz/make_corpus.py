@@ -10,6 +10,8 @@ from these few valid inputs, written from the format specs:
   image_list    docs/vpr-extract.md (image lists) and formats/cues.md (cue tables)
   cue_spec      formats/cues.md sec. 2
   method_spec   lib/vpr/search/registry.cpp (docs/vpr-index.md)
+  json          formats/README.md, "JSON": documents at and past the nesting limit, brackets in strings
+  (and deep-nesting seeds for ranking, stream, hdf5 and index: a value nested to the limit and past it)
   image         lib/vpr/image/image.hpp: a mode byte (0 gray, 1 color, 2 unchanged), then a small
                 file of each format with a header parser (PNG, PNM, BMP, TIFF written here; the
                 JPEG a copy of tests/data/corridor/query/0000000.jpg; WebP a header only)
@@ -86,7 +88,70 @@ def tiff_gray(width, height, pixels):
     return b"II*\x00" + struct.pack("<I", 8) + ifd + struct.pack("<I", 0) + pixels
 
 
+EXAMPLES = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "formats", "examples")
+LIMIT = 128  # formats/README.md, "JSON"
+
+
+def nested(depth, inner=""):
+    return "[" * depth + inner + "]" * depth
+
+
+def with_deep_extractor(data, depth, trailer_bytes, crc_at):
+    """A stream or index file (preamble, header JSON, ..., trailer with a CRC-32 of all before it) whose
+    header's extractor object holds a value of `depth` levels; the header itself adds two."""
+    length = struct.unpack_from("<I", data, 12)[0]
+    header = data[16:16 + length]
+    assert header.count(b'"extractor":{') == 1
+    header = header.replace(b'"extractor":{', b'"extractor":{"deep":' + nested(depth - 2).encode() + b",")
+    body = data[:12] + struct.pack("<I", len(header)) + header + data[16 + length:len(data) - trailer_bytes]
+    trailer = data[len(data) - trailer_bytes:]
+    return body + trailer[:crc_at] + struct.pack("<I", zlib.crc32(body))
+
+
+def deep_seeds():
+    with open(os.path.join(EXAMPLES, "valid", "orb256.vprs"), "rb") as f:
+        stream = f.read()
+    with open(os.path.join(EXAMPLES, "index", "valid", "bf-tiny.vpri"), "rb") as f:
+        index = f.read()
+    for depth in (LIMIT, LIMIT + 1):
+        write("stream", "header-depth-%d.vprs" % depth, with_deep_extractor(stream, depth, 24, 20))
+        write("index", "header-depth-%d.vpri" % depth, with_deep_extractor(index, depth, 16, 12))
+        # The metadata object holds the rest.
+        write("ranking", "metadata-depth-%d.tsv" % depth,
+              '#! {"descriptor": "orb", "deep": ' + nested(depth - 1) + "}\n# query\trank\treference\tscore\nq\t0\tr\t1\n")
+    write("json", "header.json", '{"descriptor": {"type": "orb", "bits": 256}, "cues": [], "history": '
+                                 '[{"program": "vpr-extract", "argv": ["a", "[b]"], "details": {"x": [1, 2.5e3, null]}}]}')
+    write("json", "depth-%d.json" % LIMIT, nested(LIMIT, "0"))
+    write("json", "depth-%d.json" % (LIMIT + 1), nested(LIMIT + 1))
+    write("json", "objects-depth-%d.json" % (LIMIT + 1), '{"k":' * (LIMIT + 1) + "1" + "}" * (LIMIT + 1))
+    write("json", "brackets-in-strings.json",
+          nested(LIMIT - 1, '"\\"' + "[{" * 300 + '\\\\", "]]]}}}", "\\u005b"'))
+    write("json", "unclosed-60000.json", "[" * 60000)
+    write("json", "mixed-invalid.json", '[{"a": [1, 2}, "b" ]')
+    write("ranking", "metadata-depth-20000.tsv",
+          '#! {"deep": ' + nested(20000) + "}\n# query\trank\treference\tscore\nq\t0\tr\t1\n")
+    try:
+        import h5py
+        import numpy as np
+    except ImportError:
+        print("make_corpus.py: h5py not found; the hdf5 seeds are not rewritten")
+        return
+    for depth in (LIMIT, LIMIT + 1):
+        folder = os.path.join(HERE, "hdf5")
+        os.makedirs(folder, exist_ok=True)
+        with h5py.File(os.path.join(EXAMPLES, "valid", "orb256.h5"), "r") as f, \
+                h5py.File(os.path.join(folder, "header-depth-%d.h5" % depth), "w", track_order=False) as g:
+            for name in f:
+                f.copy(f[name], g, name)
+            for key, value in f.attrs.items():
+                g.attrs[key] = value
+            header = bytes(f.attrs["header"])
+            g.attrs["header"] = np.bytes_(header.replace(b'"extractor":{',
+                                                         b'"extractor":{"deep":' + nested(depth - 2).encode() + b","))
+
+
 def main():
+    deep_seeds()
     ones = [0xFFFFFFFFFFFFFFFF] * 4
     write("vocabulary", "two-words.bin", binary_vocabulary(2, 1, [0, 0], [0.5, 1.0], [[0] * 4, ones]))
     write("vocabulary", "two-levels.bin",

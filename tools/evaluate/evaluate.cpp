@@ -94,7 +94,7 @@ int RunEvaluate(int argc, char** argv) {
     io::OutputSet outputs;
     if (format == "json") {
       const auto doc = eval::metrics_document(gt, gt_path, opt, to_json(tool.provenance(), Details::kIfAny), named);
-      outputs.write(tool.common().output, doc.dump(2) + "\n");
+      outputs.write(tool.common().output, eval::metrics_text(doc));
     } else {
       outputs.write(tool.common().output, table);
     }

@@ -5,7 +5,7 @@
 
 namespace vpr::json_fields {
 
-nlohmann::json parse(std::string_view text, const std::string& what) {
+nlohmann::json parse(std::string_view text, const std::string& what, std::size_t max_depth) {
   std::size_t depth = 0;
   bool in_string = false, escaped = false;
   for (std::size_t i = 0; i < text.size(); ++i) {
@@ -20,8 +20,8 @@ nlohmann::json parse(std::string_view text, const std::string& what) {
     } else if (c == '"') {
       in_string = true;
     } else if (c == '[' || c == '{') {
-      if (++depth > kMaxDepth)
-        throw FormatError(what + ": JSON nested deeper than " + std::to_string(kMaxDepth) + " levels (at byte " +
+      if (++depth > max_depth)
+        throw FormatError(what + ": JSON nested deeper than " + std::to_string(max_depth) + " levels (at byte " +
                           std::to_string(i) + "; formats/README.md, \"JSON\")");
     } else if ((c == ']' || c == '}') && depth > 0) {
       --depth;

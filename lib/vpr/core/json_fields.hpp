@@ -13,17 +13,20 @@
 
 namespace vpr::json_fields {
 
-// The deepest nesting of arrays and objects in any JSON a vpr reader accepts (formats/README.md,
-// "JSON"). nlohmann's parser does not recurse, but copying, comparing and printing a value do, one
-// stack frame per level: 150,000 levels (300 KB of '[') overflow an 8 MiB stack. Our documents
-// nest at most 6 levels; Python's json module stops near 1000.
+// The deepest nesting of arrays and objects in a JSON document a vpr reader accepts (formats/README.md,
+// "JSON"): a descriptor-set header, a ranking's metadata object, classes.json. nlohmann's parser does
+// not recurse, but copying, comparing and printing a value do, one stack frame per level: 150,000
+// levels (300 KB of '[') overflow an 8 MiB stack. Our documents nest at most 6 levels; Python's json
+// module stops near 1000. A document that holds a header one level down (the text encoding's preamble
+// line, an index file's header with its `layout`) may nest one level more, so that every header a
+// reader accepts can be written in every encoding and indexed.
 inline constexpr std::size_t kMaxDepth = 128;
 
-// The one JSON document in `text`. Nesting deeper than kMaxDepth throws
-// FormatError("<what>: JSON nested deeper than 128 levels (at byte N)") before nlohmann parses; the
-// scan is O(n), without recursion, and skips strings (with their escapes). A syntax error throws
+// The one JSON document in `text`. Nesting deeper than `max_depth` throws
+// FormatError("<what>: JSON nested deeper than 128 levels (at byte N; ...)") before nlohmann parses;
+// the scan is O(n), without recursion, and skips strings (with their escapes). A syntax error throws
 // nlohmann::json::exception, which the caller words for its format (a truncated line, a header).
-nlohmann::json parse(std::string_view text, const std::string& what);
+nlohmann::json parse(std::string_view text, const std::string& what, std::size_t max_depth = kMaxDepth);
 
 // `j` as j.dump(2) prints it down to `levels` levels of nesting, and each value below them compact on
 // its line. For outputs that hold values copied from inputs (a ranking's metadata in the metrics):

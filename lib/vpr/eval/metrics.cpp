@@ -10,6 +10,8 @@
 #include <set>
 
 #include <vpr/core/error.hpp>
+#include <vpr/core/json_fields.hpp>
+#include <vpr/core/name.hpp>
 
 namespace vpr::eval {
 
@@ -283,9 +285,10 @@ std::string metrics_table(const std::vector<std::pair<std::string, const Evaluat
 }
 
 std::string ranking_label(const Ranking& ranking) {
-  if (ranking.meta.contains("label") && ranking.meta["label"].is_string())
-    return ranking.meta["label"].get<std::string>();
-  return std::filesystem::path(ranking.path).stem().string();
+  const std::string label = ranking.meta.contains("label") && ranking.meta["label"].is_string()
+                                ? ranking.meta["label"].get<std::string>()
+                                : std::filesystem::path(ranking.path).stem().string();
+  return printable(label, kMaxLabelBytes);
 }
 
 nlohmann::json metrics_document(const GroundTruth& gt, const std::string& gt_path, const EvalOptions& options,
@@ -305,6 +308,8 @@ nlohmann::json metrics_document(const GroundTruth& gt, const std::string& gt_pat
   }
   return doc;
 }
+
+std::string metrics_text(const nlohmann::json& doc) { return json_fields::dump_indented(doc, 4) + "\n"; }
 
 std::vector<Series> pr_series(const std::vector<std::pair<std::string, const Evaluation*>>& evals) {
   std::vector<Series> series;

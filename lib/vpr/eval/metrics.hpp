@@ -61,7 +61,11 @@ std::string pr_tsv(const std::vector<std::pair<std::string, const Evaluation*>>&
 // A human-readable table of the main numbers, one row per ranking.
 std::string metrics_table(const std::vector<std::pair<std::string, const Evaluation*>>& evals);
 
-// The name of a ranking in legends and tables: its metadata `label`, else the file's stem.
+// The name of a ranking in legends, tables and every line of the PR-curve TSV: its metadata `label`,
+// else the file's stem, as printable() shows it (no tab or line break to break the TSV) and cut to
+// kMaxLabelBytes: a label as long as the ranking's 1 MiB metadata line, repeated on each of the
+// curve's points, made the TSV grow with labels times points.
+inline constexpr std::size_t kMaxLabelBytes = 200;
 std::string ranking_label(const Ranking& ranking);
 
 // The metrics document (formats/metrics.md sec. 1): the ground truth (`gt_path` as given), the
@@ -70,6 +74,11 @@ std::string ranking_label(const Ranking& ranking);
 nlohmann::json metrics_document(const GroundTruth& gt, const std::string& gt_path, const EvalOptions& options,
                                 const nlohmann::json& provenance,
                                 const std::vector<std::pair<std::string, const Evaluation*>>& evals);
+
+// The document as vpr-evaluate writes it: indented as dump(2) down to the RANKING objects' values,
+// each value below (a provenance's history, cues, ...: copied from the ranking's metadata) compact on
+// its line, so that the text stays within a few times the size of what it copies.
+std::string metrics_text(const nlohmann::json& doc);
 
 // The score PR curve of each evaluation as a figure series (recall, precision), labelled.
 std::vector<Series> pr_series(const std::vector<std::pair<std::string, const Evaluation*>>& evals);

@@ -34,6 +34,7 @@
 #include <vpr/core/descriptor_set.hpp>
 #include <vpr/core/error.hpp>
 #include <vpr/core/json_fields.hpp>
+#include <vpr/core/name.hpp>
 #include <vpr/io/byte_io.hpp>
 
 // Defined by the sanitizer runtimes only (weak: null in a normal build).
@@ -1076,18 +1077,60 @@ class Hdf5Reader final : public DescriptorReader {
 
   // ----- datasets
 
+  // Whether the object at `path` exists, through links that stay in this file: hard links, and soft
+  // links (paths in this file) whose targets pass the same check, at most kMaxSoftLinks of them (HDF5's
+  // own limit). An external or user-defined link names another file (or a plugin): refused before
+  // HDF5 opens anything through it, as external storage is (formats/descriptor-set-hdf5.md, "What a
+  // reader accepts of the storage").
   bool exists(const std::string& path) {
-    // Every component must exist before H5Lexists may be asked about the next one.
-    std::size_t at = 0;
-    while (true) {
-      const std::size_t slash = path.find('/', at);
-      const std::string prefix = path.substr(0, slash);
-      const htri_t e = H5Lexists(file_.get(), prefix.c_str(), H5P_DEFAULT);
-      if (e < 0) fail_hdf5<FormatError>(name_ + ": /" + path + ": cannot look up");
-      if (e == 0) return false;
-      if (slash == std::string::npos) return true;
+    int soft_links = 0;
+    return exists_in_file(path, soft_links);
+  }
+
+  static constexpr int kMaxSoftLinks = 16;
+
+  bool exists_in_file(const std::string& path, int& soft_links) {
+    // The components, without empty ones and '.': HDF5 reads "a//b" and "a/./b" as "a/b".
+    std::vector<std::string> parts;
+    for (std::size_t at = 0; at <= path.size();) {
+      const std::size_t slash = std::min(path.find('/', at), path.size());
+      const std::string part = path.substr(at, slash - at);
+      if (!part.empty() && part != ".") parts.push_back(part);
       at = slash + 1;
     }
+    // Every component must exist before H5Lexists may be asked about the next one.
+    std::string prefix;
+    for (const std::string& part : parts) {
+      const std::string parent = prefix;
+      prefix += (prefix.empty() ? "" : "/") + part;
+      const std::string label = "/" + prefix;
+      const htri_t e = H5Lexists(file_.get(), prefix.c_str(), H5P_DEFAULT);
+      if (e < 0) fail_hdf5<FormatError>(name_ + ": " + label + ": cannot look up");
+      if (e == 0) return false;
+      H5L_info_t info{};
+      if (H5Lget_info(file_.get(), prefix.c_str(), &info, H5P_DEFAULT) < 0)
+        fail_hdf5<FormatError>(name_ + ": " + label + ": cannot look up");
+      if (info.type == H5L_TYPE_HARD) continue;
+      // Two NULs past the value, so that a malformed one cannot lead a string read past the buffer.
+      std::string value(info.u.val_size + 2, '\0');
+      if (H5Lget_val(file_.get(), prefix.c_str(), value.data(), info.u.val_size, H5P_DEFAULT) < 0)
+        fail_hdf5<FormatError>(name_ + ": " + label + ": cannot read the link");
+      if (info.type == H5L_TYPE_EXTERNAL) {
+        const char* file = nullptr;
+        const char* object = nullptr;
+        unsigned flags = 0;
+        const bool unpacked = H5Lunpack_elink_val(value.data(), info.u.val_size, &flags, &file, &object) >= 0;
+        bad(label, "an external link" +
+                       (unpacked ? " to '" + printable(file) + "', object '" + printable(object) + "'" : std::string()) +
+                       ": data outside the file is refused");
+      }
+      if (info.type != H5L_TYPE_SOFT) bad(label, "a user-defined link: data outside the file is refused");
+      if (++soft_links > kMaxSoftLinks) bad(label, "more than " + std::to_string(kMaxSoftLinks) + " soft links to follow");
+      const std::string target(value.c_str());  // NUL-terminated in the link
+      // A relative target is a path from the group that holds the link.
+      if (!exists_in_file(target.starts_with('/') ? target : parent + "/" + target, soft_links)) return false;
+    }
+    return true;
   }
 
   // Opens a dataset with a chunk cache large enough to read it front to back without reading a

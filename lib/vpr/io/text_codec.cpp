@@ -213,7 +213,8 @@ class TextReader final : public DescriptorReader {
       line_no_ = lines_.line_number();
       if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
       try {
-        out = json_fields::parse(line, name_ + ": line " + std::to_string(line_no_));
+        // The preamble holds the header one level down.
+        out = json_fields::parse(line, name_ + ": line " + std::to_string(line_no_), json_fields::kMaxDepth + 1);
       } catch (const json::exception& e) {
         // A broken last line is where a killed writer or producer stopped: the end line never came.
         if (src_->peek(1).empty())

@@ -172,7 +172,7 @@ LoadedIndex load_index(io::ByteSource& source) {
   std::uint64_t images = 0, descriptors = 0;
   bool has_shard = false;
   try {
-    loaded.info = json_fields::parse(text, name + ": header");
+    loaded.info = json_fields::parse(text, name + ": header", json_fields::kMaxDepth + 1);  // `layout`: a set header
     if (!loaded.info.is_object()) in.fail("header is not a JSON object");
     method = &search::method(loaded.info.at("method").get<std::string>());
     loaded.header = header_from_json(loaded.info.at("layout"), name);

@@ -13,6 +13,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iostream>
 #include <iterator>
 #include <limits>
@@ -1419,4 +1420,67 @@ TEST_CASE("hdf5: datasets stored in external files are refused", "[hdf5][limits]
   }
   REQUIRE(fs::exists(dir.file("widths.raw")));
   expect_rejected(path, {"/images/width", "stored in external files"});
+}
+
+// The same section: links that leave the file are refused before HDF5 follows them; soft links inside
+// the file are read.
+TEST_CASE("hdf5: external links are refused, soft links inside the file are followed", "[hdf5][limits]") {
+  Shape s;
+  s.keypoints = {4, 2};
+  const DescriptorSet set = make_set(s);
+  ScratchDir dir;
+  const std::string other = dir.file("other.h5");
+  vpr::io::write_set(other, Encoding::hdf5, set);
+  const auto linked = [&](const std::string& name, const std::function<void(hid_t)>& edit) {
+    const std::string path = dir.file(name);
+    vpr::io::write_set(path, Encoding::hdf5, set);
+    H5File f(path);
+    edit(f.id());
+    return path;
+  };
+  // /descriptors an external link to the other file's.
+  std::string path = linked("external.h5", [&](hid_t f) {
+    REQUIRE(H5Ldelete(f, "descriptors", H5P_DEFAULT) >= 0);
+    REQUIRE(H5Lcreate_external(other.c_str(), "/descriptors", f, "descriptors", H5P_DEFAULT, H5P_DEFAULT) >= 0);
+  });
+  expect_rejected(path, {"/descriptors: an external link to '" + other + "', object '/descriptors'",
+                         "data outside the file is refused"});
+  // A soft link in this file whose path goes through an external link to a group of the other file.
+  path = linked("soft-to-external.h5", [&](hid_t f) {
+    REQUIRE(H5Ldelete(f, "images/width", H5P_DEFAULT) >= 0);
+    REQUIRE(H5Lcreate_external(other.c_str(), "/images", f, "elsewhere", H5P_DEFAULT, H5P_DEFAULT) >= 0);
+    REQUIRE(H5Lcreate_soft("/elsewhere/width", f, "images/width", H5P_DEFAULT, H5P_DEFAULT) >= 0);
+  });
+  expect_rejected(path, {"/elsewhere: an external link", "data outside the file is refused"});
+  // Soft links inside the file, absolute and relative, are read as the objects they name.
+  path = linked("soft.h5", [&](hid_t f) {
+    REQUIRE(H5Lmove(f, "descriptors", f, "moved", H5P_DEFAULT, H5P_DEFAULT) >= 0);
+    REQUIRE(H5Lcreate_soft("/moved", f, "descriptors", H5P_DEFAULT, H5P_DEFAULT) >= 0);
+    REQUIRE(H5Lmove(f, "images/width", f, "images/w", H5P_DEFAULT, H5P_DEFAULT) >= 0);
+    REQUIRE(H5Lcreate_soft("w", f, "images/width", H5P_DEFAULT, H5P_DEFAULT) >= 0);
+  });
+  {
+    auto reader = vpr::io::detail::make_hdf5_reader_file(path, path);
+    CHECK(read_all(*reader) == set);
+  }
+  // A cycle of soft links ends at the limit.
+  path = linked("soft-cycle.h5", [&](hid_t f) {
+    REQUIRE(H5Ldelete(f, "descriptors", H5P_DEFAULT) >= 0);
+    REQUIRE(H5Lcreate_soft("/loop", f, "descriptors", H5P_DEFAULT, H5P_DEFAULT) >= 0);
+    REQUIRE(H5Lcreate_soft("/descriptors", f, "loop", H5P_DEFAULT, H5P_DEFAULT) >= 0);
+  });
+  expect_rejected(path, {"more than 16 soft links to follow"});
+}
+
+// A header nested past the JSON limit is the header's error, also through the checking child
+// process (not "the HDF5 library crashed").
+TEST_CASE("hdf5: a header nested too deep is a named FormatError", "[hdf5]") {
+  ScratchDir dir;
+  const std::string path = dir.file("deep.h5");
+  Shape s;
+  s.keypoints = {1};
+  vpr::io::write_set(path, Encoding::hdf5, make_set(s));
+  const std::string deep = std::string(150000, '[') + std::string(150000, ']');
+  put_string_attribute(path, "header", "{\"deep\": " + deep + "}");
+  expect_rejected(path, {"attribute 'header': JSON nested deeper than 128 levels"});
 }

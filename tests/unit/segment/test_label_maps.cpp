@@ -119,5 +119,5 @@ TEST_CASE("classes.json: every valid example reads, every invalid one fails as E
     }
     ++invalid;
   }
-  CHECK(invalid == 10);
+  CHECK(invalid == 11);
 }
