@@ -16,7 +16,7 @@ namespace vpr::json_fields {
 // The deepest nesting of arrays and objects in a JSON document a vpr reader accepts (formats/README.md,
 // "JSON"): a descriptor-set header, a ranking's metadata object, classes.json. nlohmann's parser does
 // not recurse, but copying, comparing and printing a value do, one stack frame per level: 150,000
-// levels (300 KB of '[') overflow an 8 MiB stack. Our documents nest at most 6 levels; Python's json
+// levels (300 KB of '[') overflow an 8 MiB stack. The tools' documents nest about 6 levels; Python's json
 // module stops near 1000. A document that holds a header one level down (the text encoding's preamble
 // line, an index file's header with its `layout`) may nest one level more, so that every header a
 // reader accepts can be written in every encoding and indexed.

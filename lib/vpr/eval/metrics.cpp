@@ -296,7 +296,7 @@ nlohmann::json metrics_document(const GroundTruth& gt, const std::string& gt_pat
                                 const std::vector<std::pair<std::string, const Evaluation*>>& evals) {
   nlohmann::json doc = {
       {"format", "vpr-metrics"},
-      {"version", "1.0"},
+      {"version", "1.1"},
       {"ground_truth", {{"path", gt_path}, {"queries", gt.queries().size()}, {"positives", gt.total_positives()}}},
       {"settings", {{"at", options.at}, {"ap_rule", options.ap_rule}}},
       {"provenance", provenance},

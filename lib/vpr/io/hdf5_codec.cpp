@@ -1120,12 +1120,14 @@ class Hdf5Reader final : public DescriptorReader {
         const char* object = nullptr;
         unsigned flags = 0;
         const bool unpacked = H5Lunpack_elink_val(value.data(), info.u.val_size, &flags, &file, &object) >= 0;
-        bad(label, "an external link" +
-                       (unpacked ? " to '" + printable(file) + "', object '" + printable(object) + "'" : std::string()) +
-                       ": data outside the file is refused");
+        bad(label,
+            "an external link" +
+                (unpacked ? " to '" + printable(file) + "', object '" + printable(object) + "'" : std::string()) +
+                ": data outside the file is refused");
       }
       if (info.type != H5L_TYPE_SOFT) bad(label, "a user-defined link: data outside the file is refused");
-      if (++soft_links > kMaxSoftLinks) bad(label, "more than " + std::to_string(kMaxSoftLinks) + " soft links to follow");
+      if (++soft_links > kMaxSoftLinks)
+        bad(label, "more than " + std::to_string(kMaxSoftLinks) + " soft links to follow");
       const std::string target(value.c_str());  // NUL-terminated in the link
       // A relative target is a path from the group that holds the link.
       if (!exists_in_file(target.starts_with('/') ? target : parent + "/" + target, soft_links)) return false;

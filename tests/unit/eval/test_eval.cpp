@@ -487,7 +487,7 @@ TEST_CASE("metrics document, PR series and sweep grouping", "[eval][document]") 
   const nlohmann::json prov = {{"program", "vpr-evaluate"}};
   const auto doc = metrics_document(gt, "gt.tsv", opt, prov, named);
   CHECK(doc["format"] == "vpr-metrics");
-  CHECK(doc["version"] == "1.0");
+  CHECK(doc["version"] == "1.1");
   CHECK(doc["ground_truth"] == nlohmann::json({{"path", "gt.tsv"}, {"queries", 2}, {"positives", 2}}));
   CHECK(doc["settings"]["at"] == nlohmann::json::array({1}));
   CHECK(doc["settings"]["ap_rule"] == "oxford");

@@ -1479,8 +1479,13 @@ TEST_CASE("hdf5: a header nested too deep is a named FormatError", "[hdf5]") {
   const std::string path = dir.file("deep.h5");
   Shape s;
   s.keypoints = {1};
-  vpr::io::write_set(path, Encoding::hdf5, make_set(s));
-  const std::string deep = std::string(150000, '[') + std::string(150000, ']');
-  put_string_attribute(path, "header", "{\"deep\": " + deep + "}");
+  const DescriptorSet set = make_set(s);
+  vpr::io::write_set(path, Encoding::hdf5, set);
+  // Inside the extractor object, which the reader keeps (copying it recursed once per level).
+  std::string header = to_json(set.header).dump();
+  const auto at = header.find("\"extractor\":{");
+  REQUIRE(at != std::string::npos);
+  header.insert(at + 13, "\"deep\":" + std::string(150000, '[') + std::string(150000, ']') + ",");
+  put_string_attribute(path, "header", header);
   expect_rejected(path, {"attribute 'header': JSON nested deeper than 128 levels"});
 }
