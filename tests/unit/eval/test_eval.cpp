@@ -496,6 +496,20 @@ TEST_CASE("metrics document, PR series and sweep grouping", "[eval][document]") 
   CHECK(doc["rankings"][0]["label"] == "ORB 4");  // in the order given
   CHECK(doc["rankings"][0]["map"].get<double>() == Approx(1.0));
   CHECK(doc["rankings"][1]["map"].get<double>() == Approx(0.5));
+  // The text: a ranking object's values on their lines, what is below them (copied metadata) compact.
+  const std::string text = metrics_text(doc);
+  CHECK(nlohmann::json::parse(text) == doc);
+  CHECK_THAT(text, Catch::Contains("\n      \"provenance\": {\n        \"descriptor\": \"orb\",\n"));
+  CHECK_THAT(text, Catch::Contains("\n      \"recall_at\": {\n        \"1\": 1.0\n      },\n"));
+  const auto tall = ranking(R"({"history": [{"program": "p", "details": {"a": [1, [2]]}}]})", "b", "t.tsv");
+  const Evaluation et = evaluate(gt, tall, opt);
+  const auto tall_text = metrics_text(metrics_document(gt, "gt.tsv", opt, prov, {{"t", &et}}));
+  CHECK_THAT(tall_text, Catch::Contains("\"history\": [{\"details\":{\"a\":[1,[2]]},\"program\":\"p\"}]\n"));
+  // Labels as messages show them, cut after 200 bytes.
+  const auto odd = ranking(R"({"label": "a\tb\nc\\d"})", "b", "o.tsv");
+  CHECK(ranking_label(odd) == "a\\tb\\nc\\\\d");
+  const auto long_label = ranking("{\"label\": \"" + std::string(300, 'L') + "\"}", "b", "l.tsv");
+  CHECK(ranking_label(long_label) == std::string(200, 'L') + "... (300 bytes)");
 
   const auto pr = pr_series(named);
   REQUIRE(pr.size() == 2);
