@@ -43,15 +43,15 @@ struct DepthSax : nlohmann::json_sax<nlohmann::json> {
 VPR_FUZZ_TARGET(json) {
   const std::string text = vpr::fuzz::as_text(data);
   DepthSax sax;
-  const bool valid = nlohmann::json::sax_parse(text, &sax, nlohmann::json::input_format_t::json, false);
+  const bool valid = nlohmann::json::sax_parse(text, &sax, nlohmann::json::input_format_t::json, true);
   const bool within = sax.deepest <= vpr::json_fields::kMaxDepth;
   nlohmann::json j;
   try {
     j = vpr::json_fields::parse(text, "fuzz input");
-  } catch (const nlohmann::json::exception&) {
-    // A syntax error is the caller's to word; the SAX parser must see one too.
+  } catch (const nlohmann::json::exception& e) {
+    // A syntax error is the caller's to word (as a door does); the SAX parser must see one too.
     vpr::fuzz::check(!valid, "target json: nlohmann refused JSON its SAX parser accepts");
-    return;
+    throw vpr::FormatError(std::string("fuzz input: invalid JSON: ") + e.what());
   } catch (const vpr::FormatError& e) {
     vpr::fuzz::check(std::string(e.what()).find("nested deeper than") != std::string::npos,
                      std::string("target json: an unexpected error: ") + e.what());

@@ -128,6 +128,7 @@ def deep_seeds():
           nested(LIMIT - 1, '"\\"' + "[{" * 300 + '\\\\", "]]]}}}", "\\u005b"'))
     write("json", "unclosed-60000.json", "[" * 60000)
     write("json", "mixed-invalid.json", '[{"a": [1, 2}, "b" ]')
+    write("json", "two-documents.json", '[1] [2]')
     write("ranking", "metadata-depth-20000.tsv",
           '#! {"deep": ' + nested(20000) + "}\n# query\trank\treference\tscore\nq\t0\tr\t1\n")
     try:
