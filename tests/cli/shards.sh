@@ -48,7 +48,8 @@ case_merged_equals_unsharded() {
   corridor_sets
   expect_merged_equal bf "" "--score nearest" "--top 5"  # --top on the shards and after merging
   # The metadata: the shard of each input, merged into `merged`; the time sums.
-  head -1 "$WORK/r1.tsv" | grep -q '"shard":{"count":3,"digest":"[0-9a-f]\{8\}","first":37,"images":111,"index":1}' ||
+  head -1 "$WORK/r1.tsv" |
+    grep -q '"shard":{"content":"[0-9a-f]\{8\}","count":3,"digest":"[0-9a-f]\{8\}","first":37,"images":111,"index":1}' ||
     fail "shard 1's ranking lacks its shard: $(head -1 "$WORK/r1.tsv" | cut -c1-300)"
   python3 - "$WORK" <<'PYEOF' || fail "merged metadata"
 import json, sys
@@ -118,8 +119,14 @@ case_merge_refusals() {
   expect_refused "(shards of different databases or shard counts)" "$r0" "$WORK/other1.tsv" "$r2"
   expect_refused "$WORK/t41.tsv: threshold 41 differs from $r0's 40" "$r0" "$WORK/t41.tsv" "$r2"
   expect_refused "$WORK/near.tsv: score \"nearest\" differs" "$r0" "$WORK/near.tsv" "$r2"
-  expect_refused "$WORK/refq.tsv: query 0 is " "$r0" "$WORK/refq.tsv" "$r2"
+  expect_refused "$WORK/refq.tsv: queries_digest " "$r0" "$WORK/refq.tsv" "$r2"
+  # The same digest (edited in), other queries: found query by query.
+  local qd
+  qd=$(head -1 "$r0" | grep -o '"queries_digest":"[0-9a-f]*"')
+  sed '1s/"queries_digest":"[0-9a-f]*"/'"$qd"'/' "$WORK/refq.tsv" >"$WORK/refq-same-digest.tsv"
+  expect_refused "$WORK/refq-same-digest.tsv: query 0 is " "$r0" "$WORK/refq-same-digest.tsv" "$r2"
   expect_refused "$WORK/all.tsv: not the ranking of a shard" "$r0" "$WORK/all.tsv" "$r2"
+  expect_err_contains "split into 2 or more"
   head -50 "$r1" >"$WORK/short.tsv"
   expect_refused "$WORK/short.tsv ends after" "$r0" "$WORK/short.tsv" "$r2"
   run vpr-merge
@@ -131,6 +138,114 @@ case_merge_refusals() {
   run vpr-merge "$r2" "$r1" "$r0" -o "$WORK/m.tsv"
   expect_status 0
   cmp -s <(data "$WORK/all.tsv") <(data "$WORK/m.tsv") || fail "3 shards: merged != unsharded"
+}
+
+# Shards that do not belong together, each built from real shards: refused naming both files,
+# nothing written (formats/ranking.md sec. 4: every key that changes what a score means is compared).
+case_merge_mixed_meanings() {
+  corridor_sets
+  local i r0=$WORK/r0.tsv r1=$WORK/r1.tsv r2=$WORK/r2.tsv
+  vpr-index -q -m bf --shards 3 "$WORK/ref.vprs" -o "$WORK/db" || fail "shards"
+  for i in 0 1 2; do
+    vpr-query -q -t 1 -i "$WORK/db-$i-of-3.vpri" "$WORK/query.vprs" --threshold 40 -o "$WORK/r$i.tsv" || fail "query $i"
+  done
+  expect_refused() {
+    local message=$1
+    shift
+    run vpr-merge "$@" -o "$WORK/m.tsv"
+    expect_status 1
+    expect_err_contains "$message"
+    [ ! -e "$WORK/m.tsv" ] || fail "a refused merge left an output"
+  }
+  # Shard 0's block labelled shard 1: its `first` breaks the shard rule; with `first` edited too,
+  # its references are shard 0's.
+  sed '1s/"first":0,\("images":111,\)"index":0/"first":0,\1"index":1/' "$r0" >"$WORK/fake1.tsv"
+  expect_refused "$WORK/fake1.tsv: metadata: shard 1 of 3 over 111 images holds positions 37 to 74 (exclusive), not from 0" \
+    "$r0" "$WORK/fake1.tsv" "$r2"
+  sed '1s/"first":0,\("images":111,\)"index":0/"first":37,\1"index":1/' "$r0" >"$WORK/fake1.tsv"
+  expect_refused "$WORK/fake1.tsv: query '" "$r0" "$WORK/fake1.tsv" "$r2"
+  expect_err_contains "' is also ranked by $r0 (shard 0)"
+  # Another database with the same names (the references with fewer features): the content differs.
+  (cd "$DATA/corridor" && vpr-extract -q -n 300 --list ref.txt -o "$WORK/ref300.vprs") || fail "extracting"
+  vpr-index -q -m bf --shards 3 "$WORK/ref300.vprs" -o "$WORK/db300" || fail "other shards"
+  vpr-query -q -t 1 -i "$WORK/db300-1-of-3.vpri" "$WORK/query.vprs" --threshold 40 -o "$WORK/o1.tsv" || fail "o1"
+  expect_refused "$WORK/o1.tsv: shard 1 of 3 of a database of 111 images with digest" "$r0" "$WORK/o1.tsv" "$r2"
+  expect_err_contains "(shards of different databases or shard counts)"
+  # Other queries with the same names.
+  vpr-extract -q -n 300 --list "$WORK/q.txt" -o "$WORK/query300.vprs" || fail "extracting the queries"
+  vpr-query -q -t 1 -i "$WORK/db-1-of-3.vpri" "$WORK/query300.vprs" --threshold 40 -o "$WORK/q1.tsv" || fail "q1"
+  expect_refused "$WORK/q1.tsv: queries_digest " "$r0" "$WORK/q1.tsv" "$r2"
+  # Cut at another --top.
+  vpr-query -q -t 1 -i "$WORK/db-1-of-3.vpri" "$WORK/query.vprs" --threshold 40 --top 5 -o "$WORK/top5.tsv" || fail "top"
+  expect_refused "$WORK/top5.tsv: top 5 differs from $r0's 0" "$r0" "$WORK/top5.tsv" "$r2"
+  # One verified shard among unverified ones; shards verified with different models.
+  for i in 0 1 2; do
+    vpr-verify -q -t 1 "$WORK/r$i.tsv" --queries "$WORK/query.vprs" --database "$WORK/ref.vprs" -o "$WORK/v$i.tsv" ||
+      fail "verify $i"
+  done
+  vpr-verify -q -t 1 "$r1" --queries "$WORK/query.vprs" --database "$WORK/ref.vprs" --model homography \
+    -o "$WORK/h1.tsv" || fail "verify homography"
+  expect_refused "$WORK/v1.tsv: verify {" "$r0" "$WORK/v1.tsv" "$r2"
+  expect_err_contains "differs from $r0's (absent)"
+  expect_refused "$WORK/h1.tsv: verify {" "$WORK/v0.tsv" "$WORK/h1.tsv" "$WORK/v2.tsv"
+  run vpr-merge "$WORK/v0.tsv" "$WORK/v1.tsv" "$WORK/v2.tsv" -o "$WORK/m.tsv"
+  expect_status 0
+  # Shards cut alike merge to the same cut: --top 5 on the shards gives at most 5, even with -k 10.
+  for i in 0 2; do
+    vpr-query -q -t 1 -i "$WORK/db-$i-of-3.vpri" "$WORK/query.vprs" --threshold 40 --top 5 -o "$WORK/t$i.tsv" || fail "top"
+  done
+  run vpr-merge "$WORK/t0.tsv" "$WORK/top5.tsv" "$WORK/t2.tsv" -k 10 -o "$WORK/m.tsv"
+  expect_status 0
+  head -1 "$WORK/m.tsv" | grep -q '"top":5' || fail "the merged ranking's top is not 5"
+  [ "$(data "$WORK/m.tsv" | awk -F'\t' '$2 >= 5' | wc -l)" = 0 ] || fail "a merged query has more than 5 references"
+}
+
+# Messages: inputs read twice must be regular files; a folder as the --shards prefix; queries of a
+# shard's index from stdin.
+case_shard_messages() {
+  corridor_sets queries
+  run bash -c 'cat "$1" | vpr-index -m bf --shards 2 /dev/stdin -o "$2/x"' _ "$WORK/query.vprs" "$WORK"
+  expect_status 2
+  expect_err_contains "/dev/stdin: a sharded index reads its inputs twice: give regular files, not a pipe or device"
+  mkdir "$WORK/out"
+  for out in "$WORK/out/" "$WORK/out"; do
+    run vpr-index -m bf --shards 2 "$WORK/query.vprs" -o "$out"
+    expect_status 2
+    expect_err_contains "is a folder; -o is the prefix of the shard files PREFIX-I-of-N.vpri"
+  done
+  [ -z "$(ls -A "$WORK/out")" ] || fail "a refused --shards run wrote $(ls -A "$WORK/out")"
+  vpr-index -q -m bf --shards 2 "$WORK/query.vprs" -o "$WORK/out/db" || fail "shards"
+  run bash -c 'cat "$1" | vpr-query -i "$2" -' _ "$WORK/query.vprs" "$WORK/out/db-0-of-2.vpri"
+  expect_status 2
+  expect_err_contains "give a regular file, not stdin"
+  vpr-index -q -m bf --shards 1 "$WORK/query.vprs" -o "$WORK/one" || fail "--shards 1"
+  vpr-query -q -i "$WORK/one-0-of-1.vpri" "$WORK/query.vprs" -o "$WORK/one.tsv" || fail "query --shards 1"
+  run vpr-merge "$WORK/one.tsv" -o "$WORK/m.tsv"
+  expect_status 1
+  expect_err_contains "the ranking of a whole database needs no merge"
+}
+
+# vpr-merge holds a small buffer per input, not the 1 MiB line limit: 400 shard rankings of about
+# 1 KB each (one real shard's metadata, renumbered) merge within 100 MB of peak memory.
+case_merge_memory() {
+  corridor_sets queries
+  vpr-index -q -m bf --shards 400 "$WORK/query.vprs" -o "$WORK/db" || fail "shards"
+  vpr-query -q -t 1 -i "$WORK/db-0-of-400.vpri" "$WORK/query.vprs" --no-history -o "$WORK/r.tsv" || fail "query"
+  python3 - "$WORK" <<'PYEOF' || fail "merge memory"
+import json, resource, subprocess, sys
+w = sys.argv[1]
+lines = open(w + "/r.tsv").read().splitlines(True)
+meta = json.loads(lines[0][2:])
+n, names = 400, []
+for i in range(n):
+    meta["shard"].update(index=i, first=i * 19 // n)
+    names.append("%s/s%d.tsv" % (w, i))
+    with open(names[-1], "w") as f:
+        f.write("#! " + json.dumps(meta) + "\n" + "".join(lines[1:]))
+subprocess.run(["vpr-merge", "-q", "-o", w + "/m.tsv"] + names, check=True)
+peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss // 1024
+assert peak < 100, "vpr-merge of %d rankings peaked at %d MB" % (n, peak)
+PYEOF
 }
 
 case_shard_usage() {

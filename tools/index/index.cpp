@@ -3,6 +3,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 
 #include <vpr/cli/tool.hpp>
@@ -135,8 +136,12 @@ void build(cli::Tool& tool, const std::vector<std::string>& inputs, const search
            const nlohmann::json& params, std::uint64_t count, const std::vector<std::uint64_t>& selected,
            bool prefix = false) {
   if (count > 1)
-    for (const std::string& input : inputs)
+    for (const std::string& input : inputs) {
       if (io::is_std_stream(input)) throw UsageError("a sharded index reads its inputs twice: give files, not stdin");
+      std::error_code ec;  // a missing file fails when opened, naming it
+      if (std::filesystem::exists(input, ec) && !std::filesystem::is_regular_file(input, ec))
+        throw UsageError(input + ": a sharded index reads its inputs twice: give regular files, not a pipe or device");
+    }
   // The first set's layout is the index's; every further set must have it too.
   InputSets sets(inputs, "index");
   Header header = sets.header();
@@ -145,6 +150,7 @@ void build(cli::Tool& tool, const std::vector<std::string>& inputs, const search
   const auto check = [&](const Header& other, const std::string& name) { indexes.front()->check_layout(other, name); };
   UniqueNames names;  // rankings name images, so names are unique across the inputs
   search::ImageDigest digest;
+  search::ContentDigest content;
   std::uint64_t total = 0;
   nlohmann::json input_names;
   std::vector<double> seconds(selected.size(), 0.0);
@@ -154,6 +160,7 @@ void build(cli::Tool& tool, const std::vector<std::string>& inputs, const search
         [&](const ImageRecord& record, const std::string& where) {
           names.add(record.name, where);
           digest.add(record.name);
+          content.add(record);
           ++total;
         },
         "vpr-index names");
@@ -167,6 +174,7 @@ void build(cli::Tool& tool, const std::vector<std::string>& inputs, const search
     const std::uint64_t p = position++;
     if (count == 1) {
       names.add(record.name, where);
+      content.add(record);
       indexes.front()->add(record);
       return;
     }
@@ -201,14 +209,15 @@ void build(cli::Tool& tool, const std::vector<std::string>& inputs, const search
     if (reported) training.finish();
     seconds[k] += seconds_since(t0);
     if (count == 1) seconds[k] = seconds_since(start);
-    std::optional<search::ShardInfo> shard;
+    search::ShardInfo shard = search::whole_database(index.images());
+    shard.content = content.hex();
     nlohmann::json entry = {{"inputs", input_names},
                             {"method", index.spec()},
                             {"images", index.images().size()},
                             {"descriptors", index.descriptors()}};
     if (count > 1) {
-      shard = search::ShardInfo{selected[k], count, blocks[k].first, total, digest.hex()};
-      entry["shard"] = shard->to_json();
+      shard = search::ShardInfo{selected[k], count, blocks[k].first, total, digest.hex(), content.hex()};
+      entry["shard"] = shard.to_json();
     }
     Header h = header;
     tool.add_history(h, entry);
@@ -280,6 +289,11 @@ int RunIndex(int argc, char** argv) {
     }
     if (!shard_arg.empty() && shards != 0) throw UsageError("give --shard I/N or --shards N, not both");
     if (tool.common().output == "-") throw UsageError("sharded indexes are files: give -o");
+    const std::string& output = tool.common().output;
+    if (shards != 0 && (output.back() == '/' || std::filesystem::is_directory(output)))
+      throw UsageError("--shards: -o " + output +
+                       " is a folder; -o is the prefix of the shard files PREFIX-I-of-N.vpri (e.g. -o " +
+                       (output.back() == '/' ? output : output + "/") + "db)");
     const auto [index, count] =
         shards != 0 ? std::pair<std::uint64_t, std::uint64_t>{0, shards} : parse_shard(shard_arg);
     std::vector<std::uint64_t> selected;

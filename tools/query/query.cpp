@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <optional>
 
 #include <vpr/cli/tool.hpp>
@@ -95,6 +96,17 @@ int RunQuery(int argc, char** argv) {
       build_info = loaded.info;
       if (loaded.shard.count > 1) shard = loaded.shard.to_json();  // for vpr-merge
     }
+    std::string queries_digest;  // a shard's ranking: vpr-merge compares the query sets' content
+    if (!shard.is_null()) {
+      std::error_code ec;
+      if (io::is_std_stream(o.input) || !std::filesystem::is_regular_file(o.input, ec))
+        throw UsageError(o.input + ": the queries of a shard's index are read twice (once for their content digest, "
+                         "which vpr-merge compares): give a regular file, not stdin, a pipe or a device");
+      search::ContentDigest digest;
+      auto first_pass = io::open_reader(o.input);
+      for (ImageRecord record; first_pass->next(record);) digest.add(record);
+      queries_digest = digest.hex();
+    }
     auto reader = io::open_reader(o.input);
     const Header& qh = reader->header();
     if (o.incremental) {
@@ -121,7 +133,9 @@ int RunQuery(int argc, char** argv) {
     run.label = o.label;
     run.shard = shard;
     if (!tool.common().no_history) run.entries.push_back(tool.provenance());
-    const nlohmann::json meta = search::ranking_metadata(*index, qh, opt.query, run);
+    nlohmann::json meta = search::ranking_metadata(*index, qh, opt.query, run);
+    meta["top"] = o.top;  // formats/ranking.md sec. 4: what a score means and where the lists are cut
+    if (!queries_digest.empty()) meta["queries_digest"] = queries_digest;
     io::ByteSink out(tool.common().output);
     out.write(eval::ranking_preamble(meta));
     out.flush();

@@ -7,6 +7,7 @@ vpr_add_library(core
     json_fields.cpp
     name.cpp
     params.cpp
+    shard.cpp
     summary.cpp
     utc_time.cpp
     hamming.cpp

@@ -4,6 +4,7 @@ vpr_add_library(eval
   SOURCES
     ground_truth.cpp
     ranking.cpp
+    merge.cpp
     metrics.cpp
     plot.cpp
   PUBLIC_DEPS vpr::core

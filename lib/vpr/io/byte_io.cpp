@@ -22,6 +22,9 @@ namespace vpr::io {
 namespace {
 
 constexpr std::size_t kBufferSize = 1 << 20;
+// A source's read buffer starts small and doubles up to kBufferSize while reads fill it, so that a
+// tool holding many small inputs open (vpr-merge over 1000 shard rankings) holds 4 KiB per input.
+constexpr std::size_t kInitialBufferSize = 4 << 10;
 
 std::string errno_text(int err) { return std::strerror(err); }
 
@@ -109,7 +112,7 @@ ByteSource::ByteSource(const std::string& path) : path_(path), name_(display_nam
       throw IoError(path + ": is a directory");
     }
   }
-  buf_.resize(kBufferSize);
+  buf_.resize(kInitialBufferSize);
 }
 
 ByteSource::ByteSource(InMemory, std::string_view bytes, const std::string& name)
@@ -130,7 +133,8 @@ bool ByteSource::fill(std::size_t want) {
       begin_ = 0;
     }
     if (buf_.size() < want) buf_.resize(want);
-    const ssize_t r = ::read(fd_, buf_.data() + end_, buf_.size() - end_);
+    const std::size_t room = buf_.size() - end_;
+    const ssize_t r = ::read(fd_, buf_.data() + end_, room);
     if (r < 0) {
       if (errno == EINTR) continue;
       throw IoError(name_ + ": read failed: " + errno_text(errno));
@@ -139,6 +143,8 @@ bool ByteSource::fill(std::size_t want) {
       eof_ = true;
     else
       end_ += static_cast<std::size_t>(r);
+    if (static_cast<std::size_t>(r) == room && buf_.size() < kBufferSize)
+      buf_.resize(std::min(kBufferSize, 2 * buf_.size()));
   }
   return end_ - begin_ >= want;
 }

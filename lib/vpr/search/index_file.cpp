@@ -21,69 +21,50 @@ constexpr std::array<char, 4> kEndTag{'E', 'N', 'D', '!'};
 constexpr std::uint32_t kMaxHeaderBytes = 64U << 20;
 constexpr std::uint32_t kMaxNameLength = 64U << 10;  // read bound; names are then checked by check_name
 
-// Every key of a ShardInfo, from the header's `shard` object; problems go to `fail`.
-template <class Fail>
-ShardInfo shard_from_json(const nlohmann::json& j, Fail fail) {
-  if (!j.is_object()) fail("header: shard is not an object");
-  ShardInfo s;
-  for (auto [key, field] : {std::pair{"index", &s.index}, std::pair{"count", &s.count}, std::pair{"first", &s.first},
-                            std::pair{"images", &s.images}}) {
-    if (!j.contains(key) || !j[key].is_number_unsigned())
-      fail(std::string("header: shard.") + key + " is not an unsigned integer");
-    *field = j[key].template get<std::uint64_t>();
-  }
-  if (!j.contains("digest") || !j["digest"].is_string()) fail("header: shard.digest is not a string");
-  s.digest = j["digest"].get<std::string>();
-  const bool hex = s.digest.size() == 8 && s.digest.find_first_not_of("0123456789abcdef") == std::string::npos;
-  if (!hex) fail("header: shard.digest '" + printable(s.digest) + "' is not 8 lowercase hex digits");
-  return s;
-}
-
-// The checks of sec. 2.1 that need the header's image count; the whole-database digest is checked
-// once the table is read.
-std::string shard_problem(const ShardInfo& s, std::uint64_t images) {
-  if (s.count == 0 || s.count > kMaxShards)
-    return "shard count " + std::to_string(s.count) + " is not in 1.." + std::to_string(kMaxShards);
-  if (s.index >= s.count)
-    return "shard " + std::to_string(s.index) + " of " + std::to_string(s.count) + " (shards are numbered from 0)";
-  const auto [first, end] = shard_block(s.index, s.count, s.images);
-  if (s.first != first || images != end - first)
-    return "shard " + std::to_string(s.index) + " of " + std::to_string(s.count) + " over " + std::to_string(s.images) +
-           " images holds positions " + std::to_string(first) + " to " + std::to_string(end) + " (exclusive), not " +
-           std::to_string(s.first) + " and " + std::to_string(images) + " images";
-  return {};
-}
-
 }  // namespace
 
-nlohmann::json ShardInfo::to_json() const {
-  return {{"index", index}, {"count", count}, {"first", first}, {"images", images}, {"digest", digest}};
-}
-
-std::pair<std::uint64_t, std::uint64_t> shard_block(std::uint64_t index, std::uint64_t count, std::uint64_t images) {
-  if (count == 0 || count > kMaxShards || index >= count)
-    throw UsageError("shard " + std::to_string(index) + " of " + std::to_string(count) + " does not exist");
-  // floor(i n / N) = i q + floor(i r / N) with n = q N + r: no overflow, as i r < N^2 <= 2^40.
-  const std::uint64_t q = images / count, r = images % count;
-  const auto at = [&](std::uint64_t i) { return i * q + i * r / count; };
-  return {at(index), at(index + 1)};
-}
 
 void ImageDigest::add(const std::string& name) {
   crc_ = io::crc32_update(crc_, name.data(), name.size());
   crc_ = io::crc32_update(crc_, "\n", 1);
 }
 
-std::string ImageDigest::hex() const {
+namespace {
+
+std::string hex8(std::uint32_t crc) {
   char text[9];
-  std::snprintf(text, sizeof text, "%08x", static_cast<unsigned>(crc_));
+  std::snprintf(text, sizeof text, "%08x", static_cast<unsigned>(crc));
   return text;
 }
+
+}  // namespace
+
+std::string ImageDigest::hex() const { return hex8(crc_); }
+
+void ContentDigest::add(const ImageRecord& r) {
+  const auto put = [&](const auto& value) { crc_ = io::crc32_update(crc_, &value, sizeof value); };
+  put(static_cast<std::uint32_t>(r.name.size()));
+  crc_ = io::crc32_update(crc_, r.name.data(), r.name.size());
+  put(r.width);
+  put(r.height);
+  put(static_cast<std::uint32_t>(r.size()));
+  for (const Keypoint& k : r.keypoints) {
+    for (const float v : {k.x, k.y, k.size, k.angle, k.response}) put(v);
+    put(k.octave);
+  }
+  const auto desc = r.descriptors.to_bytes();
+  crc_ = io::crc32_update(crc_, desc.data(), desc.size());
+  crc_ = io::crc32_update(crc_, r.cue_values.data(), r.cue_values.size() * sizeof(float));
+  const auto cue = r.cue_bits.to_bytes();
+  crc_ = io::crc32_update(crc_, cue.data(), cue.size());
+}
+
+std::string ContentDigest::hex() const { return hex8(crc_); }
 
 ShardInfo whole_database(const std::vector<ImageInfo>& images) {
   ImageDigest digest;
   for (const ImageInfo& image : images) digest.add(image.name);
-  return {0, 1, 0, images.size(), digest.hex()};
+  return {0, 1, 0, images.size(), digest.hex(), {}};
 }
 
 bool is_index_file(std::span<const std::uint8_t> bytes) {
@@ -100,7 +81,7 @@ void save_index(const Index& index, const Header& header, double build_seconds, 
 void write_index(const Index& index, const Header& header, double build_seconds, io::ByteSink& sink,
                  const std::optional<ShardInfo>& shard) {
   const ShardInfo s = shard ? *shard : whole_database(index.images());
-  if (const std::string problem = shard_problem(s, index.images().size()); !problem.empty())
+  if (const std::string problem = s.problem(index.images().size()); !problem.empty())
     throw UsageError("cannot save the index as " + problem);
   nlohmann::json info = {{"method", index.method()},
                          {"params", index.params()},
@@ -185,9 +166,11 @@ LoadedIndex load_index(io::ByteSource& source) {
     descriptors = loaded.info.at("descriptors").get<std::uint64_t>();
     if (loaded.info.contains("shard")) {
       has_shard = true;
-      loaded.shard = shard_from_json(loaded.info["shard"], [&](const std::string& m) { in.fail(m); });
-      if (const std::string problem = shard_problem(loaded.shard, images); !problem.empty())
-        in.fail("header: " + problem);
+      try {
+        loaded.shard = ShardInfo::from_json(loaded.info["shard"], "header", images);
+      } catch (const FormatError& e) {
+        in.fail(e.what());
+      }
     }
   } catch (const nlohmann::json::exception& e) {
     in.fail(std::string("header: ") + e.what());

@@ -11,35 +11,34 @@
 #include <nlohmann/json.hpp>
 
 #include <vpr/core/descriptor_set.hpp>
+#include <vpr/core/shard.hpp>
 #include <vpr/io/byte_io.hpp>
 #include <vpr/search/index.hpp>
 
 namespace vpr::search {
 
-inline constexpr FormatVersion kIndexVersion{1, 3};
+inline constexpr FormatVersion kIndexVersion{1, 4};
 
-// The most shards a database may have (formats/index.md sec. 2.1).
-inline constexpr std::uint64_t kMaxShards = std::uint64_t{1} << 20;
-
-// Which contiguous block of which database an index holds (formats/index.md sec. 2.1).
-struct ShardInfo {
-  std::uint64_t index = 0;   // this shard's number, < count
-  std::uint64_t count = 1;   // shards of the database
-  std::uint64_t first = 0;   // database position of the shard's first image
-  std::uint64_t images = 0;  // database images overall
-  std::string digest;        // 8 hex digits: CRC-32 of every database image name, each followed by LF
-  nlohmann::json to_json() const;
-  friend bool operator==(const ShardInfo&, const ShardInfo&) = default;
-};
-
-// The database positions [first, end) of shard `index` of `count` over `images` images: floor(I n / N)
-// to floor((I + 1) n / N). Throws UsageError unless index < count.
-std::pair<std::uint64_t, std::uint64_t> shard_block(std::uint64_t index, std::uint64_t count, std::uint64_t images);
+// ShardInfo, kMaxShards and shard_block live in core (eval's merge reads them from rankings).
+using vpr::kMaxShards;
+using vpr::shard_block;
+using vpr::ShardInfo;
 
 // The digest of a database's image names (sec. 2.1), fed one name at a time in database order.
 class ImageDigest {
  public:
   void add(const std::string& name);
+  std::string hex() const;
+
+ private:
+  std::uint32_t crc_ = 0;
+};
+
+// The content digest of a database (sec. 2.1, 1.4), fed one record at a time in database order:
+// CRC-32 of each record's descriptor-set payload without its id (descriptor-set.md, IMG1).
+class ContentDigest {
+ public:
+  void add(const ImageRecord& record);
   std::string hex() const;
 
  private:
