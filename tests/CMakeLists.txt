@@ -57,7 +57,7 @@ endif()
 vpr_add_test(test_image SOURCES unit/image/test_image.cpp DEPS vpr::image ZLIB::ZLIB Threads::Threads opencv_imgcodecs)
 vpr_add_test(test_cues SOURCES unit/cues/test_cues.cpp DEPS vpr::cues vpr::features vpr_testdata vpr_real_data opencv_imgcodecs)
 vpr_add_test(test_segment SOURCES unit/segment/test_segment.cpp unit/segment/test_label_maps.cpp DEPS vpr::segment vpr_testdata)
-vpr_add_test(test_eval SOURCES unit/eval/test_eval.cpp DEPS vpr::eval vpr_testdata opencv_core opencv_imgcodecs)
+vpr_add_test(test_eval SOURCES unit/eval/test_eval.cpp unit/eval/test_merge.cpp DEPS vpr::eval vpr_testdata opencv_core opencv_imgcodecs)
 vpr_add_test(test_search SOURCES unit/search/test_index.cpp unit/search/test_bf.cpp unit/search/test_protocol.cpp
   DEPS vpr::search vpr_testdata opencv_core opencv_features2d)
 vpr_add_test(test_hbst SOURCES unit/search/test_hbst.cpp DEPS vpr::search vpr_testdata vpr_real_data)

@@ -191,8 +191,11 @@ def names_digest(names):
     return "%08x" % zlib.crc32(b"".join((n.encode() if isinstance(n, str) else n) + b"\n" for n in names))
 
 
-def shard_key(index, count, first, images, digest):
-    return {"shard": {"index": index, "count": count, "first": first, "images": images, "digest": digest}}
+def shard_key(index, count, first, images, digest, content=None):
+    shard = {"index": index, "count": count, "first": first, "images": images, "digest": digest}
+    if content is not None:  # index 1.4: the CRC-32 of the database's records (sec. 2.1)
+        shard["content"] = content
+    return {"shard": shard}
 
 
 def bf_payload(db, rows=None, r=None):
@@ -689,6 +692,12 @@ def main():
     e = dict(expected["bf-tiny.vpri"], version="1.3", shard=shard_key(1, 2, 3, 6, "0badcafe")["shard"])
     good("bf-shard-1-of-2.vpri", index_file(header_json("bf", {}, ORB, 3, n_tiny_db(tiny), extra=shard_key(1, 2, 3, 6, "0badcafe")),
                                             image_table(tiny), bf_payload(tiny), version=(1, 3)), e)
+    # index 1.4: the shard's content digest, which no file alone can check (the records' keypoints
+    # are not in an index); a reader keeps it for vpr-merge.
+    e = dict(expected["bf-tiny.vpri"], version="1.4", shard=shard_key(1, 2, 3, 6, "0badcafe", "12345678")["shard"])
+    good("bf-shard-1-of-2-content.vpri",
+         index_file(header_json("bf", {}, ORB, 3, n_tiny_db(tiny), extra=shard_key(1, 2, 3, 6, "0badcafe", "12345678")),
+                    image_table(tiny), bf_payload(tiny), version=(1, 4)), e)
     expected["bf-tiny.vpri"]["shard"] = shard_key(0, 1, 0, 3, tiny_digest)["shard"]  # 1.0: the whole database
     # mih (index 1.3): the same databases with a learned bit order (here seeded permutations; any
     # order gives bf's answer), and a fixed count with the row count its order was learned for.
@@ -736,8 +745,8 @@ def main():
     bad("empty-file.vpri", b"", "truncated", "input ends inside magic")
     bad("bad-magic.vpri", b"\x89VPRIY\r\n" + tiny_data[8:], "format", "not an index file (wrong magic bytes)")
     bad("descriptor-set-magic.vpri", b"\x89VPRDS\r\n" + tiny_data[8:], "format", "not an index file")
-    bad("newer-major.vpri", tiny_file(version=(2, 0)), "version", "2.0 is newer than this program reads (1.3)")
-    bad("newer-major-2.3.vpri", tiny_file(version=(2, 3)), "version", "2.3 is newer than this program reads (1.3)")
+    bad("newer-major.vpri", tiny_file(version=(2, 0)), "version", "2.0 is newer than this program reads (1.4)")
+    bad("newer-major-2.3.vpri", tiny_file(version=(2, 3)), "version", "2.3 is newer than this program reads (1.4)")
     bad("version-0.vpri", tiny_file(version=(0, 9)), "format", "0.9 does not exist")
     header_start = 16
     bad("truncated-preamble.vpri", tiny_data[:14], "truncated", "input ends inside header length")
@@ -951,6 +960,9 @@ def main():
         "format", "shard.digest '0BADCAFE' is not 8 lowercase hex digits")
     bad("shard-digest-mismatch.vpri", shard_file({"index": 0, "count": 1, "first": 0, "images": 3, "digest": "0badcafe"}),
         "format", "shard.digest 0badcafe is not the digest of the image table (" + good_digest + ")")
+    bad("shard-content-not-hex.vpri",
+        shard_file({"index": 0, "count": 1, "first": 0, "images": 3, "digest": good_digest, "content": "cafe"}),
+        "format", "shard.content 'cafe' is not 8 lowercase hex digits")
 
     with open(os.path.join(INVALID, "EXPECTED.tsv"), "w") as out:
         out.write("# file\terror kind (truncated|version|format)\ta substring of the message\n")

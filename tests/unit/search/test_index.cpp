@@ -232,7 +232,7 @@ TEST_CASE("search: an index file records its shard; unsharded files are shard 0 
   Built b = build("bf", {256, 0, 0, 0, 0, 6, 20, 5});
   search::save_index(*b.index, b.set.header, 0, dir.file("whole.vpri"));
   const auto whole = search::load_index(dir.file("whole.vpri"));
-  CHECK(whole.version.str() == "1.3");
+  CHECK(whole.version.str() == "1.4");
   CHECK(whole.shard == search::whole_database(b.index->images()));
   CHECK(whole.shard.count == 1);
   CHECK(whole.shard.images == 6);
@@ -243,16 +243,76 @@ TEST_CASE("search: an index file records its shard; unsharded files are shard 0 
   std::snprintf(hex, sizeof hex, "%08x", static_cast<unsigned>(io::crc32_update(0, names.data(), names.size())));
   CHECK(whole.shard.digest == hex);
   // The 6 images as shard 1 of 3 of a database of 18: positions 6..11.
-  const search::ShardInfo shard{1, 3, 6, 18, "0badcafe"};
+  const search::ShardInfo shard{1, 3, 6, 18, "0badcafe", "12345678"};
   search::save_index(*b.index, b.set.header, 0, dir.file("shard.vpri"), shard);
   CHECK(search::load_index(dir.file("shard.vpri")).shard == shard);
   CHECK(search::index_summary(search::load_index(dir.file("shard.vpri")), "s")["shard"] == shard.to_json());
   // A shard that does not fit the rule is refused on writing.
   CHECK_THROWS_AS(
-      search::save_index(*b.index, b.set.header, 0, dir.file("bad.vpri"), search::ShardInfo{1, 3, 5, 18, "0badcafe"}),
+      search::save_index(*b.index, b.set.header, 0, dir.file("bad.vpri"), search::ShardInfo{1, 3, 5, 18, "0badcafe", {}}),
       UsageError);
   CHECK_THROWS_AS(
-      search::save_index(*b.index, b.set.header, 0, dir.file("bad.vpri"), search::ShardInfo{0, 2, 0, 18, "0badcafe"}),
+      search::save_index(*b.index, b.set.header, 0, dir.file("bad.vpri"), search::ShardInfo{0, 2, 0, 18, "0badcafe", {}}),
       UsageError);
   CHECK(!std::filesystem::exists(dir.file("bad.vpri")));
+}
+
+TEST_CASE("search: the content digest covers every field of a record but its id (formats/index.md 2.1)", "[search]") {
+  const auto digest = [](const ImageRecord& r) {
+    search::ContentDigest d;
+    d.add(r);
+    return d.hex();
+  };
+  Built b = build("bf", {256, 0, 0, 0, 0, 2, 20, 5});
+  ImageRecord r = b.set.images.front();
+  const std::string base = digest(r);
+  CHECK(base.size() == 8);
+  r.id += 7;
+  CHECK(digest(r) == base);
+  ImageRecord bit = r;
+  bit.descriptors.row(3)[0] ^= 1;
+  CHECK(digest(bit) != base);
+  ImageRecord kp = r;
+  kp.keypoints[2].x += 0.5F;
+  CHECK(digest(kp) != base);
+  ImageRecord name = r;
+  name.name += "x";
+  CHECK(digest(name) != base);
+  // Order matters: two records in the other order give another digest.
+  search::ContentDigest ab, ba;
+  ab.add(b.set.images[0]);
+  ab.add(b.set.images[1]);
+  ba.add(b.set.images[1]);
+  ba.add(b.set.images[0]);
+  CHECK(ab.hex() != ba.hex());
+}
+
+TEST_CASE("search: ShardInfo::from_json reads back to_json and names what breaks the shard rules", "[search]") {
+  const search::ShardInfo s{1, 3, 6, 18, "0badcafe", "12345678"};
+  CHECK(search::ShardInfo::from_json(s.to_json(), "x") == s);
+  search::ShardInfo old = s;
+  old.content.clear();
+  CHECK(!old.to_json().contains("content"));
+  CHECK(search::ShardInfo::from_json(old.to_json(), "x") == old);  // written before 1.4
+  CHECK(search::ShardInfo::from_json(s.to_json(), "x").block_images() == 6);
+  const auto refused = [&](const char* key, const nlohmann::json& value, const std::string& message) {
+    nlohmann::json j = s.to_json();
+    if (value.is_null())
+      j.erase(key);
+    else
+      j[key] = value;
+    INFO(j.dump());
+    CHECK_THROWS_WITH(search::ShardInfo::from_json(j, "f.tsv"), Catch::Matchers::Contains(message));
+  };
+  refused("index", nullptr, "f.tsv: shard.index is not an unsigned integer");
+  refused("count", -3, "f.tsv: shard.count is not an unsigned integer");
+  refused("count", 0U, "f.tsv: shard count 0 is not in 1..1048576");
+  refused("index", 3U, "f.tsv: shard 3 of 3 (shards are numbered from 0)");
+  refused("first", 0U, "f.tsv: shard 1 of 3 over 18 images holds positions 6 to 12 (exclusive), not from 0");
+  refused("digest", "0BADCAFE", "f.tsv: shard.digest '0BADCAFE' is not 8 lowercase hex digits");
+  refused("content", 5, "f.tsv: shard.content is not a string");
+  refused("content", "1234567", "f.tsv: shard.content '1234567' is not 8 lowercase hex digits");
+  CHECK_THROWS_WITH(search::ShardInfo::from_json(nlohmann::json::array(), "f.tsv"),
+                    Catch::Matchers::Contains("f.tsv: shard is not an object"));
+  CHECK_THROWS_AS(search::ShardInfo::from_json(s.to_json(), "f.tsv", 5), FormatError);  // the block holds 6
 }
