@@ -79,5 +79,6 @@ unsigned threads_or_cores(unsigned threads);
 
 void bind_sets(py::module_& m);
 void bind_search(py::module_& m);
+void bind_merge(py::module_& m);
 
 }  // namespace vpr::python

@@ -388,4 +388,5 @@ PYBIND11_MODULE(_vpr, m) {
   m.attr("__version__") = vpr::kVersion;
   vpr::python::bind_sets(m);
   vpr::python::bind_search(m);
+  vpr::python::bind_merge(m);
 }

@@ -22,7 +22,7 @@ from ._vpr import (
 __all__ = [
     "DescriptorSet", "FormatError", "GroundTruth", "Image", "Index", "Ranking", "TruncatedError",
     "VersionError", "augment", "evaluate", "extract", "ground_truth", "image_dtype", "incremental",
-    "keypoint_dtype", "ranking_dtype", "read", "read_ranking", "write",
+    "keypoint_dtype", "merge", "ranking_dtype", "read", "read_ranking", "write",
 ]
 
 image_dtype = np.dtype([("id", "u8"), ("name", "O"), ("width", "u4"), ("height", "u4")])
@@ -300,18 +300,30 @@ def ground_truth(form, path, prefix="", suffix=None, views=5, every=10, min_gap=
 _ground_truth = ground_truth
 
 
-def evaluate(rankings, ground_truth, at=(1, 5, 10), ap_rule="oxford", format="json"):
-    """vpr-evaluate's metrics JSON as a dict (formats/metrics.md): `rankings` is a Ranking, a ranking
-    TSV path or a list of them; `ground_truth` a GroundTruth or a ground-truth TSV path. With
-    format="table": the table of vpr-evaluate --format table, as a string."""
-    if isinstance(rankings, (Ranking, str, os.PathLike)):
-        rankings = [rankings]
-    # (name, TSV text) of a Ranking, (path, None) of a file, read as vpr-evaluate reads it.
+def _ranking_items(rankings):
+    """(name, TSV text) of a Ranking, (path, None) of a file, read as the tools read it."""
     items = []
     for k, r in enumerate(rankings):
         if isinstance(r, Ranking):
             items.append((f"ranking{k}" if len(rankings) > 1 else "ranking", r.to_tsv()))
         else:
             items.append((os.fspath(r), None))
+    return items
+
+
+def merge(rankings, top=0):
+    """vpr-merge: the rankings of every shard of a database (Rankings or ranking TSV paths, each shard
+    once, in any order; vpr-query on the shard indexes of vpr-index --shards) merged into the Ranking
+    of the whole database, with the same checks; `top` keeps the K best per query after merging."""
+    return _ranking(_vpr._parse_ranking(_vpr._merge(_ranking_items(list(rankings)), int(top)), "merged"))
+
+
+def evaluate(rankings, ground_truth, at=(1, 5, 10), ap_rule="oxford", format="json"):
+    """vpr-evaluate's metrics JSON as a dict (formats/metrics.md): `rankings` is a Ranking, a ranking
+    TSV path or a list of them; `ground_truth` a GroundTruth or a ground-truth TSV path. With
+    format="table": the table of vpr-evaluate --format table, as a string."""
+    if isinstance(rankings, (Ranking, str, os.PathLike)):
+        rankings = [rankings]
+    items = _ranking_items(rankings)
     gt = ground_truth if isinstance(ground_truth, GroundTruth) else _ground_truth("tsv", ground_truth)
     return _vpr._evaluate(items, gt, [int(n) for n in at], ap_rule, format)
