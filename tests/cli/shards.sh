@@ -89,6 +89,16 @@ PYEOF
   expect_merged_equal "bow:vocabulary=$WORK/voc.vprv" "" "--score associations"
 }
 
+# vpr-merge ARGS... must fail (exit 1) with MESSAGE on stderr and write nothing.
+expect_refused() {
+  local message=$1
+  shift
+  run vpr-merge "$@" -o "$WORK/m.tsv"
+  expect_status 1
+  expect_err_contains "$message"
+  [ ! -e "$WORK/m.tsv" ] || fail "a refused merge left an output"
+}
+
 case_merge_refusals() {
   corridor_sets
   local i
@@ -105,14 +115,6 @@ case_merge_refusals() {
   vpr-query -q -t 1 -i "$WORK/all.vpri" "$WORK/query.vprs" --threshold 40 -o "$WORK/all.tsv" || fail "all"
   head -1 "$WORK/all.tsv" | grep -q '"shard"' && fail "an unsharded ranking has shard metadata"
   local r0=$WORK/r0.tsv r1=$WORK/r1.tsv r2=$WORK/r2.tsv
-  expect_refused() {
-    local message=$1
-    shift
-    run vpr-merge "$@" -o "$WORK/m.tsv"
-    expect_status 1
-    expect_err_contains "$message"
-    [ ! -e "$WORK/m.tsv" ] || fail "a refused merge left an output"
-  }
   expect_refused "shard 2 of 3 is missing" "$r0" "$r1"
   expect_refused "$r1: shard 1 given twice (also $r1)" "$r0" "$r1" "$r1" "$r2"
   expect_refused "$WORK/other1.tsv: shard 1 of 3 of a database of 19 images with digest" "$r0" "$WORK/other1.tsv" "$r2"
@@ -149,14 +151,6 @@ case_merge_mixed_meanings() {
   for i in 0 1 2; do
     vpr-query -q -t 1 -i "$WORK/db-$i-of-3.vpri" "$WORK/query.vprs" --threshold 40 -o "$WORK/r$i.tsv" || fail "query $i"
   done
-  expect_refused() {
-    local message=$1
-    shift
-    run vpr-merge "$@" -o "$WORK/m.tsv"
-    expect_status 1
-    expect_err_contains "$message"
-    [ ! -e "$WORK/m.tsv" ] || fail "a refused merge left an output"
-  }
   # Shard 0's block labelled shard 1: its `first` breaks the shard rule; with `first` edited too,
   # its references are shard 0's.
   sed '1s/"first":0,\("images":111,\)"index":0/"first":0,\1"index":1/' "$r0" >"$WORK/fake1.tsv"

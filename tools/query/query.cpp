@@ -100,7 +100,8 @@ int RunQuery(int argc, char** argv) {
     if (!shard.is_null()) {
       std::error_code ec;
       if (io::is_std_stream(o.input) || !std::filesystem::is_regular_file(o.input, ec))
-        throw UsageError(o.input + ": the queries of a shard's index are read twice (once for their content digest, "
+        throw UsageError(o.input +
+                         ": the queries of a shard's index are read twice (once for their content digest, "
                          "which vpr-merge compares): give a regular file, not stdin, a pipe or a device");
       search::ContentDigest digest;
       auto first_pass = io::open_reader(o.input);

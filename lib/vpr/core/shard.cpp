@@ -48,7 +48,8 @@ std::string ShardInfo::problem(std::optional<std::uint64_t> held) const {
   if (first != a || (held && *held != b - a))
     return "shard " + std::to_string(index) + " of " + std::to_string(count) + " over " + std::to_string(images) +
            " images holds positions " + std::to_string(a) + " to " + std::to_string(b) + " (exclusive), not " +
-           (held ? std::to_string(first) + " and " + std::to_string(*held) + " images" : "from " + std::to_string(first));
+           (held ? std::to_string(first) + " and " + std::to_string(*held) + " images"
+                 : "from " + std::to_string(first));
   return {};
 }
 

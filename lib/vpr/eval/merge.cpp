@@ -64,7 +64,8 @@ std::vector<Shard> check_shards(std::vector<std::unique_ptr<RankingReader>>& inp
       throw FormatError(r.name() + ": " + describe(a) + ", but " + first.name() + " is " + describe(b) +
                         " (shards of different databases or shard counts)");
     for (const std::string& key : merge_compared_keys()) {
-      const nlohmann::json mine = r.meta().value(key, nlohmann::json()), theirs = first.meta().value(key, nlohmann::json());
+      const nlohmann::json mine = r.meta().value(key, nlohmann::json()),
+                           theirs = first.meta().value(key, nlohmann::json());
       if (mine != theirs)
         throw FormatError(r.name() + ": " + key + " " + (mine.is_null() ? "(absent)" : printable(mine.dump())) +
                           " differs from " + first.name() + "'s " +
@@ -129,9 +130,9 @@ QueryResult merge_query(std::vector<QueryResult>& parts, std::size_t top) {
 }  // namespace
 
 const std::vector<std::string>& merge_compared_keys() {
-  static const std::vector<std::string> keys = {
-      "descriptor", "bits",  "augmented_bits", "cues", "weights",        "method",
-      "score",      "threshold", "protocol",   "top",  "queries_digest", "verify"};
+  static const std::vector<std::string> keys = {"descriptor", "bits",   "augmented_bits", "cues",
+                                                "weights",    "method", "score",          "threshold",
+                                                "protocol",   "top",    "queries_digest", "verify"};
   return keys;
 }
 
@@ -154,7 +155,8 @@ nlohmann::json merge_rankings(std::vector<std::unique_ptr<RankingReader>>& input
       const auto short_one = static_cast<std::size_t>(std::find(ended.begin(), ended.end(), true) - ended.begin());
       const auto long_one = static_cast<std::size_t>(std::find(ended.begin(), ended.end(), false) - ended.begin());
       throw FormatError(shards[short_one].reader->name() + " ends after " + std::to_string(queries) + " queries, " +
-                        shards[long_one].reader->name() + " has more (the shards must be queried with the same queries)");
+                        shards[long_one].reader->name() +
+                        " has more (the shards must be queried with the same queries)");
     }
     for (std::size_t s = 0; s < shards.size(); ++s) {
       if (parts[s].query != parts.front().query)

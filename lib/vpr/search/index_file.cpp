@@ -23,7 +23,6 @@ constexpr std::uint32_t kMaxNameLength = 64U << 10;  // read bound; names are th
 
 }  // namespace
 
-
 void ImageDigest::add(const std::string& name) {
   crc_ = io::crc32_update(crc_, name.data(), name.size());
   crc_ = io::crc32_update(crc_, "\n", 1);

@@ -19,8 +19,13 @@ namespace {
 // The metadata of shard `i` of 2 over 4 images (blocks a, b | c, d), as vpr-query writes it.
 nlohmann::json shard_meta(std::uint64_t i) {
   const ShardInfo s{i, 2, 2 * i, 4, "0badcafe", "12345678"};
-  return {{"method", "bf"}, {"threshold", 40}, {"score", "mutual"}, {"top", 0}, {"queries_digest", "01020304"},
-          {"index", "db-" + std::to_string(i) + "-of-2.vpri"}, {"build_seconds", 1.5 + static_cast<double>(i)},
+  return {{"method", "bf"},
+          {"threshold", 40},
+          {"score", "mutual"},
+          {"top", 0},
+          {"queries_digest", "01020304"},
+          {"index", "db-" + std::to_string(i) + "-of-2.vpri"},
+          {"build_seconds", 1.5 + static_cast<double>(i)},
           {"shard", s.to_json()}};
 }
 
@@ -90,8 +95,9 @@ TEST_CASE("merge: shards that do not belong together are refused, naming both fi
   };
   nlohmann::json m = shard_meta(1);
   m["shard"]["content"] = "87654321";
-  refused(m, "r0.tsv: shard 0 of 2 of a database of 4 images with digest 0badcafe and content digest 12345678, but "
-             "r1.tsv is shard 1 of 2 of a database of 4 images with digest 0badcafe and content digest 87654321");
+  refused(m,
+          "r0.tsv: shard 0 of 2 of a database of 4 images with digest 0badcafe and content digest 12345678, but "
+          "r1.tsv is shard 1 of 2 of a database of 4 images with digest 0badcafe and content digest 87654321");
   m = shard_meta(1);
   m["shard"].erase("content");
   refused(m, "r1.tsv: its shard has no content digest");
@@ -121,7 +127,6 @@ TEST_CASE("merge: shards that do not belong together are refused, naming both fi
   std::vector<std::unique_ptr<eval::RankingReader>> one;
   one.push_back(reader(shard_meta(1), kLines1, "r1.tsv"));
   CHECK_THROWS_WITH(merge(std::move(one), 0), Contains("shard 0 of 2 is missing"));
-  refused(shard_meta(1), "r0.tsv ends after 2 queries, r1.tsv has more",
-          kLines1 + "q3\t0\t-\t\t\t0.5\n");
+  refused(shard_meta(1), "r0.tsv ends after 2 queries, r1.tsv has more", kLines1 + "q3\t0\t-\t\t\t0.5\n");
   refused(shard_meta(1), "r1.tsv: query 1 is 'q9', r0.tsv's is 'q2'", "q1\t0\tc\t5\t5\t0.5\nq9\t0\t-\t\t\t0.5\n");
 }

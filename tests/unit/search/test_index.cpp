@@ -248,12 +248,12 @@ TEST_CASE("search: an index file records its shard; unsharded files are shard 0 
   CHECK(search::load_index(dir.file("shard.vpri")).shard == shard);
   CHECK(search::index_summary(search::load_index(dir.file("shard.vpri")), "s")["shard"] == shard.to_json());
   // A shard that does not fit the rule is refused on writing.
-  CHECK_THROWS_AS(
-      search::save_index(*b.index, b.set.header, 0, dir.file("bad.vpri"), search::ShardInfo{1, 3, 5, 18, "0badcafe", {}}),
-      UsageError);
-  CHECK_THROWS_AS(
-      search::save_index(*b.index, b.set.header, 0, dir.file("bad.vpri"), search::ShardInfo{0, 2, 0, 18, "0badcafe", {}}),
-      UsageError);
+  CHECK_THROWS_AS(search::save_index(*b.index, b.set.header, 0, dir.file("bad.vpri"),
+                                     search::ShardInfo{1, 3, 5, 18, "0badcafe", {}}),
+                  UsageError);
+  CHECK_THROWS_AS(search::save_index(*b.index, b.set.header, 0, dir.file("bad.vpri"),
+                                     search::ShardInfo{0, 2, 0, 18, "0badcafe", {}}),
+                  UsageError);
   CHECK(!std::filesystem::exists(dir.file("bad.vpri")));
 }
 
