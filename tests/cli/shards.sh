@@ -121,12 +121,8 @@ case_merge_refusals() {
   expect_refused "(shards of different databases or shard counts)" "$r0" "$WORK/other1.tsv" "$r2"
   expect_refused "$WORK/t41.tsv: threshold 41 differs from $r0's 40" "$r0" "$WORK/t41.tsv" "$r2"
   expect_refused "$WORK/near.tsv: score \"nearest\" differs" "$r0" "$WORK/near.tsv" "$r2"
-  expect_refused "$WORK/refq.tsv: queries_digest " "$r0" "$WORK/refq.tsv" "$r2"
-  # The same digest (edited in), other queries: found query by query.
-  local qd
-  qd=$(head -1 "$r0" | grep -o '"queries_digest":"[0-9a-f]*"')
-  sed '1s/"queries_digest":"[0-9a-f]*"/'"$qd"'/' "$WORK/refq.tsv" >"$WORK/refq-same-digest.tsv"
-  expect_refused "$WORK/refq-same-digest.tsv: query 0 is " "$r0" "$WORK/refq-same-digest.tsv" "$r2"
+  # Other queries (other names): found query by query, before the digests at the end.
+  expect_refused "$WORK/refq.tsv: query 0 is " "$r0" "$WORK/refq.tsv" "$r2"
   expect_refused "$WORK/all.tsv: not the ranking of a shard" "$r0" "$WORK/all.tsv" "$r2"
   expect_err_contains "split into 2 or more"
   head -50 "$r1" >"$WORK/short.tsv"
@@ -194,8 +190,8 @@ case_merge_mixed_meanings() {
   [ "$(data "$WORK/m.tsv" | awk -F'\t' '$2 >= 5' | wc -l)" = 0 ] || fail "a merged query has more than 5 references"
 }
 
-# Messages: inputs read twice must be regular files; a folder as the --shards prefix; queries of a
-# shard's index from stdin.
+# Messages: inputs read twice must be regular files; a folder as the --shards prefix. Queries of a
+# shard's index stream from stdin as from a file: the queries digest comes after the last query.
 case_shard_messages() {
   corridor_sets queries
   run bash -c 'cat "$1" | vpr-index -m bf --shards 2 /dev/stdin -o "$2/x"' _ "$WORK/query.vprs" "$WORK"
@@ -209,9 +205,14 @@ case_shard_messages() {
   done
   [ -z "$(ls -A "$WORK/out")" ] || fail "a refused --shards run wrote $(ls -A "$WORK/out")"
   vpr-index -q -m bf --shards 2 "$WORK/query.vprs" -o "$WORK/out/db" || fail "shards"
-  run bash -c 'cat "$1" | vpr-query -i "$2" -' _ "$WORK/query.vprs" "$WORK/out/db-0-of-2.vpri"
-  expect_status 2
-  expect_err_contains "give a regular file, not stdin"
+  run bash -c 'cat "$1" | vpr-query -q -i "$2" - -o "$3"' _ "$WORK/query.vprs" "$WORK/out/db-0-of-2.vpri" "$WORK/pipe.tsv"
+  expect_status 0
+  vpr-query -q -i "$WORK/out/db-0-of-2.vpri" "$WORK/query.vprs" -o "$WORK/file.tsv" || fail "query from a file"
+  cmp -s <(grep -v '^#' "$WORK/pipe.tsv" | cut -f1-5) <(grep -v '^#' "$WORK/file.tsv" | cut -f1-5) ||
+    fail "a shard's queries from a pipe rank unlike from a file"
+  [ "$(tail -1 "$WORK/pipe.tsv")" = "$(tail -1 "$WORK/file.tsv")" ] || fail "the queries digests differ"
+  tail -1 "$WORK/pipe.tsv" | grep -q '^#= {"queries_digest":"[0-9a-f]\{8\}"}$' ||
+    fail "no summary line: $(tail -1 "$WORK/pipe.tsv")"
   vpr-index -q -m bf --shards 1 "$WORK/query.vprs" -o "$WORK/one" || fail "--shards 1"
   vpr-query -q -i "$WORK/one-0-of-1.vpri" "$WORK/query.vprs" -o "$WORK/one.tsv" || fail "query --shards 1"
   run vpr-merge "$WORK/one.tsv" -o "$WORK/m.tsv"

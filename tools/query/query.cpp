@@ -4,7 +4,6 @@
 
 #include <chrono>
 #include <cstdio>
-#include <filesystem>
 #include <optional>
 
 #include <vpr/cli/tool.hpp>
@@ -32,6 +31,26 @@ struct QueryCli {
   std::string score;
   std::size_t top = 0;
   std::string label;
+};
+
+// A reader that passes its records through while it digests their content (search::ContentDigest).
+class DigestingReader final : public io::DescriptorReader {
+ public:
+  explicit DigestingReader(std::unique_ptr<io::DescriptorReader> inner)
+      : io::DescriptorReader(inner->name()), inner_(std::move(inner)) {}
+  const Header& header() const override { return inner_->header(); }
+  io::Encoding encoding() const override { return inner_->encoding(); }
+  FormatVersion version() const override { return inner_->version(); }
+  std::optional<std::uint64_t> image_count() const override { return inner_->image_count(); }
+  bool next(ImageRecord& out) override {
+    if (!inner_->next(out)) return false;
+    digest.add(out);
+    return true;
+  }
+  search::ContentDigest digest;
+
+ private:
+  std::unique_ptr<io::DescriptorReader> inner_;
 };
 
 // The ranking lines of one query from its ranked hits (search::rank_hits).
@@ -96,19 +115,15 @@ int RunQuery(int argc, char** argv) {
       build_info = loaded.info;
       if (loaded.shard.count > 1) shard = loaded.shard.to_json();  // for vpr-merge
     }
-    std::string queries_digest;  // a shard's ranking: vpr-merge compares the query sets' content
+    // A shard's ranking ends with the query set's content digest (vpr-merge compares it), taken as
+    // the queries stream by.
+    std::unique_ptr<io::DescriptorReader> reader = io::open_reader(o.input);
+    DigestingReader* digesting = nullptr;
     if (!shard.is_null()) {
-      std::error_code ec;
-      if (io::is_std_stream(o.input) || !std::filesystem::is_regular_file(o.input, ec))
-        throw UsageError(o.input +
-                         ": the queries of a shard's index are read twice (once for their content digest, "
-                         "which vpr-merge compares): give a regular file, not stdin, a pipe or a device");
-      search::ContentDigest digest;
-      auto first_pass = io::open_reader(o.input);
-      for (ImageRecord record; first_pass->next(record);) digest.add(record);
-      queries_digest = digest.hex();
+      auto wrapped = std::make_unique<DigestingReader>(std::move(reader));
+      digesting = wrapped.get();
+      reader = std::move(wrapped);
     }
-    auto reader = io::open_reader(o.input);
     const Header& qh = reader->header();
     if (o.incremental) {
       auto [method, params] = search::parse_method_spec(o.method, "--method");
@@ -136,7 +151,6 @@ int RunQuery(int argc, char** argv) {
     if (!tool.common().no_history) run.entries.push_back(tool.provenance());
     nlohmann::json meta = search::ranking_metadata(*index, qh, opt.query, run);
     meta["top"] = o.top;  // formats/ranking.md sec. 4: what a score means and where the lists are cut
-    if (!queries_digest.empty()) meta["queries_digest"] = queries_digest;
     io::ByteSink out(tool.common().output);
     out.write(eval::ranking_preamble(meta));
     out.flush();
@@ -156,6 +170,7 @@ int RunQuery(int argc, char** argv) {
       search::rank_incremental(*reader, *index, opt, run.incremental_options, write);
     else
       search::rank_queries(*reader, *index, opt, write);
+    if (digesting != nullptr) out.write(eval::ranking_summary({{"queries_digest", digesting->digest.hex()}}));
     out.commit();
     bar.finish();
     const double seconds = seconds_since(start);

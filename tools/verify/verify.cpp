@@ -220,6 +220,8 @@ int RunVerify(int argc, char** argv) {
           accepted += w.output.items.size();
           bar.update(++queries, std::nullopt);
         });
+    // The input's summary (a shard's queries_digest) stays with the queries it describes.
+    if (!ranking.summary().empty()) out.write(eval::ranking_summary(ranking.summary()));
     out.commit();
     bar.finish();
     const double seconds = seconds_since(start);

@@ -38,14 +38,21 @@ Shard shard_of(RankingReader& r) {
     throw FormatError(r.name() +
                       ": its shard has no content digest (an index written before index format 1.4): the names "
                       "alone cannot tell two databases apart; build the shards again with vpr-index");
-  if (!m.contains("queries_digest"))
-    throw FormatError(r.name() +
-                      ": its metadata has no queries_digest (a ranking written before ranking format 1.2): query "
-                      "the shard again with vpr-query");
   s.limit = s.info.block_images();
   const nlohmann::json build = m.value("build_seconds", nlohmann::json(0));
   s.build_seconds = build.is_number() ? build.get<double>() : 0.0;
   return s;
+}
+
+// The value of `key` that must agree across shards: `verify` without the paths of the sets it read
+// (the same sets may lie at other paths on the nodes that verified the shards).
+nlohmann::json compared(const nlohmann::json& meta, const std::string& key) {
+  nlohmann::json v = meta.value(key, nlohmann::json());
+  if (key == "verify" && v.is_object()) {
+    v.erase("queries");
+    v.erase("database");
+  }
+  return v;
 }
 
 // Every shard of one database exactly once, of one layout, method and query options; sorted by shard.
@@ -64,8 +71,7 @@ std::vector<Shard> check_shards(std::vector<std::unique_ptr<RankingReader>>& inp
       throw FormatError(r.name() + ": " + describe(a) + ", but " + first.name() + " is " + describe(b) +
                         " (shards of different databases or shard counts)");
     for (const std::string& key : merge_compared_keys()) {
-      const nlohmann::json mine = r.meta().value(key, nlohmann::json()),
-                           theirs = first.meta().value(key, nlohmann::json());
+      const nlohmann::json mine = compared(r.meta(), key), theirs = compared(first.meta(), key);
       if (mine != theirs)
         throw FormatError(r.name() + ": " + key + " " + (mine.is_null() ? "(absent)" : printable(mine.dump())) +
                           " differs from " + first.name() + "'s " +
@@ -132,7 +138,7 @@ QueryResult merge_query(std::vector<QueryResult>& parts, std::size_t top) {
 const std::vector<std::string>& merge_compared_keys() {
   static const std::vector<std::string> keys = {"descriptor", "bits",   "augmented_bits", "cues",
                                                 "weights",    "method", "score",          "threshold",
-                                                "protocol",   "top",    "queries_digest", "verify"};
+                                                "protocol",   "top",    "verify"};
   return keys;
 }
 
@@ -171,7 +177,27 @@ nlohmann::json merge_rankings(std::vector<std::unique_ptr<RankingReader>>& input
     ++queries;
   }
 
+  // The query sets' content, known once each shard's queries have streamed by (the `#=` summary
+  // that vpr-query writes, or the metadata of a ranking written again whole).
+  const auto queries_digest = [](const Shard& s) {
+    const nlohmann::json& summary = s.reader->summary();
+    const nlohmann::json d = summary.contains("queries_digest") ? summary["queries_digest"]
+                                                                 : s.reader->meta().value("queries_digest", nlohmann::json());
+    if (!d.is_string())
+      throw FormatError(s.reader->name() +
+                        ": no queries_digest (a ranking written before ranking format 1.2): query the shard again "
+                        "with vpr-query");
+    return d.get<std::string>();
+  };
+  const std::string digest0 = queries_digest(shards.front());
+  for (const Shard& s : shards)
+    if (const std::string d = queries_digest(s); d != digest0)
+      throw FormatError(s.reader->name() + ": queries_digest \"" + printable(d) + "\" differs from " +
+                        shards.front().reader->name() + "'s \"" + printable(digest0) +
+                        "\" (the shards must be queried with the same query set)");
+
   nlohmann::json meta = shards.front().reader->meta();
+  meta["queries_digest"] = digest0;
   const ShardInfo& s0 = shards.front().info;
   meta.erase("shard");
   meta.erase("index");

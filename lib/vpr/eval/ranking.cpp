@@ -57,6 +57,22 @@ T number_field(const io::LineReader& in, const std::string& text, const char* co
 
 }  // namespace
 
+namespace {
+
+// The JSON object of a `#!` (metadata) or `#=` (summary) line.
+nlohmann::json object_line(const io::LineReader& in, const std::string& line, const char* what) {
+  nlohmann::json j;
+  try {
+    j = json_fields::parse(std::string_view(line).substr(2), in.where() + ": " + what);
+  } catch (const nlohmann::json::exception& e) {
+    in.fail(std::string(what) + " is not valid JSON: " + e.what());
+  }
+  if (!j.is_object()) in.fail(std::string(what) + " must be a JSON object");
+  return j;
+}
+
+}  // namespace
+
 // The reader's state between queries: the columns, the query being read and the names done.
 struct RankingReader::State {
   std::unique_ptr<io::ByteSource> src;
@@ -68,6 +84,7 @@ struct RankingReader::State {
   std::optional<std::string> pending;                  // a data line read ahead (the next query's first)
   std::size_t pending_number = 0;
   bool ended = false;
+  bool summary_seen = false;  // a `#=` line was read: no data line may follow
   explicit State(std::unique_ptr<io::ByteSource> s) : src(std::move(s)), in(*src, io::kMaxLineBytes, true) {}
 };
 
@@ -85,15 +102,9 @@ RankingReader::RankingReader(std::unique_ptr<io::ByteSource> source)
       st.in.fail(
           "data before the column header '# query<TAB>rank<TAB>reference<TAB>score' (then optionally matches, "
           "seconds)");
+    if (line.rfind("#=", 0) == 0) st.in.fail("a '#=' summary line comes after the data lines");
     if (line.rfind("#!", 0) == 0) {
-      nlohmann::json j;
-      try {
-        j = json_fields::parse(std::string_view(line).substr(2), st.in.where() + ": metadata");
-      } catch (const nlohmann::json::exception& e) {
-        st.in.fail(std::string("metadata is not valid JSON: ") + e.what());
-      }
-      if (!j.is_object()) st.in.fail("metadata must be a JSON object");
-      meta_.update(j);
+      meta_.update(object_line(st.in, line, "metadata"));
     } else {
       st.header = column_header(line);
       if (st.header) timed_ = st.header->seconds != 0;
@@ -128,8 +139,13 @@ bool RankingReader::next(QueryResult& out) {
     if (line.empty()) continue;
     if (line[0] == '#') {
       if (line.rfind("#!", 0) == 0) in.fail("'#!' metadata lines come before the column header");
+      if (line.rfind("#=", 0) == 0) {
+        summary_.update(object_line(st.in, line, "summary"));
+        st.summary_seen = true;
+      }
       continue;
     }
+    if (st.summary_seen) in.fail("a data line after a '#=' summary line (summary lines come after the last data line)");
     const auto cols = split(line, '\t');
     if (cols.size() < st.header->needed)
       in.fail("expected " + std::to_string(st.header->needed) + " tab-separated columns, got " +
@@ -190,6 +206,7 @@ Ranking read_lines(std::unique_ptr<io::ByteSource> src) {
   rk.meta = reader.meta();
   rk.timed = reader.timed();
   for (QueryResult q; reader.next(q);) rk.queries.push_back(std::move(q));
+  rk.meta.update(reader.summary());
   rk.lines = reader.lines();
   return rk;
 }
@@ -212,15 +229,26 @@ std::string shortest(double v) {
 
 }  // namespace
 
+namespace {
+
+// "<tag> <json>": a `#!` or `#=` line within the line limit.
+std::string json_line(const char* tag, const nlohmann::json& j, const char* what) {
+  if (!j.is_object()) throw FormatError(std::string("ranking: ") + what + " must be a JSON object");
+  std::string line = std::string(tag) + " " + j.dump();
+  if (line.size() > io::kMaxLineBytes)
+    throw FormatError(std::string("ranking: the ") + what + " line is " + std::to_string(line.size()) +
+                      " bytes; a line holds at most " + std::to_string(io::kMaxLineBytes));
+  return line + "\n";
+}
+
+}  // namespace
+
 // The writer refuses what the reader above refuses (FormatError naming the query and the field).
 std::string ranking_preamble(const nlohmann::json& meta) {
-  if (!meta.is_object()) throw FormatError("ranking: metadata must be a JSON object");
-  std::string line = "#! " + meta.dump();
-  if (line.size() > io::kMaxLineBytes)
-    throw FormatError("ranking: the metadata line is " + std::to_string(line.size()) + " bytes; a line holds at most " +
-                      std::to_string(io::kMaxLineBytes));
-  return line + "\n# query\trank\treference\tscore\tmatches\tseconds\n";
+  return json_line("#!", meta, "metadata") + "# query\trank\treference\tscore\tmatches\tseconds\n";
 }
+
+std::string ranking_summary(const nlohmann::json& summary) { return json_line("#=", summary, "summary"); }
 
 std::string ranking_lines(const QueryResult& result) {
   check_name(result.query, "ranking", "query name");

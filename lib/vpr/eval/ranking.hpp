@@ -31,7 +31,7 @@ struct QueryResult {
 
 struct Ranking {
   std::string path;
-  nlohmann::json meta = nlohmann::json::object();  // the `#!` lines merged (provenance)
+  nlohmann::json meta = nlohmann::json::object();  // the `#!` lines, then the `#=` lines, merged (provenance)
   std::vector<QueryResult> queries;                // in order of first appearance
   std::size_t lines = 0;                           // data lines read
   bool timed = true;                               // the ranking has a `seconds` column
@@ -57,6 +57,9 @@ class RankingReader {
 
   const std::string& name() const;
   const nlohmann::json& meta() const { return meta_; }
+  // The `#=` summary lines after the data (formats/ranking.md sec. 1), merged: complete once next()
+  // has returned false.
+  const nlohmann::json& summary() const { return summary_; }
   bool timed() const { return timed_; }
   std::size_t lines() const { return lines_; }  // data lines read so far
   // The next query (items sorted by rank); false at the end of the ranking.
@@ -69,6 +72,7 @@ class RankingReader {
   struct State;
   std::unique_ptr<State> state_;
   nlohmann::json meta_ = nlohmann::json::object();
+  nlohmann::json summary_ = nlohmann::json::object();
   bool timed_ = true;
   std::size_t lines_ = 0;
 };
@@ -78,5 +82,8 @@ class RankingReader {
 // or one line with reference `-` if it has none. Numbers are written in their shortest round-trip form.
 std::string ranking_preamble(const nlohmann::json& meta);
 std::string ranking_lines(const QueryResult& result);
+// The `#=` summary line written after the last query (sec. 1): what is known only once every query
+// has streamed by (vpr-query's `queries_digest`).
+std::string ranking_summary(const nlohmann::json& summary);
 
 }  // namespace vpr::eval

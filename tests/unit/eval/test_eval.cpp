@@ -676,3 +676,34 @@ TEST_CASE("ranking: read one query at a time, as it streams", "[eval][ranking]")
       RankingReader(std::make_unique<vpr::io::ByteSource>(vpr::io::ByteSource::InMemory{}, "#! {}\n", "h.tsv")),
       Contains("h.tsv: no column header"));
 }
+
+// `#=` summary lines (formats/ranking.md sec. 1): after the last data line, merged, complete at the
+// end; read_ranking merges them into the metadata; elsewhere they are errors, and the writer's line
+// reads back.
+TEST_CASE("ranking: summary lines after the data", "[eval][ranking]") {
+  const auto source = [](const std::string& text) {
+    return std::make_unique<vpr::io::ByteSource>(vpr::io::ByteSource::InMemory{}, text, "s.tsv");
+  };
+  const std::string text = "#! {\"method\": \"bf\"}\n" + kHead + "q1\t0\ta\t2\t2\t0.5\nq2\t0\t-\t\t\t0.25\n" +
+                           vpr::eval::ranking_summary({{"queries_digest", "0a0b0c0d"}}) + "# a comment\n" +
+                           "#= {\"more\": 1}\n";
+  RankingReader reader(source(text));
+  CHECK(reader.summary().empty());
+  QueryResult q;
+  REQUIRE(reader.next(q));
+  REQUIRE(reader.next(q));
+  CHECK(!reader.next(q));
+  CHECK(reader.summary() == nlohmann::json({{"queries_digest", "0a0b0c0d"}, {"more", 1}}));
+  CHECK(reader.meta() == nlohmann::json({{"method", "bf"}}));
+  const Ranking whole = vpr::eval::parse_ranking(text, "s.tsv");
+  CHECK(whole.meta == nlohmann::json({{"method", "bf"}, {"queries_digest", "0a0b0c0d"}, {"more", 1}}));
+  CHECK(whole.queries.size() == 2);
+  CHECK_THROWS_WITH(vpr::eval::parse_ranking(kHead + "q1\t0\ta\t2\t2\t0.5\n#= {}\nq2\t0\t-\t\t\t0.25\n", "d.tsv"),
+                    Contains("d.tsv: line 4: a data line after a '#=' summary line"));
+  CHECK_THROWS_WITH(vpr::eval::parse_ranking("#= {}\n" + kHead, "b.tsv"),
+                    Contains("b.tsv: line 1: a '#=' summary line comes after the data lines"));
+  CHECK_THROWS_WITH(vpr::eval::parse_ranking(kHead + "#= [1]\n", "a.tsv"),
+                    Contains("a.tsv: line 2: summary must be a JSON object"));
+  CHECK_THROWS_WITH(vpr::eval::parse_ranking(kHead + "#= {\n", "j.tsv"), Contains("summary is not valid JSON"));
+  CHECK_THROWS_AS(vpr::eval::ranking_summary(nlohmann::json::array()), vpr::FormatError);
+}

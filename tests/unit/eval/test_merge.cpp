@@ -103,11 +103,14 @@ TEST_CASE("merge: shards that do not belong together are refused, naming both fi
   refused(m, "r1.tsv: its shard has no content digest");
   m = shard_meta(1);
   m.erase("queries_digest");
-  refused(m, "r1.tsv: its metadata has no queries_digest");
+  refused(m, "r1.tsv: no queries_digest");
+  m = shard_meta(1);
+  m["queries_digest"] = "0a0b0c0d";
+  refused(m, "r1.tsv: queries_digest \"0a0b0c0d\" differs from r0.tsv's \"01020304\"");
   m = shard_meta(1);
   m.erase("shard");
   refused(m, "r1.tsv: not the ranking of a shard");
-  for (const char* key : {"queries_digest", "top", "threshold", "method"}) {
+  for (const char* key : {"top", "threshold", "method"}) {
     m = shard_meta(1);
     m[key] = 7;
     refused(m, std::string("r0.tsv: ") + key + " ");
@@ -129,4 +132,32 @@ TEST_CASE("merge: shards that do not belong together are refused, naming both fi
   CHECK_THROWS_WITH(merge(std::move(one), 0), Contains("shard 0 of 2 is missing"));
   refused(shard_meta(1), "r0.tsv ends after 2 queries, r1.tsv has more", kLines1 + "q3\t0\t-\t\t\t0.5\n");
   refused(shard_meta(1), "r1.tsv: query 1 is 'q9', r0.tsv's is 'q2'", "q1\t0\tc\t5\t5\t0.5\nq9\t0\t-\t\t\t0.5\n");
+}
+
+// vpr-query writes a shard's queries_digest in the `#=` summary after the last query, so that its
+// queries can stream from a pipe; a ranking written again whole (Python's to_tsv) has it in the `#!`
+// metadata. Either is compared, checked once every query has been read.
+TEST_CASE("merge: the queries digest from the summary line or the metadata", "[eval]") {
+  nlohmann::json m0 = shard_meta(0), m1 = shard_meta(1);
+  m0.erase("queries_digest");
+  m1.erase("queries_digest");
+  const auto summary = [](const char* digest) { return eval::ranking_summary({{"queries_digest", digest}}); };
+  std::vector<std::unique_ptr<eval::RankingReader>> v;
+  v.push_back(reader(m1, kLines1 + summary("01020304"), "r1.tsv"));
+  v.push_back(reader(shard_meta(0), kLines0, "r0.tsv"));
+  nlohmann::json meta;
+  CHECK(merge(std::move(v), 0, &meta).size() == 2);
+  CHECK(meta["queries_digest"] == "01020304");
+  v.clear();
+  v.push_back(reader(m1, kLines1 + summary("0a0b0c0d"), "r1.tsv"));
+  v.push_back(reader(m0, kLines0 + summary("01020304"), "r0.tsv"));
+  CHECK_THROWS_WITH(merge(std::move(v), 0), Contains("r1.tsv: queries_digest \"0a0b0c0d\" differs"));
+  // vpr-verify's parameters are compared without the paths of the sets it read.
+  m0 = shard_meta(0);
+  m1 = shard_meta(1);
+  m0["verify"] = {{"model", "fundamental"}, {"queries", "/node1/q.h5"}, {"database", "/node1/db.h5"}};
+  m1["verify"] = {{"model", "fundamental"}, {"queries", "/node2/q.h5"}, {"database", "/node2/db.h5"}};
+  CHECK(merge(two(m0, m1), 0).size() == 2);
+  m1["verify"]["model"] = "homography";
+  CHECK_THROWS_WITH(merge(two(m0, m1), 0), Contains("r0.tsv: verify "));
 }
