@@ -88,8 +88,8 @@ int RunQuery(int argc, char** argv) {
                  "the paper's tau")
       ->capture_default_str();
   app.add_option("--score", o.score,
-                 "image score, where a method offers several (bf: mutual, nearest; hbst: matches; lsh: votes; bow: "
-                 "vocabulary, associations)");
+                 "image score, where a method offers several (the first is the default; " + search::scores_help() +
+                     ")");
   app.add_option("-k,--top", o.top, "write only the K best references per query (0 = every reference that scored)")
       ->capture_default_str();
   app.add_option("--label", o.label, "name of this run in legends and tables (metadata key 'label')");

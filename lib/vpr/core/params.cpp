@@ -21,6 +21,12 @@ std::vector<std::string> split(const std::string& s, char sep) {
   }
 }
 
+std::string join(const std::vector<std::string>& items, const std::string& sep) {
+  std::string s;
+  for (std::size_t i = 0; i < items.size(); ++i) s += (i == 0 ? "" : sep) + items[i];
+  return s;
+}
+
 Spec parse_spec(const std::string& text, const std::string& what) {
   const auto comma = text.find(',');
   const std::string head = text.substr(0, comma);
@@ -58,12 +64,6 @@ std::string number_text(double v, Param::Type type) {
 }
 
 bool is_number(Param::Type t) { return t == Param::Type::integer || t == Param::Type::real; }
-
-std::string join(const std::vector<std::string>& items) {
-  std::string s;
-  for (const auto& item : items) s += (s.empty() ? "" : ", ") + item;
-  return s;
-}
 
 // "in [1, 1000000000]", ">= 1", "> 0", or "" for a number without bounds.
 std::string range_text(const Param& p) {

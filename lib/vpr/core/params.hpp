@@ -37,6 +37,8 @@ Spec parse_spec(const std::string& text, const std::string& what);
 
 // Splits s at every sep ("a,,b" -> {"a", "", "b"}; "" -> {""}).
 std::vector<std::string> split(const std::string& s, char sep);
+// The items with `sep` between them ({"a", "b"} -> "a, b"), for lists in messages and help.
+std::string join(const std::vector<std::string>& items, const std::string& sep = ", ");
 
 inline constexpr double kUnbounded = std::numeric_limits<double>::infinity();
 

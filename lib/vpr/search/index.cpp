@@ -4,6 +4,8 @@
 #include <cmath>
 
 #include <vpr/core/error.hpp>
+#include <vpr/core/params.hpp>
+#include <vpr/search/registry.hpp>
 
 namespace vpr::search {
 
@@ -67,13 +69,13 @@ void Index::restore_images(std::vector<ImageInfo> images) {
   images_ = std::move(images);
 }
 
+const std::vector<std::string>& Index::scores() const { return search::method(method_).scores; }
+
 std::string Index::resolve_score(const std::string& score) const {
-  const std::vector<std::string> known = scores();
+  const std::vector<std::string>& known = scores();
   if (score.empty()) return known.front();
   if (std::find(known.begin(), known.end(), score) != known.end()) return score;
-  std::string list;
-  for (const auto& k : known) list += (list.empty() ? "" : ", ") + k;
-  throw UsageError("--score " + score + ": method " + method_ + " offers " + list);
+  throw UsageError("--score " + score + ": method " + method_ + " offers " + join(known));
 }
 
 void rank_hits(std::vector<Hit>& hits, std::size_t top) {

@@ -89,8 +89,8 @@ class Index {
   // The score of every database image (positions < options.limit) that scored above 0, in any
   // order. Safe to call from several threads at once on an index that is not being modified.
   virtual std::vector<Hit> query(const ImageRecord& query, const QueryOptions& options) const = 0;
-  // The image scores the method offers; the first is the default.
-  virtual std::vector<std::string> scores() const = 0;
+  // The image scores the method offers, as its registry entry lists them; the first is the default.
+  const std::vector<std::string>& scores() const;
   // Throws UsageError if `score` is neither empty nor one of scores(); returns the score to use.
   std::string resolve_score(const std::string& score) const;
 

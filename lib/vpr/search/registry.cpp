@@ -13,9 +13,9 @@ namespace vpr::search {
 namespace {
 
 std::string known_methods() {
-  std::string s;
-  for (const Method& m : methods()) s += (s.empty() ? "" : ", ") + m.name;
-  return s;
+  std::vector<std::string> names;
+  for (const Method& m : methods()) names.push_back(m.name);
+  return join(names);
 }
 
 }  // namespace
@@ -58,10 +58,16 @@ std::string methods_help() {
   return s;
 }
 
+std::string scores_help() {
+  std::vector<std::string> each;
+  for (const Method& m : methods()) each.push_back(m.name + ": " + join(m.scores));
+  return join(each, "; ");
+}
+
 std::string methods_details() {
   std::string s = "Search methods (-m NAME[:key=value,...]):\n";
   for (const Method& m : methods()) {
-    s += "  " + m.name + ": " + m.summary + "\n";
+    s += "  " + m.name + ": " + m.summary + " (scores: " + join(m.scores) + ")\n";
     s += params_help(m.params, "      ");
   }
   return s;

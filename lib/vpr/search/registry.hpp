@@ -22,6 +22,8 @@ struct Method {
   std::string name;
   std::string summary;  // one line for --help and docs
   std::vector<Param> params;
+  // The image scores it offers (QueryOptions::score); the first is the default.
+  std::vector<std::string> scores;
   // Creates an empty index; `params` holds every parameter (checked against `params` above).
   std::function<std::unique_ptr<Index>(const nlohmann::json& params, const Header& layout)> create;
 };
@@ -48,5 +50,7 @@ std::unique_ptr<Index> create_index(const std::string& spec, const Header& layou
 std::string methods_help();
 // Every method, its summary and one line per parameter (params_help), for the --help footer.
 std::string methods_details();
+// "bf: mutual, nearest; hbst: matches; ..." for --score's help: every method's scores, default first.
+std::string scores_help();
 
 }  // namespace vpr::search

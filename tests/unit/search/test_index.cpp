@@ -4,6 +4,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <thread>
 
 #include <vpr/core/error.hpp>
@@ -150,12 +151,46 @@ TEST_CASE("search: a query layout that differs from the index's is refused namin
   CHECK_NOTHROW(b.index->check_layout(b.set.header, "db"));
 }
 
+namespace {
+
+// One spec per registered method (search::methods()), so that a method added to the registry is
+// tested here without a list to extend: the defaults, or smaller trees and keys for data of a few
+// hundred descriptors.
+std::vector<std::string> small_data_specs() {
+  const std::map<std::string, std::string> small = {{"hbst", "hbst:leaf=8"}, {"lsh", "lsh:key=12"}, {"bow", "bow:k=4,levels=3"}};
+  std::vector<std::string> specs;
+  for (const search::Method& m : search::methods()) specs.push_back(small.count(m.name) ? small.at(m.name) : m.name);
+  return specs;
+}
+
+}  // namespace
+
+// The registry is the one list of methods and their scores: every method offers at least one score,
+// an index offers its method's, the first is the default, and --score's help names them all.
+TEST_CASE("search: every registered method lists its scores, and an index offers them", "[search]") {
+  REQUIRE(search::methods().size() >= 5);
+  Header h;
+  h.descriptor = "orb";
+  h.descriptor_bits = h.base_bits = 256;
+  for (const search::Method& m : search::methods()) {
+    INFO(m.name);
+    REQUIRE(!m.scores.empty());
+    const auto index = search::create_index(m.name, h);
+    CHECK(index->scores() == m.scores);
+    CHECK(index->resolve_score("") == m.scores.front());
+    for (const std::string& s : m.scores) CHECK(index->resolve_score(s) == s);
+    CHECK_THROWS_WITH(index->resolve_score("no-such-score"), Catch::Contains("method " + m.name + " offers"));
+    CHECK_THAT(search::scores_help(), Catch::Contains(m.name + ": " + m.scores.front()));
+  }
+}
+
 TEST_CASE("search: every method answers queries from several threads as from one", "[search][threads]") {
   // Index::query is const and documented thread-safe on an index that is not being modified: four
   // threads query one loaded index at once, with every score the method offers and with 1 and 2
   // threads inside each query (bf's multi-threaded kernel), and answer exactly as one thread does.
+  // Every registered method, with parameters for this small data where its defaults need more.
   test::TempDir dir;
-  for (const char* spec : {"bf", "hbst:leaf=8", "lsh:key=12", "bow:k=4,levels=3"}) {
+  for (const std::string& spec : small_data_specs()) {
     INFO(spec);
     Built b = build(spec, {256, 0, 0, 0, 0, 12, 60, 21});
     search::save_index(*b.index, b.set.header, 0, dir.file("db.vpri"));

@@ -49,7 +49,6 @@ class BruteForce final : public Index {
   explicit BruteForce(const Header& layout) : Index("bf", layout), rows_(metric().row_words() * 64) {}
 
   nlohmann::json params() const override { return nlohmann::json::object(); }
-  std::vector<std::string> scores() const override { return {"mutual", "nearest"}; }
 
   std::vector<Hit> query(const ImageRecord& query, const QueryOptions& options) const override {
     const bool mutual = resolve_score(options.score) == "mutual";
@@ -157,9 +156,10 @@ class BruteForce final : public Index {
 
 Method method() {
   return {"bf",
-          "exact brute force: every query descriptor against every database descriptor (scores: mutual = "
-          "cross-checked nearest neighbours, nearest)",
+          "exact brute force: every query descriptor against every database descriptor (mutual = "
+          "cross-checked nearest neighbours)",
           {},
+          {"mutual", "nearest"},
           [](const nlohmann::json&, const Header& layout) -> std::unique_ptr<Index> {
             return std::make_unique<BruteForce>(layout);
           }};

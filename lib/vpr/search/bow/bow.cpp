@@ -79,7 +79,6 @@ class BowIndex final : public Index {
             {"min_train", s_.min_train < 0 ? nlohmann::json("auto") : nlohmann::json(s_.min_train)},
             {"retrain", s_.retrain}};
   }
-  std::vector<std::string> scores() const override { return {"vocabulary", "associations"}; }
 
   // Trains (or loads) the vocabulary on context.threads workers, reporting descriptors clustered
   // to context.progress, and re-transforms every image with it.
@@ -450,6 +449,7 @@ void BowIndex::load_payload(PayloadReader& in) {
 Method method() {
   Method m;
   m.name = "bow";
+  m.scores = {"vocabulary", "associations"};
   m.summary =
       "bag of binary words (Galvez-Lopez & Tardos 2012, DBoW2): vocabulary tree, tf-idf vectors, inverted index";
   m.params = {

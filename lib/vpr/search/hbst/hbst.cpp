@@ -87,7 +87,6 @@ class HbstIndex final : public Index {
   nlohmann::json params() const override {
     return {{"delta", delta_}, {"leaf", static_cast<std::int64_t>(leaf_size_)}};
   }
-  std::vector<std::string> scores() const override { return {"matches"}; }
 
   void train(const TrainContext&) override {  // splits on the calling thread: cheap per frame
     std::vector<std::uint32_t> work;
@@ -478,6 +477,7 @@ void HbstIndex::load_payload(PayloadReader& in) {
 Method method() {
   Method m;
   m.name = "hbst";
+  m.scores = {"matches"};
   m.summary = "Hamming binary search tree (Schlegel & Grisetti 2018): one leaf per query descriptor, approximate, fast";
   m.params = {
       {"leaf", Param::Type::integer, 50, 1, 1e9, false, "a leaf with at least this many descriptors is split", {}, {}},

@@ -163,7 +163,6 @@ class LshIndex final : public Index {
             {"seed", static_cast<std::int64_t>(seed_)},
             {"tables", static_cast<std::int64_t>(tables_)}};
   }
-  std::vector<std::string> scores() const override { return {"votes"}; }
 
   std::vector<Hit> query(const ImageRecord& q, const QueryOptions& options) const override;
 
@@ -357,6 +356,7 @@ void LshIndex::load_payload(PayloadReader& in) {
 Method method() {
   Method m;
   m.name = "lsh";
+  m.scores = {"votes"};
   m.summary =
       "multi-probe locality-sensitive hashing (Lv et al. 2007, as FLANN): hash tables over sampled bits, buckets "
       "within "

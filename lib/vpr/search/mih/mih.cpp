@@ -306,7 +306,6 @@ class MultiIndex final : public Index {
   }
 
   nlohmann::json params() const override { return {{"substrings", param_}}; }
-  std::vector<std::string> scores() const override { return {"mutual", "nearest"}; }
 
   std::vector<Hit> query(const ImageRecord& q, const QueryOptions& options) const override;
 
@@ -738,9 +737,10 @@ std::vector<int> substring_radii(const std::vector<std::uint32_t>& widths, std::
 Method method() {
   Method m;
   m.name = "mih";
+  m.scores = {"mutual", "nearest"};
   m.summary =
       "multi-index hashing (Norouzi et al. 2012): substring hash tables probed within radii that cannot miss a "
-      "pair within the threshold, candidates verified; exact, the answer of bf (scores: mutual, nearest)";
+      "pair within the threshold, candidates verified; exact, the answer of bf";
   m.params = {
       {"substrings",
        Param::Type::integer,
