@@ -228,7 +228,7 @@ void build(cli::Tool& tool, const std::vector<std::string>& inputs, const search
     lines.push_back((count > 1 ? output + ": " : std::string()) + line + index.spec() + " over " +
                     header.layout_string());
   }
-  for (auto& sink : sinks) sink->commit();
+  io::ByteSink::commit_together(sinks);  // a signal comes before the first rename or after the last
   for (const std::string& line : lines) tool.info(line);
 }
 

@@ -1,5 +1,7 @@
 #include <vpr/cli/tool.hpp>
 
+#include <pthread.h>
+#include <signal.h>
 #include <unistd.h>
 #if defined(__GLIBC__)
 #include <malloc.h>
@@ -8,6 +10,7 @@
 #include <csignal>
 #include <cstdio>
 #include <iostream>
+#include <mutex>
 #include <thread>
 #include <type_traits>
 
@@ -22,10 +25,96 @@ namespace vpr::cli {
 
 namespace {
 
-extern "C" void remove_temporaries_and_die(int sig) {
-  io::unlink_registered_temporaries();
+// Signals. A termination signal (SIGINT, SIGTERM, SIGHUP, SIGQUIT) is blocked in every thread of
+// the tool and taken by one thread of its own (sigwait), which is ordinary code, not a handler: it
+// waits for the registry of temporaries (a commit's rename loop holds it, so the signal takes effect
+// before the first rename or after the last), removes every registered temporary file and folder,
+// keeps the registry locked, and ends the process by the same signal with its default action. A
+// thread that started before the mask (a library's) and so receives such a signal only forwards it
+// to that thread. A crash signal (SIGSEGV, SIGBUS, SIGFPE, SIGILL, SIGABRT) runs in the thread that
+// crashed: its handler removes the temporaries with async-signal-safe calls only, then hands the
+// signal to the action that was there before (a sanitizer's report, else the default: the crash
+// stays a crash, with its exit status and core file).
+constexpr int kTermination[] = {SIGINT, SIGTERM, SIGHUP, SIGQUIT};
+constexpr int kCrash[] = {SIGSEGV, SIGBUS, SIGFPE, SIGILL, SIGABRT};
+
+sigset_t termination_set() {
+  sigset_t set;
+  sigemptyset(&set);
+  for (int sig : kTermination) sigaddset(&set, sig);
+  return set;
+}
+
+pthread_t signal_thread;
+struct sigaction previous_crash_action[NSIG];
+
+[[noreturn]] void take_termination_signals() {
+  const sigset_t set = termination_set();
+  int sig = 0;
+  while (sigwait(&set, &sig) != 0) {
+  }
+  io::remove_registered_temporaries(true);
   std::signal(sig, SIG_DFL);
-  std::raise(sig);
+  sigset_t one;
+  sigemptyset(&one);
+  sigaddset(&one, sig);
+  pthread_sigmask(SIG_UNBLOCK, &one, nullptr);
+  std::raise(sig);  // ends the process (SIGQUIT with a core file)
+  std::_Exit(128 + sig);
+}
+
+extern "C" void forward_termination_signal(int sig) { pthread_kill(signal_thread, sig); }
+
+extern "C" void remove_temporaries_and_crash(int sig, siginfo_t* info, void*) {
+  io::remove_registered_temporaries_after_crash();
+  sigaction(sig, &previous_crash_action[sig], nullptr);
+  // A fault (si_code > 0, from the kernel) comes again when the instruction reruns; a sent one
+  // (abort(), kill) is sent again.
+  if (info == nullptr || info->si_code <= 0) std::raise(sig);
+}
+
+// A child of fork() (the HDF5 reader's checking process) has no signal thread: it takes the
+// termination signals by their default action, and a crash of it removes nothing of its parent's.
+extern "C" void reset_signals_in_child() {
+  for (int sig : kTermination) std::signal(sig, SIG_DFL);
+  for (int sig : kCrash) sigaction(sig, &previous_crash_action[sig], nullptr);
+  const sigset_t set = termination_set();
+  pthread_sigmask(SIG_UNBLOCK, &set, nullptr);
+}
+
+void install_signal_handlers() {
+  // Blocked here, before the tool starts its own threads, which inherit the mask.
+  const sigset_t set = termination_set();
+  pthread_sigmask(SIG_BLOCK, &set, nullptr);
+  static std::once_flag once;
+  std::call_once(once, [] {
+    // The crash handler's own stack (of this thread, the tool's main one), so that a stack overflow
+    // still removes the temporaries.
+    static char crash_stack[1 << 16];
+    stack_t alt{};
+    alt.ss_sp = crash_stack;
+    alt.ss_size = sizeof crash_stack;
+    sigaltstack(&alt, nullptr);
+    std::thread taker(take_termination_signals);
+    signal_thread = taker.native_handle();
+    taker.detach();
+    struct sigaction forward {};
+    forward.sa_handler = forward_termination_signal;
+    forward.sa_flags = SA_RESTART;
+    sigemptyset(&forward.sa_mask);
+    for (int sig : kTermination) sigaction(sig, &forward, nullptr);
+    struct sigaction crash {};
+    crash.sa_sigaction = remove_temporaries_and_crash;
+    crash.sa_flags = SA_SIGINFO | SA_ONSTACK;
+    sigemptyset(&crash.sa_mask);
+    for (int sig : kCrash) sigaction(sig, &crash, &previous_crash_action[sig]);
+    pthread_atfork(nullptr, nullptr, reset_signals_in_child);
+  });
+  // A closed downstream (`| head`) ends the tool quietly, even if the parent ignored SIGPIPE.
+  std::signal(SIGPIPE, SIG_DFL);
+  // Past a file size limit (`ulimit -f`) write() then fails with EFBIG, which is reported naming the
+  // file and leaves no partial output; SIGXFSZ's default would kill the tool and keep the temporary.
+  std::signal(SIGXFSZ, SIG_IGN);
 }
 
 // glibc unmaps large blocks on free and trims the heap eagerly by default, so tools that make
@@ -36,15 +125,6 @@ void tune_allocator() {
   mallopt(M_MMAP_THRESHOLD, 64 << 20);
   mallopt(M_TRIM_THRESHOLD, 256 << 20);
 #endif
-}
-
-void install_signal_handlers() {
-  for (int sig : {SIGINT, SIGTERM, SIGHUP, SIGQUIT}) std::signal(sig, remove_temporaries_and_die);
-  // A closed downstream (`| head`) ends the tool quietly, even if the parent ignored SIGPIPE.
-  std::signal(SIGPIPE, SIG_DFL);
-  // Past a file size limit (`ulimit -f`) write() then fails with EFBIG, which is reported naming the
-  // file and leaves no partial output; SIGXFSZ's default would kill the tool and keep the temporary.
-  std::signal(SIGXFSZ, SIG_IGN);
 }
 
 std::string format_duration(double seconds) {
@@ -182,7 +262,19 @@ void Tool::add_common_options() {
   app_.add_option("-t,--threads", common_.threads, "worker threads (0 = all cores)")
       ->capture_default_str()
       ->group(group);
-  app_.add_option("--seed", common_.seed, "seed of every random choice (same seed, same output)")
+  // The seed is stored in JSON metadata (index parameters, rankings, provenance), where integers past
+  // 2^53 lose digits in many readers (JavaScript, any reader of doubles): one range for every tool.
+  app_.add_option("--seed", common_.seed,
+                  "seed of every random choice, 0 to 2^53-1 = " + std::to_string(kMaxSeed) + " (same seed, same output)")
+      ->check(CLI::Validator(
+          [](std::string& text) -> std::string {
+            const auto v = parse_number<std::uint64_t>(text);
+            if (v && *v > kMaxSeed)
+              return text + ": is out of range: a seed is 0 to 2^53-1 = " + std::to_string(kMaxSeed) +
+                     " (the integers that every JSON reader keeps exactly)";
+            return {};
+          },
+          ""))
       ->capture_default_str()
       ->group(group);
   app_.add_flag("-q,--quiet", common_.quiet, "print no information messages")->group(group);

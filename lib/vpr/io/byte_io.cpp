@@ -1,6 +1,9 @@
 #include <vpr/io/byte_io.hpp>
 
 #include <fcntl.h>
+#include <pthread.h>
+#include <sched.h>
+#include <sys/stat.h>
 #include <unistd.h>
 #include <zlib.h>
 
@@ -8,12 +11,13 @@
 #include <array>
 #include <atomic>
 #include <cerrno>
+#include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <limits>
-#include <mutex>
 #include <random>
+#include <set>
 
 #include <vpr/core/error.hpp>
 
@@ -25,39 +29,111 @@ constexpr std::size_t kBufferSize = 1 << 20;
 
 std::string errno_text(int err) { return std::strerror(err); }
 
-// Registry of live temporary paths for the signal handler. A fixed array of fixed-size buffers so
-// that the handler only reads plain memory; slots are claimed and released under a mutex by normal
-// code, and `used` flags are atomics read by the handler.
-constexpr std::size_t kSlots = 64;
-constexpr std::size_t kPathMax = 4096;
-struct TempRegistry {
-  std::array<std::array<char, kPathMax>, kSlots> paths{};
-  std::array<std::atomic<bool>, kSlots> used{};
-  std::mutex mutex;
+}  // namespace
+
+// The registry of temporaries: a doubly linked list of nodes, one per live temporary file or
+// uncommitted folder, allocated by the code that makes the file (never by the code that removes them).
+// Its lock is one atomic word holding the owner's thread id, so that a crash handler can take it
+// (async-signal-safe: a compare-exchange and nanosleep) and can tell that its own thread holds it.
+// Normal code holds it for a handful of system calls (creating a temporary, a rename loop).
+struct RegistryNode {
+  RegistryNode* prev = nullptr;
+  RegistryNode* next = nullptr;
+  bool folder = false;
+  std::string path;
 };
-TempRegistry& registry() {
-  static TempRegistry r;
-  return r;
+
+namespace {
+
+struct Registry {
+  RegistryNode head;  // sentinel: head.next is the oldest node, head.prev the newest
+  std::atomic<pid_t> owner{0};
+  Registry() { head.prev = head.next = &head; }
+};
+static_assert(std::atomic<pid_t>::is_always_lock_free);
+
+// Never destroyed: the signal thread may use it while the main thread runs static destructors.
+Registry& registry() {
+  static Registry* r = new Registry;
+  return *r;
 }
-int register_temp(const std::string& path) {
-  if (path.size() >= kPathMax) return -1;
+
+// Takes the registry's lock, waiting at most `max_wait_ns` (negative: as long as it takes); false if
+// that passed. Yields first, then sleeps 0.1 ms at a time (the lock is held briefly; a waiter during
+// a rename loop of thousands of files costs nothing).
+bool acquire_registry(long long max_wait_ns) noexcept {
   auto& r = registry();
-  std::lock_guard lock(r.mutex);
-  for (std::size_t i = 0; i < kSlots; ++i) {
-    if (!r.used[i].load()) {
-      std::memcpy(r.paths[i].data(), path.c_str(), path.size() + 1);
-      r.used[i].store(true);
-      return static_cast<int>(i);
+  const pid_t me = ::gettid();
+  long long waited = 0;
+  for (int attempt = 0;; ++attempt) {
+    pid_t expected = 0;
+    if (r.owner.compare_exchange_weak(expected, me, std::memory_order_acquire)) return true;
+    if (max_wait_ns >= 0 && waited >= max_wait_ns) return false;
+    if (attempt < 64) {
+      ::sched_yield();
+    } else {
+      const timespec pause{0, 100000};
+      ::nanosleep(&pause, nullptr);
+      waited += 100000;
     }
   }
-  return -1;
 }
-void unregister_temp(int slot) {
-  if (slot < 0) return;
-  auto& r = registry();
-  std::lock_guard lock(r.mutex);
-  r.used[static_cast<std::size_t>(slot)].store(false);
+void release_registry() noexcept { registry().owner.store(0, std::memory_order_release); }
+
+// Holds the registry's lock for a scope, with the termination and crash signals blocked in this
+// thread: one sent (kill) meanwhile waits for the end of the scope, so that it never interrupts a
+// change of the registry or a rename loop half-way; another thread that takes it waits for the lock.
+// (A fault of this very thread in the scope ends the process at once: the kernel does not wait.)
+struct RegistryHold {
+  RegistryHold() {
+    sigset_t set;
+    sigemptyset(&set);
+    for (int sig : {SIGINT, SIGTERM, SIGHUP, SIGQUIT, SIGSEGV, SIGBUS, SIGFPE, SIGILL, SIGABRT}) sigaddset(&set, sig);
+    pthread_sigmask(SIG_BLOCK, &set, &saved_);
+    acquire_registry(-1);
+  }
+  ~RegistryHold() {
+    release_registry();
+    pthread_sigmask(SIG_SETMASK, &saved_, nullptr);
+  }
+  sigset_t saved_;
+  RegistryHold(const RegistryHold&) = delete;
+  RegistryHold& operator=(const RegistryHold&) = delete;
+};
+
+// Linking and unlinking a node: with the lock held.
+void link_node(RegistryNode* n) noexcept {
+  auto& h = registry().head;
+  n->prev = h.prev;
+  n->next = &h;
+  h.prev->next = n;
+  h.prev = n;
 }
+void unlink_node(RegistryNode* n) noexcept {
+  n->prev->next = n->next;
+  n->next->prev = n->prev;
+  n->prev = n->next = nullptr;
+}
+// Unlinks `n` (if any) under the lock and frees it.
+void unregister_node(RegistryNode*& n) noexcept {
+  if (n == nullptr) return;
+  {
+    RegistryHold hold;
+    unlink_node(n);
+  }
+  delete n;
+  n = nullptr;
+}
+
+// The removal itself, with the lock held: files first, then folders newest (innermost) first.
+void remove_registered_locked() noexcept {
+  auto& h = registry().head;
+  for (RegistryNode* n = h.next; n != &h; n = n->next)
+    if (!n->folder) ::unlink(n->path.c_str());
+  for (RegistryNode* n = h.prev; n != &h; n = n->prev)
+    if (n->folder) ::rmdir(n->path.c_str());
+}
+
 thread_local std::mt19937_64 temp_rng{std::random_device{}()};
 
 }  // namespace
@@ -75,10 +151,16 @@ bool writes_in_place(const std::string& path) {
          !std::filesystem::is_directory(status);
 }
 
-void unlink_registered_temporaries() noexcept {
-  auto& r = registry();
-  for (std::size_t i = 0; i < kSlots; ++i)
-    if (r.used[i].load()) ::unlink(r.paths[i].data());
+void remove_registered_temporaries(bool hold) noexcept {
+  acquire_registry(-1);
+  remove_registered_locked();
+  if (!hold) release_registry();
+}
+
+void remove_registered_temporaries_after_crash() noexcept {
+  if (registry().owner.load(std::memory_order_relaxed) == ::gettid()) return;  // the crash is inside a change
+  if (!acquire_registry(10000000000LL)) return;
+  remove_registered_locked();
 }
 
 void write_fd(int fd, const void* data, std::size_t n, const std::string& name) {
@@ -242,18 +324,57 @@ void LineReader::fail(const std::string& what) const { throw FormatError(where()
 // ---------------------------------------------------------------------------------------------
 // AtomicFile
 
+namespace {
+
+// The folder of a path ("." for a bare name).
+std::string folder_of(const std::string& path) {
+  const std::filesystem::path p(path);
+  return p.has_parent_path() ? p.parent_path().string() : std::string(".");
+}
+
+// The file an output to `path` writes: `path`, or the end of its chain of symbolic links, a relative
+// target read from its link's folder (as the kernel does). The end need not exist yet; its folder
+// must. At most 40 links, the kernel's own limit (ELOOP).
+std::string output_target(const std::string& path) {
+  namespace fs = std::filesystem;
+  fs::path p(path);
+  std::error_code ec;
+  int links = 0;
+  for (; fs::is_symlink(p, ec); ++links) {
+    if (links == 40) throw IoError(path + ": too many levels of symbolic links");
+    const fs::path to = fs::read_symlink(p, ec);
+    if (ec) throw IoError(path + ": cannot read the symbolic link: " + ec.message());
+    p = to.is_absolute() ? to : p.parent_path() / to;
+  }
+  if (links > 0 && !fs::is_directory(folder_of(p.string()), ec))
+    throw IoError(path + ": is a symbolic link to " + p.string() + ", whose folder does not exist");
+  return p.string();
+}
+
+// fsync(2) of a folder, so that the renames in it survive a power loss. Best effort: a file system
+// that cannot sync folders (EINVAL) has nothing more to offer.
+void sync_folder(const std::string& dir) noexcept {
+  const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd < 0) return;
+  ::fsync(fd);
+  ::close(fd);
+}
+
+}  // namespace
+
 AtomicFile::AtomicFile(const std::string& path) : path_(path) {
   namespace fs = std::filesystem;
-  if (fs::is_directory(path)) throw IoError(path + ": is a directory");
+  std::error_code ec;  // a loop of links (ELOOP) is output_target's error
+  if (fs::is_directory(path, ec)) throw IoError(path + ": is a directory");
   if (writes_in_place(path)) throw IoError(path + ": not a regular file; it is written in place, not replaced");
-  std::error_code ec;
-  if (fs::is_symlink(path, ec)) {  // replace what the link points to, keep the link
-    const fs::path resolved = fs::weakly_canonical(path, ec);
-    if (ec) throw IoError(path + ": cannot resolve the symbolic link: " + ec.message());
-    path_ = resolved.string();
-  }
+  path_ = output_target(path);  // a link's target is written, the link stays
   const fs::path target(path_);
-  const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
+  const fs::path dir = folder_of(path_);
+  auto node = std::make_unique<RegistryNode>();
+  // Created and registered in one hold of the registry: a signal's cleanup sees every temporary
+  // that exists.
+  RegistryHold hold;
+  int err = 0;
   for (int attempt = 0; attempt < 100 && fd_ < 0; ++attempt) {
     char suffix[32];
     std::snprintf(suffix, sizeof suffix, ".%d.%08llx.tmp", static_cast<int>(::getpid()),
@@ -263,16 +384,25 @@ AtomicFile::AtomicFile(const std::string& path) : path_(path) {
     leaf += suffix;
     temp_ = (dir / leaf).string();
     fd_ = ::open(temp_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
-    if (fd_ < 0 && errno != EEXIST) throw IoError(path + ": cannot create: " + errno_text(errno));
+    err = errno;
+    if (fd_ < 0 && err != EEXIST) break;
   }
+  if (fd_ < 0 && err != EEXIST) throw IoError(path + ": cannot create: " + errno_text(err));
   if (fd_ < 0) throw IoError(path + ": cannot create a temporary file beside it");
-  slot_ = register_temp(temp_);
+  node->path = temp_;
+  node_ = node.release();
+  link_node(node_);
 }
 
 AtomicFile::~AtomicFile() {
   if (fd_ >= 0) ::close(fd_);
-  if (!committed_) ::unlink(temp_.c_str());
-  unregister_temp(slot_);
+  if (node_ == nullptr) return;  // committed
+  {
+    RegistryHold hold;
+    ::unlink(temp_.c_str());
+    unlink_node(node_);
+  }
+  delete node_;
 }
 
 void AtomicFile::close_fd() {
@@ -289,13 +419,81 @@ void AtomicFile::sync_and_close() {
   close_fd();
 }
 
-void AtomicFile::commit() {
-  if (committed_) return;
-  sync_and_close();
-  // The file was created 0666 & ~umask by open(); rename keeps that mode.
-  if (std::rename(temp_.c_str(), path_.c_str()) != 0)
-    throw IoError(path_ + ": cannot rename the temporary file into place: " + errno_text(errno));
-  committed_ = true;
+void AtomicFile::commit() { commit_together({this}); }
+
+void AtomicFile::commit_together(const std::vector<AtomicFile*>& files) {
+  std::vector<AtomicFile*> todo;
+  for (AtomicFile* f : files)
+    if (!f->committed_) {
+      f->sync_and_close();  // the data is on disk before any name changes
+      todo.push_back(f);
+    }
+  if (todo.empty()) return;
+  struct Renamed {
+    AtomicFile* file;
+    bool swapped;    // the name's previous file is under the temporary name now
+    bool overwrote;  // the name's previous file is gone (a file system without RENAME_EXCHANGE)
+  };
+  std::vector<Renamed> renamed;
+  renamed.reserve(todo.size());
+  std::set<std::string> folders;
+  for (const AtomicFile* f : todo) folders.insert(folder_of(f->path_));
+  std::string failure;
+  {
+    RegistryHold hold;  // a signal's cleanup waits for the whole loop
+    for (AtomicFile* f : todo) {
+      // The file was created 0666 & ~umask by open(); a rename keeps that mode.
+      const char* from = f->temp_.c_str();
+      const char* to = f->path_.c_str();
+      if (::renameat2(AT_FDCWD, from, AT_FDCWD, to, RENAME_EXCHANGE) == 0) {
+        renamed.push_back({f, true, false});
+        continue;
+      }
+      int err = errno;
+      if (err == ENOENT || err == EINVAL || err == ENOSYS || err == ENOTSUP) {
+        // Nothing under the name (ENOENT), or a file system that cannot swap two names.
+        struct stat st {};
+        const bool existed = err != ENOENT && ::lstat(to, &st) == 0;
+        if (::rename(from, to) == 0) {
+          renamed.push_back({f, false, existed});
+          continue;
+        }
+        err = errno;
+      }
+      // Put back what this commit renamed, newest first.
+      std::size_t kept = 0, unrestorable = 0;
+      for (auto it = renamed.rbegin(); it != renamed.rend(); ++it) {
+        const char* t = it->file->temp_.c_str();
+        const char* p = it->file->path_.c_str();
+        if (it->overwrote) {
+          ++kept;
+        } else if (it->swapped ? ::renameat2(AT_FDCWD, t, AT_FDCWD, p, RENAME_EXCHANGE) != 0 : ::rename(p, t) != 0) {
+          ++unrestorable;
+        }
+      }
+      failure = f->path_ + ": cannot rename the temporary file into place: " + errno_text(err);
+      if (!renamed.empty()) {
+        failure += "; the " + std::to_string(renamed.size()) + " file(s) of this commit renamed before it are put back";
+        if (kept > 0)
+          failure += ", except " + std::to_string(kept) +
+                     " that replaced a file on a file system that cannot swap names (the new file stays there)";
+        if (unrestorable > 0) failure += ", except " + std::to_string(unrestorable) + " that could not be moved back";
+      }
+      break;
+    }
+    if (failure.empty())
+      for (const Renamed& r : renamed) {
+        if (r.swapped) ::unlink(r.file->temp_.c_str());  // the previous file
+        r.file->committed_ = true;
+        unlink_node(r.file->node_);
+      }
+  }
+  if (!failure.empty()) throw IoError(failure);
+  for (const Renamed& r : renamed) {
+    delete r.file->node_;
+    r.file->node_ = nullptr;
+  }
+  for (const std::string& dir : folders) sync_folder(dir);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -347,7 +545,18 @@ void ByteSink::commit() {
 
 void ByteSink::finish() {
   flush();
+  std::vector<std::uint8_t>().swap(buf_);  // a run with thousands of outputs keeps no buffer per output
   if (file_) file_->sync_and_close();
+}
+
+void ByteSink::commit_together(const std::vector<std::unique_ptr<ByteSink>>& sinks) {
+  std::vector<AtomicFile*> files;
+  for (const auto& sink : sinks) {
+    sink->flush();
+    if (sink->file_) files.push_back(sink->file_.get());
+  }
+  AtomicFile::commit_together(files);
+  for (const auto& sink : sinks) sink->commit();  // closes devices and FIFOs; the files are committed
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -358,6 +567,7 @@ OutputSet::~OutputSet() {
   files_.clear();  // removes the temporary files
   std::error_code ec;
   for (auto it = created_.rbegin(); it != created_.rend(); ++it) std::filesystem::remove(*it, ec);  // only if empty
+  for (RegistryNode*& node : folders_) unregister_node(node);
 }
 
 void OutputSet::write(const std::string& path, const void* data, std::size_t n) {
@@ -380,9 +590,22 @@ void OutputSet::create_folder(const std::string& dir) {
     missing.push_back(p);
     if (p == p.parent_path()) break;
   }
+  // Registered before they are made, so that a signal's cleanup removes them (rmdir(2) of a folder
+  // that is not there yet or not empty does nothing).
+  folders_.reserve(folders_.size() + missing.size());
+  for (auto it = missing.rbegin(); it != missing.rend(); ++it) {
+    auto node = std::make_unique<RegistryNode>();
+    node->folder = true;
+    node->path = it->string();
+    {
+      RegistryHold hold;
+      link_node(node.get());
+    }
+    folders_.push_back(node.release());
+  }
   fs::create_directories(dir, ec);
+  for (auto it = missing.rbegin(); it != missing.rend(); ++it) created_.push_back(it->string());  // removed if empty
   if (ec || !fs::is_directory(dir)) throw IoError(dir + ": cannot create the folder: " + ec.message());
-  for (auto it = missing.rbegin(); it != missing.rend(); ++it) created_.push_back(it->string());
 }
 
 void OutputSet::commit() {
@@ -391,8 +614,11 @@ void OutputSet::commit() {
     sink.write(h.bytes.data(), h.bytes.size());
     sink.commit();
   }
-  for (auto& f : files_) f->commit();
+  std::vector<AtomicFile*> files;
+  for (const auto& f : files_) files.push_back(f.get());
+  AtomicFile::commit_together(files);
   committed_ = true;
+  for (RegistryNode*& node : folders_) unregister_node(node);  // the folders stay
 }
 
 std::uint32_t crc32_update(std::uint32_t crc, const void* data, std::size_t n) {

@@ -95,16 +95,19 @@ class LineReader {
 // A file output that appears under its final name only when complete: data goes to a temporary file
 // in the same folder, commit() renames it. Destroyed without commit() (an error, an exception), the
 // temporary file is removed; a temporary name left by a killed process never has the final name.
-// The temporary path is registered so that the CLI's signal handler removes it on SIGINT/SIGTERM.
-// A symbolic link is followed: the file it points to is replaced, the link stays. Targets for which
-// writes_in_place() holds are refused (IoError).
+// The temporary path is registered (any number of them) so that the CLI's signal handling removes it
+// on SIGINT/SIGTERM/SIGHUP/SIGQUIT and on a crash (see remove_registered_temporaries).
+// A symbolic link is followed, through a chain of links, relative targets read from the link's own
+// folder: the file it points to is written (created if it does not exist yet), the link stays. A link
+// into a folder that does not exist, or a loop of links, is an IoError naming the link. Targets for
+// which writes_in_place() holds are refused (IoError).
 class AtomicFile {
  public:
   explicit AtomicFile(const std::string& path);  // throws IoError naming the file
   ~AtomicFile();
   AtomicFile(const AtomicFile&) = delete;
   AtomicFile& operator=(const AtomicFile&) = delete;
-  const std::string& path() const { return path_; }
+  const std::string& path() const { return path_; }  // the file written: a symbolic link's target
   const std::string& temp_path() const { return temp_; }
   int fd() const { return fd_; }
   // Closes the descriptor (for writers such as HDF5 that reopen temp_path() themselves).
@@ -114,10 +117,22 @@ class AtomicFile {
   // fsyncs (if still open), closes and renames onto path(). Throws IoError naming the file.
   void commit();
 
+  // Commits `files` together (each one's sync_and_close first). The renames run while the registry of
+  // temporaries is held, so a termination signal takes effect either before the first (every
+  // temporary removed, no name changed) or after the last (all of them under their names). A rename
+  // that fails puts back the ones already made, in reverse: a name that held a file holds that file
+  // again (the rename swaps it with the temporary, renameat2 RENAME_EXCHANGE, where the file system
+  // has that; on one without it, a name that held a file keeps the new one, and the message says so),
+  // a name that held nothing holds nothing; then IoError naming the file. Finally the folders are
+  // synced, so that after a power loss the names hold what the commit left. Killed with SIGKILL (or a
+  // power loss) during the renames, the first k files are under their names and the rest as before;
+  // the temporaries (`.NAME.PID.HEX.tmp`) stay and never have a final name.
+  static void commit_together(const std::vector<AtomicFile*>& files);
+
  private:
   std::string path_, temp_;
   int fd_ = -1;
-  int slot_ = -1;  // in the signal handler's registry
+  struct RegistryNode* node_ = nullptr;  // in the registry of temporaries
   bool committed_ = false;
 };
 
@@ -138,8 +153,11 @@ class ByteSink {
   void commit();
   // Flushes and, for a file, syncs and closes its temporary file (no write may follow): the data is
   // on disk and commit() only renames, so outputs that appear together need not hold a descriptor
-  // each until then.
+  // each until then, nor the 1 MiB buffer (released here).
   void finish();
+  // Commits `sinks` together (AtomicFile::commit_together for the files among them; the others, stdout
+  // and devices, are flushed first). Throws IoError naming the file.
+  static void commit_together(const std::vector<std::unique_ptr<ByteSink>>& sinks);
 
  private:
   std::string path_, name_;
@@ -166,7 +184,9 @@ class OutputSet {
   void write(const std::string& path, const std::string& bytes) { write(path, bytes.data(), bytes.size()); }
   // Creates `dir` and its missing parents; IoError naming the folder if that fails.
   void create_folder(const std::string& dir);
-  // Writes the held outputs, then renames the files into place. Throws IoError naming the file.
+  // Writes the held outputs, then renames the files into place together (AtomicFile::commit_together:
+  // a signal comes before the first rename or after the last; a failed rename puts back the ones
+  // made). Throws IoError naming the file.
   void commit();
 
  private:
@@ -176,7 +196,8 @@ class OutputSet {
   };
   std::vector<std::unique_ptr<AtomicFile>> files_;
   std::vector<Held> held_;
-  std::vector<std::string> created_;  // folders made here, outermost first
+  std::vector<std::string> created_;           // folders made here, outermost first
+  std::vector<struct RegistryNode*> folders_;  // their entries in the registry of temporaries
   bool committed_ = false;
 };
 
@@ -187,8 +208,17 @@ void write_fd(int fd, const void* data, std::size_t n, const std::string& name);
 // start with crc = 0. Used by every checksummed binary format.
 std::uint32_t crc32_update(std::uint32_t crc, const void* data, std::size_t n);
 
-// Temporary paths of the live AtomicFiles, for the signal handler: removes them with unlink(2)
-// (async-signal-safe). Installed by the CLI layer.
-void unlink_registered_temporaries() noexcept;
+// The registry of temporaries holds the temporary path of every live AtomicFile and the folders an
+// OutputSet made and has not committed, any number of them (a node each, allocated when the file or
+// folder is made). Removes them all: unlink(2) of the files, then rmdir(2) of the folders, innermost
+// first (only empty ones go). With `hold`, the registry stays locked afterwards, so that no temporary
+// is created and no commit renames anything until the process ends (the CLI's signal thread, which
+// then ends it). Allocates nothing.
+void remove_registered_temporaries(bool hold) noexcept;
+// The same from a crash signal's handler (SIGSEGV, SIGBUS, ...), where other threads may be changing
+// the registry: waits up to 10 s for it (a rename loop of another thread holds it; never when this
+// thread holds it, the crash being inside a change of it: then nothing is removed), removes, and keeps
+// it locked. Uses only async-signal-safe calls and atomics.
+void remove_registered_temporaries_after_crash() noexcept;
 
 }  // namespace vpr::io

@@ -150,6 +150,22 @@ TEST_CASE("numeric options: parse_number's rules for every option type, exit 2 n
   CHECK_THAT(err, Catch::Contains("--n: inf: is not a finite number"));
 }
 
+TEST_CASE("the seed option takes 0 to 2^53-1, a larger seed is a usage error stating the range", "[cli]") {
+  cli::CommonOptions seen;
+  CHECK(run_with({"vpr-test", "--seed", "9007199254740991"}, [](cli::Tool&) {}, &seen) == 0);
+  CHECK(seen.seed == cli::kMaxSeed);
+  std::ostringstream captured;
+  auto* old = std::cerr.rdbuf(captured.rdbuf());
+  const int big = run_with({"vpr-test", "--seed", "9007199254740992"}, [](cli::Tool&) {});
+  const int huge = run_with({"vpr-test", "--seed", "18446744073709551615"}, [](cli::Tool&) {});
+  std::cerr.rdbuf(old);
+  CHECK(big == 2);
+  CHECK(huge == 2);
+  CHECK_THAT(captured.str(), Catch::Contains("--seed: 9007199254740992: is out of range: a seed is 0 to 2^53-1 = "
+                                             "9007199254740991"));
+  CHECK_THAT(captured.str(), Catch::Contains("--seed: 18446744073709551615: is out of range"));
+}
+
 TEST_CASE("threads: -t beyond 4 per core is capped, with one warning", "[cli]") {
   cli::CommonOptions seen;
   unsigned threads = 0;

@@ -1,10 +1,13 @@
 #include <catch2/catch.hpp>
 
 #include <filesystem>
+#include <memory>
+#include <vector>
 
 #include <vpr/core/error.hpp>
 #include <vpr/io/byte_io.hpp>
 
+#include "../memory_probe.hpp"
 #include "testdata.hpp"
 
 using namespace vpr;
@@ -76,12 +79,76 @@ TEST_CASE("an atomic file replaces an existing target only on commit", "[byte_io
   CHECK(test::read_file(target) == "new");
 }
 
-TEST_CASE("the signal handler's cleanup removes live temporaries", "[byte_io]") {
+TEST_CASE("the signal handler's cleanup removes every live temporary and uncommitted folder", "[byte_io]") {
   test::TempDir dir;
-  io::AtomicFile f(dir.file("x"));
-  CHECK(fs::exists(f.temp_path()));
-  io::unlink_registered_temporaries();
-  CHECK_FALSE(fs::exists(f.temp_path()));
+  std::vector<std::unique_ptr<io::AtomicFile>> files;
+  for (int i = 0; i < 300; ++i) files.push_back(std::make_unique<io::AtomicFile>(dir.file(std::to_string(i) + ".x")));
+  io::OutputSet set;
+  set.create_folder(dir.file("made/deeper"));
+  set.write(dir.file("made/deeper/m"), "m");
+  for (const auto& f : files) REQUIRE(fs::exists(f->temp_path()));
+  io::remove_registered_temporaries(false);
+  CHECK(fs::is_empty(dir.path()));  // 300 temporaries (more than any fixed table), the set's file and folders
+  // A committed set leaves nothing registered: a later cleanup keeps its file and folder.
+  files.clear();
+  {
+    io::OutputSet kept;
+    kept.create_folder(dir.file("kept"));
+    kept.write(dir.file("kept/k"), "k");
+    kept.commit();
+  }
+  io::remove_registered_temporaries(false);
+  CHECK(test::read_file(dir.file("kept/k")) == "k");
+}
+
+TEST_CASE("files committed together: a failed rename puts back the ones made before it", "[byte_io][output_set]") {
+  test::TempDir dir;
+  fs::create_directories(dir.path() / "a");
+  fs::create_directories(dir.path() / "b");
+  test::write_file(dir.file("a/1"), "old 1");
+  {
+    io::OutputSet set;
+    set.write(dir.file("a/1"), "new 1");  // replaces a file
+    set.write(dir.file("a/2"), "new 2");  // a new name
+    set.write(dir.file("b/3"), "new 3");
+    fs::remove_all(dir.path() / "b");  // its temporary with it: the third rename fails
+    CHECK_THROWS_WITH(set.commit(), Catch::Contains("b/3: cannot rename the temporary file into place") &&
+                                        Catch::Contains("the 2 file(s) of this commit renamed before it are put back"));
+  }
+  CHECK(test::read_file(dir.file("a/1")) == "old 1");
+  CHECK_FALSE(fs::exists(dir.file("a/2")));
+  CHECK(std::distance(fs::directory_iterator(dir.path() / "a"), fs::directory_iterator()) == 1);  // no temporary
+  // Committed together: the previous file is replaced and nothing else is left beside it.
+  {
+    std::vector<std::unique_ptr<io::ByteSink>> sinks;
+    for (const char* name : {"a/1", "a/2"}) {
+      sinks.push_back(std::make_unique<io::ByteSink>(dir.file(name)));
+      sinks.back()->write(std::string("newer ") + name);
+      sinks.back()->finish();
+    }
+    io::ByteSink::commit_together(sinks);
+  }
+  CHECK(test::read_file(dir.file("a/1")) == "newer a/1");
+  CHECK(test::read_file(dir.file("a/2")) == "newer a/2");
+  CHECK(std::distance(fs::directory_iterator(dir.path() / "a"), fs::directory_iterator()) == 2);
+}
+
+TEST_CASE("a finished sink keeps no write buffer: outputs held until a common commit cost no memory each",
+          "[byte_io][memory]") {
+  test::TempDir dir;
+  const auto probe = test::probe_memory([&] {
+    std::vector<std::unique_ptr<io::ByteSink>> sinks;
+    const std::string chunk(1000, 'x');
+    for (int i = 0; i < 24; ++i) {
+      sinks.push_back(std::make_unique<io::ByteSink>(dir.file(std::to_string(i) + ".s")));
+      for (int k = 0; k < 1000; ++k) sinks.back()->write(chunk);  // fills the 1 MiB buffer
+      sinks.back()->finish();
+    }
+    io::ByteSink::commit_together(sinks);
+  });
+  REQUIRE(probe.outcome == test::MemoryProbe::Outcome::returned);
+  if (test::kMemoryMeasurable) CHECK(probe.peak_growth < (8U << 20));  // 24 buffers of 1 MiB kept: 25 MiB
+  CHECK(fs::file_size(dir.file("23.s")) == 1000000);
 }
 
 TEST_CASE("errors name the file", "[byte_io]") {
@@ -187,6 +254,49 @@ TEST_CASE("a symbolic link is followed: its target is replaced, the link stays",
   CHECK(fs::is_symlink(dir.path() / "link.vprs"));
   CHECK(test::read_file(dir.file("real/set.vprs")) == "new");
   CHECK(std::distance(fs::directory_iterator(dir.path() / "real"), fs::directory_iterator()) == 1);
+}
+
+TEST_CASE("a symbolic link to a file that does not exist yet: the file is created, the link stays",
+          "[byte_io][symlink]") {
+  test::TempDir dir;
+  fs::create_directory(dir.path() / "real");
+  fs::create_directory(dir.path() / "links");
+  const auto write = [](const std::string& path, const std::string& text) {
+    io::ByteSink sink(path);
+    sink.write(text);
+    sink.commit();
+  };
+  // A relative target is read from the link's folder, not the working directory.
+  fs::create_symlink("../real/new.vprs", dir.path() / "links" / "rel.vprs");
+  write(dir.file("links/rel.vprs"), "one");
+  CHECK(fs::is_symlink(dir.path() / "links" / "rel.vprs"));
+  CHECK(test::read_file(dir.file("real/new.vprs")) == "one");
+  // A chain of links, the last one dangling.
+  fs::create_symlink(dir.path() / "real" / "end.vprs", dir.path() / "links" / "b");
+  fs::create_symlink("b", dir.path() / "links" / "a");
+  write(dir.file("links/a"), "two");
+  CHECK(fs::is_symlink(dir.path() / "links" / "a"));
+  CHECK(fs::is_symlink(dir.path() / "links" / "b"));
+  CHECK(test::read_file(dir.file("real/end.vprs")) == "two");
+  CHECK(std::distance(fs::directory_iterator(dir.path() / "real"), fs::directory_iterator()) == 2);
+  CHECK(std::distance(fs::directory_iterator(dir.path() / "links"), fs::directory_iterator()) == 3);
+  // A link into a folder that does not exist, and a loop of links: IoErrors naming the link.
+  fs::create_symlink(dir.path() / "missing" / "x.vprs", dir.path() / "links" / "nowhere");
+  CHECK_THROWS_WITH(io::ByteSink(dir.file("links/nowhere")),
+                    Catch::Contains("links/nowhere: is a symbolic link to ") && Catch::Contains("whose folder does not exist"));
+  CHECK(fs::is_symlink(dir.path() / "links" / "nowhere"));
+  fs::create_symlink("loop2", dir.path() / "links" / "loop1");
+  fs::create_symlink("loop1", dir.path() / "links" / "loop2");
+  CHECK_THROWS_AS(io::ByteSink(dir.file("links/loop1")), IoError);
+  // OutputSet's files follow links in the same way.
+  fs::create_symlink("../real/set.txt", dir.path() / "links" / "set.txt");
+  {
+    io::OutputSet set;
+    set.write(dir.file("links/set.txt"), "three");
+    set.commit();
+  }
+  CHECK(fs::is_symlink(dir.path() / "links" / "set.txt"));
+  CHECK(test::read_file(dir.file("real/set.txt")) == "three");
 }
 
 TEST_CASE("an output set commits all of its files or none", "[byte_io][output_set]") {
