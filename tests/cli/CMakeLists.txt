@@ -37,7 +37,7 @@ vpr_cli_cases(slurm sweep_usage cluster_sweeps_equal_local cluster_sweep_fails)
 # root, no slurm packages) and take the machine's cores: one at a time.
 set_tests_properties(cli.slurm.cluster_sweeps_equal_local cli.slurm.cluster_sweep_fails PROPERTIES
   TIMEOUT 300 SKIP_RETURN_CODE 77 RESOURCE_LOCK slurm_cluster)
-vpr_cli_cases(signals index_shards segment single_output symlink_outputs)
+vpr_cli_cases(signals index_shards segment single_output memory_per_output symlink_outputs)
 vpr_cli_cases(shards merged_equals_unsharded merge_refusals shard_usage shards_all_or_nothing)
 vpr_cli_cases(options unsigned_options signed_and_real_options decimal_only threads_capped thread_start_failure)
 vpr_cli_cases(hostile unbounded_lines invalid_names duplicate_names rankings)

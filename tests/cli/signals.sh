@@ -14,17 +14,18 @@ if [ -d /dev/shm ] && [ -w /dev/shm ]; then
 fi
 RANDOM=2026  # the same delays and signals on every run of the test
 
-# A text descriptor set of N images of 2 ORB descriptors each (seeded, from the ORB example's header).
+# make_set N FILE [K]: a text descriptor set of N images of K ORB descriptors each (default 2;
+# seeded, with the ORB example's header).
 make_set() {
-  python3 - "$1" "$EXAMPLES/valid/orb256.jsonl" "$2" <<'PY' || fail "making a set of $1 images"
+  python3 - "$1" "$EXAMPLES/valid/orb256.jsonl" "$2" "${3:-2}" <<'PY' || fail "making a set of $1 images"
 import random, sys
-n, example, out = int(sys.argv[1]), sys.argv[2], sys.argv[3]
+n, example, out, k = int(sys.argv[1]), sys.argv[2], sys.argv[3], int(sys.argv[4])
 rng = random.Random(n)
 with open(example) as f, open(out, "w") as o:
     o.write(f.readline())
     for i in range(n):
-        kps = ",".join("[%d.5,%d.5,31.0,0.0,0.001,0]" % (rng.randrange(600), rng.randrange(440)) for _ in range(2))
-        descs = ",".join('"%064x"' % rng.getrandbits(256) for _ in range(2))
+        kps = ",".join("[%d.5,%d.5,31.0,0.0,0.001,0]" % (rng.randrange(600), rng.randrange(440)) for _ in range(k))
+        descs = ",".join('"%064x"' % rng.getrandbits(256) for _ in range(k))
         o.write('{"id":%d,"name":"img/%05d.png","width":640,"height":480,"keypoints":[%s],"descriptors":[%s]}\n'
                 % (i, i, kps, descs))
     o.write('{"end":{"images":%d}}\n' % n)
@@ -147,6 +148,25 @@ case_single_output() {
   done
   echo "single_output: $all complete, $none absent (a run takes $ms ms)"
   [ "$none" -gt 0 ] || fail "no signal came before the end of a run: the delays test nothing"
+}
+
+# Memory of `--shards N` grows with the shards' data, not with N: 1500 shards of 2 images (50
+# descriptors each) take no more than 2 shards of 1500 (with each waiting shard's write buffer kept,
+# 8.4 MiB more).
+case_memory_per_output() {
+  [ -x /usr/bin/time ] || { echo "memory_per_output: no /usr/bin/time, not measured"; return; }
+  sanitized vpr-index && { echo "memory_per_output: a sanitizer build, not measured"; return; }
+  make_set 3000 "$WORK/set.jsonl" 50
+  mkdir "$WORK/two" "$WORK/many"
+  /usr/bin/time -f %M -o "$WORK/two.kib" vpr-index -q -m bf --shards 2 "$WORK/set.jsonl" -o "$WORK/two/db" ||
+    fail "--shards 2 failed"
+  /usr/bin/time -f %M -o "$WORK/many.kib" vpr-index -q -m bf --shards 1500 "$WORK/set.jsonl" -o "$WORK/many/db" ||
+    fail "--shards 1500 failed"
+  local two many
+  two=$(tail -1 "$WORK/two.kib")
+  many=$(tail -1 "$WORK/many.kib")
+  echo "memory_per_output: peak resident set $two KiB with 2 shards, $many KiB with 1500"
+  [ "$many" -lt $((two + 5120)) ] || fail "--shards 1500 takes $many KiB, --shards 2 $two KiB: more than 5 MiB apart"
 }
 
 # -o through symbolic links whose targets do not exist yet: the targets are written, the links stay.
