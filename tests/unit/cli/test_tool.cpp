@@ -1,11 +1,22 @@
 #include <catch2/catch.hpp>
 
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <csignal>
+#include <cstdint>
+#include <cstdlib>
+#include <filesystem>
 #include <iostream>
 #include <sstream>
 
 #include <vpr/cli/tool.hpp>
 #include <vpr/core/error.hpp>
 #include <vpr/core/hamming.hpp>
+#include <vpr/io/byte_io.hpp>
+
+#include "testdata.hpp"
 
 using namespace vpr;
 
@@ -177,4 +188,57 @@ TEST_CASE("threads: -t beyond 4 per core is capped, with one warning", "[cli]") 
   const std::string most = std::to_string(cli::Tool::kThreadsPerCore * cli::Tool::cores());
   REQUIRE(run_with({"vpr-test", "-t", most}, [&](cli::Tool& t) { threads = t.threads(); }) == 0);
   CHECK(std::to_string(threads) == most);
+}
+
+namespace {
+// Runs a tool in a child process whose body makes a temporary file and an output set (a folder with
+// a file), then does `end` (a signal, a crash); returns the child's wait status.
+int child_status(const std::string& dir, const std::function<void()>& end) {
+  std::fflush(nullptr);
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const rlimit no_core{0, 0};
+    ::setrlimit(RLIMIT_CORE, &no_core);
+    for (const int sig : {SIGSEGV, SIGABRT}) std::signal(sig, SIG_DFL);  // not the test framework's report
+    run_with({"vpr-test"}, [&](cli::Tool&) {
+      io::AtomicFile file(dir + "/out.bin");
+      io::OutputSet set;
+      set.create_folder(dir + "/made/deeper");
+      set.write(dir + "/made/deeper/map.png", "x");
+      end();
+    });
+    ::_exit(0);
+  }
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  return status;
+}
+}  // namespace
+
+TEST_CASE("a termination signal removes the temporaries and folders, then ends the tool by that signal",
+          "[cli][signals]") {
+  for (const int sig : {SIGINT, SIGTERM}) {
+    test::TempDir dir;
+    const int status = child_status(dir.path().string(), [sig] {
+      ::kill(::getpid(), sig);
+      ::pause();  // the signal thread ends the process
+    });
+    CHECK(WIFSIGNALED(status));
+    CHECK(WTERMSIG(status) == sig);
+    CHECK(std::filesystem::is_empty(dir.path()));
+  }
+}
+
+TEST_CASE("a crash removes the temporaries and folders and stays a crash", "[cli][signals]") {
+  for (const int sig : {SIGSEGV, SIGABRT}) {
+    test::TempDir dir;
+    const int status = child_status(dir.path().string(), [sig] {
+      if (sig == SIGABRT) std::abort();
+      volatile std::uintptr_t address = 0;  // unknown to the compiler: a real fault, not a trap
+      *reinterpret_cast<volatile int*>(address) = 1;
+    });
+    CHECK(WIFSIGNALED(status));
+    CHECK(WTERMSIG(status) == sig);
+    CHECK(std::filesystem::is_empty(dir.path()));
+  }
 }
