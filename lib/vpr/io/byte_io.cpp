@@ -431,7 +431,7 @@ void AtomicFile::commit_together(const std::vector<AtomicFile*>& files) {
   if (todo.empty()) return;
   struct Renamed {
     AtomicFile* file;
-    bool swapped;    // the name's previous file is under the temporary name now
+    bool swapped;    // the name's previous file is under the temporary name
     bool overwrote;  // the name's previous file is gone (a file system without RENAME_EXCHANGE)
   };
   std::vector<Renamed> renamed;
