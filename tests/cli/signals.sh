@@ -7,10 +7,12 @@
 
 TRIALS=20
 # On a tmpfs where there is one: the 300 fsyncs of `--shards 300` take 1.7 s on this machine's ext4
-# (loaded), 30 ms there.
+# (loaded), 30 ms there, where `--shards 1500` takes 0.2 s. Either is far more than 64 outputs.
+SHARDS=300
 if [ -d /dev/shm ] && [ -w /dev/shm ]; then
   rm -rf "$WORK"
   WORK=$(mktemp -d /dev/shm/vpr-signals.XXXXXX)
+  SHARDS=1500
 fi
 RANDOM=2026  # the same delays and signals on every run of the test
 
@@ -72,22 +74,26 @@ expect_no_temporaries() {
   [ -z "$left" ] || fail "$2: temporaries left: $left"
 }
 
-# vpr-index --shards 1500: all 1500 shard files or none, whenever SIGINT or SIGTERM comes (and SIGHUP,
+# vpr-index --shards "$SHARDS" (300 without a tmpfs): all shard files or none, whenever SIGINT or SIGTERM comes (and SIGHUP,
 # SIGQUIT; SIGSEGV and SIGABRT sent by kill, which take the crash handler's path).
 case_index_shards() {
   make_set 3000 "$WORK/set.jsonl"
   vpr-inspect --from-text "$WORK/set.jsonl" -o "$WORK/set.vprs" || fail "converting the set"
   mkdir "$WORK/calibrate"
   local ms trial n all=0 none=0
-  ms=$(time_ms vpr-index -q -m bf --shards 1500 "$WORK/set.vprs" -o "$WORK/calibrate/db") || fail "an undisturbed run failed: $(cat "$WORK/stderr")"
-  [ "$(find "$WORK/calibrate" -name 'db-*-of-1500.vpri' | wc -l)" = 1500 ] || fail "--shards 1500 did not write 1500 files"
+  ms=$(time_ms vpr-index -q -m bf --shards "$SHARDS" "$WORK/set.vprs" -o "$WORK/calibrate/db") ||
+    fail "an undisturbed run failed: $(cat "$WORK/stderr")"
+  [ "$(find "$WORK/calibrate" -name "db-*-of-$SHARDS.vpri" | wc -l)" = "$SHARDS" ] ||
+    fail "--shards $SHARDS did not write $SHARDS files"
   for trial in $(seq "$TRIALS"); do
     rm -rf "$WORK/out" && mkdir "$WORK/out"
-    interrupt "$ms" "INT TERM INT TERM HUP QUIT SEGV ABRT" vpr-index -q -m bf --shards 1500 "$WORK/set.vprs" -o "$WORK/out/db"
-    n=$(find "$WORK/out" -name 'db-*-of-1500.vpri' | wc -l)
-    [ "$n" = 0 ] || [ "$n" = 1500 ] || fail "trial $trial (SIG$signalled, exit $status): $n of the 1500 shards are under their names"
+    interrupt "$ms" "INT TERM INT TERM HUP QUIT SEGV ABRT" \
+      vpr-index -q -m bf --shards "$SHARDS" "$WORK/set.vprs" -o "$WORK/out/db"
+    n=$(find "$WORK/out" -name "db-*-of-$SHARDS.vpri" | wc -l)
+    [ "$n" = 0 ] || [ "$n" = "$SHARDS" ] ||
+      fail "trial $trial (SIG$signalled, exit $status): $n of the $SHARDS shards are under their names"
     expect_no_temporaries "$WORK/out" "trial $trial (SIG$signalled, exit $status)"
-    [ "$n" = 1500 ] && all=$((all + 1)) || none=$((none + 1))
+    [ "$n" = "$SHARDS" ] && all=$((all + 1)) || none=$((none + 1))
     [ "$n" = 0 ] && [ "$status" = 0 ] && fail "trial $trial: exit 0 without the shards"
   done
   echo "index_shards: $all runs with all shards, $none with none (a run takes $ms ms)"
@@ -108,7 +114,8 @@ for i in range(120):
 PY
   find "$WORK/img" -name '*.ppm' | sort >"$WORK/list.txt"
   local ms trial maps all=0 none=0
-  ms=$(time_ms vpr-segment -q -t 1 --list "$WORK/list.txt" -o "$WORK/calibrate") || fail "an undisturbed run failed: $(cat "$WORK/stderr")"
+  ms=$(time_ms vpr-segment -q -t 1 --list "$WORK/list.txt" -o "$WORK/calibrate") ||
+    fail "an undisturbed run failed: $(cat "$WORK/stderr")"
   local expected
   expected=$(find "$WORK/calibrate" -name '*.png' | wc -l)
   [ "$expected" = 120 ] || fail "vpr-segment wrote $expected maps, not 120"
@@ -122,6 +129,7 @@ PY
       expect_no_temporaries "$WORK/out" "trial $trial (SIG$signalled)"
       all=$((all + 1))
     else
+      [ "$status" = 0 ] && fail "trial $trial: exit 0 without its maps"
       none=$((none + 1))
     fi
   done
@@ -134,7 +142,8 @@ case_single_output() {
   make_set 20000 "$WORK/set.jsonl"
   local ms trial all=0 none=0
   mkdir "$WORK/out"
-  ms=$(time_ms vpr-inspect --no-history --from-text "$WORK/set.jsonl" -o "$WORK/out/full.vprs") || fail "an undisturbed run failed: $(cat "$WORK/stderr")"
+  ms=$(time_ms vpr-inspect --no-history --from-text "$WORK/set.jsonl" -o "$WORK/out/full.vprs") ||
+    fail "an undisturbed run failed: $(cat "$WORK/stderr")"
   for trial in $(seq "$TRIALS"); do
     rm -f "$WORK/out/set.vprs"
     interrupt "$ms" "INT TERM" vpr-inspect --no-history --from-text "$WORK/set.jsonl" -o "$WORK/out/set.vprs"
