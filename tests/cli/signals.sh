@@ -74,8 +74,8 @@ expect_no_temporaries() {
   [ -z "$left" ] || fail "$2: temporaries left: $left"
 }
 
-# vpr-index --shards "$SHARDS" (300 without a tmpfs): all shard files or none, whenever SIGINT or SIGTERM comes (and SIGHUP,
-# SIGQUIT; SIGSEGV and SIGABRT sent by kill, which take the crash handler's path).
+# vpr-index --shards 1500 (300 without a tmpfs): all shard files or none, whenever SIGINT or SIGTERM
+# comes (and SIGHUP, SIGQUIT; SIGSEGV and SIGABRT sent by kill, which take the crash handler's path).
 case_index_shards() {
   make_set 3000 "$WORK/set.jsonl"
   vpr-inspect --from-text "$WORK/set.jsonl" -o "$WORK/set.vprs" || fail "converting the set"
