@@ -86,8 +86,13 @@ void install_signal_handlers() {
   // Blocked here, before the tool starts its own threads, which inherit the mask.
   const sigset_t set = termination_set();
   pthread_sigmask(SIG_BLOCK, &set, nullptr);
-  static std::once_flag once;
-  std::call_once(once, [] {
+  // Once per process: a child of fork() that runs a tool (a test's) has no signal thread of its
+  // parent's and gets its own.
+  static std::mutex installing;
+  static pid_t installed_in = 0;
+  const std::lock_guard lock(installing);
+  if (installed_in != ::getpid()) {
+    installed_in = ::getpid();
     // The crash handler's own stack (of this thread, the tool's main one), so that a stack overflow
     // still removes the temporaries.
     static char crash_stack[1 << 16];
@@ -108,8 +113,9 @@ void install_signal_handlers() {
     crash.sa_flags = SA_SIGINFO | SA_ONSTACK;
     sigemptyset(&crash.sa_mask);
     for (int sig : kCrash) sigaction(sig, &crash, &previous_crash_action[sig]);
-    pthread_atfork(nullptr, nullptr, reset_signals_in_child);
-  });
+    static std::once_flag atfork;
+    std::call_once(atfork, [] { pthread_atfork(nullptr, nullptr, reset_signals_in_child); });
+  }
   // A closed downstream (`| head`) ends the tool quietly, even if the parent ignored SIGPIPE.
   std::signal(SIGPIPE, SIG_DFL);
   // Past a file size limit (`ulimit -f`) write() then fails with EFBIG, which is reported naming the
