@@ -1,7 +1,7 @@
 // Geometric verification (lib/vpr/verify): mutual matching against a naive loop, the ratio test and
 // the cue bits; robust models on a synthetic plane under a known homography with planted outliers;
 // the same answers whatever thread runs them; real images of a plane (graf, known homography) and
-// of unrelated places.
+// of unrelated places; the re-ranking of a ranking whose true match is not first.
 #include <catch2/catch.hpp>
 
 #include <opencv2/core.hpp>
@@ -11,6 +11,9 @@
 
 #include <vpr/core/error.hpp>
 #include <vpr/core/hamming.hpp>
+#include <vpr/io/byte_io.hpp>
+#include <vpr/io/descriptor_io.hpp>
+#include <vpr/verify/rerank.hpp>
 #include <vpr/verify/verify.hpp>
 
 #include "real_data.hpp"
@@ -271,4 +274,88 @@ TEST_CASE("verify: real images, a plane under its known homography and unrelated
         verify_pair(m, corridor[0], m.pack(corridor[0]), ukbench[0], m.pack(ukbench[0]), options_for(model), s);
     CHECK(u.estimate.inliers < 12);  // below DLoopDetector's acceptance (12)
   }
+}
+
+namespace {
+
+// The references of `ranking` for query.png after rerank, "name:score" each, in output order.
+std::vector<std::string> reranked(const std::string& ranking, const Sets& sets, const Request& request) {
+  eval::RankingReader reader(std::make_unique<io::ByteSource>(io::ByteSource::InMemory{}, ranking, "rank.tsv"));
+  RerankOptions o = rerank_options(request);
+  o.pair.match.threshold = match_threshold(request, sets.matcher);
+  std::vector<std::string> got;
+  std::size_t rank = 0;
+  const RerankStats stats = rerank(reader, sets, o, [&](const eval::QueryResult& q) {
+    CHECK(q.query == "query.png");
+    for (const auto& item : q.items) {
+      CHECK(item.rank == rank++);
+      CHECK(item.score == static_cast<double>(item.matches));  // score inliers: matches = inliers = score
+      got.push_back(item.reference + ":" + (item.score > 100 ? "many" : std::to_string(item.matches)));
+    }
+  });
+  CHECK(stats.queries == 1);
+  CHECK(stats.kept == got.size());
+  return got;
+}
+
+std::string ranking_of(const std::vector<std::string>& references) {
+  std::string text = "# query\trank\treference\tscore\n";
+  for (std::size_t k = 0; k < references.size(); ++k)
+    text += "query.png\t" + std::to_string(k) + "\t" + references[k] + "\t" + std::to_string(10 - k) + "\n";
+  return text;
+}
+
+}  // namespace
+
+TEST_CASE("verify: rerank puts the true match first, drops pairs below min_inliers, ties keep order", "[verify]") {
+  // The query sees true.png under a homography (200 inliers); far1 and far2 are one unrelated image
+  // under two names (random descriptors, none within the threshold: 0 inliers each).
+  test::PlanarPairShape shape;
+  shape.h = kH;
+  const test::PlanarPair p = test::planar_pair(shape);
+  shape.inliers = shape.outliers = 0;
+  shape.seed = 2;
+  ImageRecord far = test::planar_pair(shape).reference;
+  DescriptorSet q{p.header, {p.query}}, db{p.header, {}};
+  for (const char* name : {"far1.png", "true.png", "far2.png"}) {
+    db.images.push_back(std::string(name) == "true.png" ? p.reference : far);
+    db.images.back().name = name;
+  }
+  test::TempDir dir;
+  io::write_set(dir.file("q.vprs"), io::Encoding::stream, q);
+  io::write_set(dir.file("db.vprs"), io::Encoding::stream, db);
+  const Sets sets = load_sets(dir.file("q.vprs"), dir.file("db.vprs"), false);
+  CHECK(sets.database().name == dir.file("db.vprs"));
+  Request r;
+  r.model = "homography";
+  r.threshold = 25;
+  r.threads = 2;
+  const std::string input = ranking_of({"far1.png", "true.png", "far2.png"});
+  CHECK(reranked(input, sets, r) == std::vector<std::string>{"true.png:many", "far1.png:0", "far2.png:0"});
+  CHECK(reranked(ranking_of({"far2.png", "far1.png", "true.png"}), sets, r) ==
+        std::vector<std::string>{"true.png:many", "far2.png:0", "far1.png:0"});
+  r.top = 2;  // far2 is not verified, so not kept
+  CHECK(reranked(input, sets, r) == std::vector<std::string>{"true.png:many", "far1.png:0"});
+  r.top = 0;
+  r.min_inliers = 50;
+  CHECK(reranked(input, sets, r) == std::vector<std::string>{"true.png:many"});
+  // The same set as both: read once; a reference it lacks names the ranking and the set.
+  const Sets one = load_sets(dir.file("db.vprs"), dir.file("db.vprs"), false);
+  CHECK(!one.other);
+  CHECK_THROWS_WITH(reranked(input, one, r),
+                    Catch::Contains("rank.tsv: query image 'query.png' is not in " + dir.file("db.vprs")));
+  // Usage is checked before any set is read; the metadata records every option and the sets.
+  r.ratio = 2;
+  CHECK_THROWS_WITH(rerank_options(r), "--ratio must be in [0, 1]");
+  r.ratio = 0;
+  RerankOptions o = rerank_options(r);
+  o.pair.match.threshold = match_threshold(r, sets.matcher);
+  const nlohmann::json meta =
+      rerank_meta({{"method", "bf"}}, rerank_params(o, sets), "run", ProvenanceEntry{"vpr-verify", "1", {}, "t", {}});
+  CHECK(meta["verify"]["min_inliers"] == 50);
+  CHECK(meta["verify"]["threshold"] == 25);
+  CHECK(meta["verify"]["database"] == dir.file("db.vprs"));
+  CHECK(meta["label"] == "run");
+  CHECK(meta["history"].size() == 1);
+  CHECK(meta["method"] == "bf");
 }
