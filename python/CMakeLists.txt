@@ -5,13 +5,13 @@ if(NOT pybind11_FOUND)
   message(FATAL_ERROR "VPR_PYTHON needs pybind11 (Debian: pybind11-dev python3-pybind11), or -DVPR_PYTHON=OFF")
 endif()
 set(VPR_PYTHON_PACKAGE_DIR ${PROJECT_BINARY_DIR}/python/vpr)
-# Three translation units (pybind11 code compiles slowly), no LTO, -O2.
-pybind11_add_module(vpr_python MODULE NO_EXTRAS src/sets.cpp src/search.cpp src/merge.cpp)
-target_link_libraries(vpr_python PRIVATE vpr::io vpr::features vpr::cues vpr::search vpr::eval vpr_warnings)
+# Four translation units (pybind11 code compiles slowly), no LTO, -O2.
+pybind11_add_module(vpr_python MODULE NO_EXTRAS src/sets.cpp src/search.cpp src/merge.cpp src/verify.cpp)
+target_link_libraries(vpr_python PRIVATE vpr::io vpr::features vpr::cues vpr::search vpr::eval vpr::verify vpr_warnings)
 target_compile_options(vpr_python PRIVATE -O2)
 # GCC 12 flags pybind11's own inlined internals (clear_patients) with -Wnull-dereference at -O2;
 # as a source option it comes after vpr_warnings' flags.
-set_source_files_properties(src/sets.cpp src/search.cpp src/merge.cpp PROPERTIES COMPILE_OPTIONS -Wno-null-dereference)
+set_source_files_properties(src/sets.cpp src/search.cpp src/merge.cpp src/verify.cpp PROPERTIES COMPILE_OPTIONS -Wno-null-dereference)
 set_target_properties(vpr_python PROPERTIES OUTPUT_NAME _vpr LIBRARY_OUTPUT_DIRECTORY ${VPR_PYTHON_PACKAGE_DIR})
 configure_file(vpr/__init__.py ${VPR_PYTHON_PACKAGE_DIR}/__init__.py COPYONLY)
 

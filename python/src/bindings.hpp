@@ -1,4 +1,4 @@
-// The Python module `vpr` (docs/python.md): what its two translation units share. A DescriptorSet
+// The Python module `vpr` (docs/python.md): what its translation units share. A DescriptorSet
 // holds a whole set in contiguous arrays (one row of file-order bytes per descriptor), so that numpy
 // views it without a copy; the library sees it through a DescriptorReader / DescriptorWriter, one
 // record at a time, as it sees a file.
@@ -80,5 +80,6 @@ unsigned threads_or_cores(unsigned threads);
 void bind_sets(py::module_& m);
 void bind_search(py::module_& m);
 void bind_merge(py::module_& m);
+void bind_verify(py::module_& m);
 
 }  // namespace vpr::python

@@ -450,4 +450,5 @@ PYBIND11_MODULE(_vpr, m) {
   vpr::python::bind_sets(m);
   vpr::python::bind_search(m);
   vpr::python::bind_merge(m);
+  vpr::python::bind_verify(m);
 }

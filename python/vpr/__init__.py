@@ -22,7 +22,7 @@ from ._vpr import (
 __all__ = [
     "DescriptorSet", "FormatError", "GroundTruth", "Image", "Index", "Ranking", "TruncatedError",
     "VersionError", "augment", "evaluate", "extract", "ground_truth", "image_dtype", "incremental",
-    "keypoint_dtype", "merge", "ranking_dtype", "read", "read_ranking", "write",
+    "keypoint_dtype", "merge", "ranking_dtype", "read", "read_ranking", "verify", "write",
 ]
 
 image_dtype = np.dtype([("id", "u8"), ("name", "O"), ("width", "u4"), ("height", "u4")])
@@ -388,6 +388,22 @@ def merge(rankings, top=0):
     once, in any order; vpr-query on the shard indexes of vpr-index --shards) merged into the Ranking
     of the whole database, with the same checks; `top` keeps the K best per query after merging."""
     return _ranking(_vpr._parse_ranking(_vpr._merge(_ranking_items(list(rankings)), int(top)), "merged"))
+
+
+def verify(ranking, queries, database=None, model="fundamental", top=10, estimator="usac", threshold=None,
+           threshold_ratio=0.1, ratio=0, with_cues=False, inlier_px=2.0, confidence=0.99, max_iterations=500,
+           camera="", score="inliers", min_inliers=0, seed=0, threads=0, label=""):
+    """vpr-verify: the `top` references of every query of `ranking` (a Ranking or a ranking TSV path)
+    re-scored by geometric verification (mutual matches, a robust `model`), those with fewer than
+    `min_inliers` inliers dropped, best verified score first; `queries` and `database` (default: the
+    query set) are DescriptorSets or paths. The options are vpr-verify's (docs/vpr-verify.md);
+    queries run on `threads` threads (0 = every core) without the GIL."""
+    name, text = _ranking_items([ranking])[0]
+    fspath = lambda s: s if isinstance(s, DescriptorSet) or s is None else os.fspath(s)
+    args = _vpr._VerifyArgs(int(top), model, estimator, threshold, threshold_ratio, ratio, with_cues, inlier_px,
+                            confidence, max_iterations, camera, score, int(min_inliers), int(seed), int(threads))
+    return _ranking(_vpr._parse_ranking(_vpr._verify((name, text), fspath(queries), fspath(database), args, label),
+                                        "verified"))
 
 
 def evaluate(rankings, ground_truth, at=(1, 5, 10), ap_rule="oxford", format="json"):
