@@ -38,12 +38,12 @@ std::string verify(const std::pair<std::string, std::optional<std::string>>& ran
   py::gil_scoped_release release;
   const verify::Sets sets = verify::load_sets(*q, db.get(), request.with_cues);
   options.pair.match.threshold = verify::match_threshold(request, sets.matcher);
-  eval::RankingReader reader(ranking.second ? std::make_unique<io::ByteSource>(io::ByteSource::InMemory{},
-                                                                                *ranking.second, ranking.first)
-                                            : eval::RankingReader::open_source(ranking.first));
+  eval::RankingReader reader(
+      ranking.second ? std::make_unique<io::ByteSource>(io::ByteSource::InMemory{}, *ranking.second, ranking.first)
+                     : eval::RankingReader::open_source(ranking.first));
   const nlohmann::json params = verify::rerank_params(options, sets);
-  std::string out = eval::ranking_preamble(
-      verify::rerank_meta(reader.meta(), params, label, ProvenanceEntry{"vpr.verify", kVersion, {}, utc_now(), params}));
+  std::string out = eval::ranking_preamble(verify::rerank_meta(
+      reader.meta(), params, label, ProvenanceEntry{"vpr.verify", kVersion, {}, utc_now(), params}));
   verify::rerank(reader, sets, options, [&](const eval::QueryResult& r) { out += eval::ranking_lines(r); });
   if (!reader.summary().empty()) out += eval::ranking_summary(reader.summary());
   return out;
@@ -53,13 +53,25 @@ std::string verify(const std::pair<std::string, std::optional<std::string>>& ran
 
 void bind_verify(py::module_& m) {
   py::class_<verify::Request>(m, "_VerifyArgs")
-      .def(py::init([](std::size_t top, std::string model, std::string estimator, std::optional<std::uint32_t> threshold,
-                       double threshold_ratio, double ratio, bool with_cues, double inlier_px, double confidence,
-                       int max_iterations, std::string camera, std::string score, std::uint64_t min_inliers,
-                       std::uint64_t seed, unsigned threads) {
-        return verify::Request{top,        std::move(model), std::move(estimator), threshold,      threshold_ratio,
-                               ratio,      with_cues,        inlier_px,            confidence,     max_iterations,
-                               std::move(camera), std::move(score), min_inliers,   seed,           threads};
+      .def(py::init([](std::size_t top, std::string model, std::string estimator,
+                       std::optional<std::uint32_t> threshold, double threshold_ratio, double ratio, bool with_cues,
+                       double inlier_px, double confidence, int max_iterations, std::string camera, std::string score,
+                       std::uint64_t min_inliers, std::uint64_t seed, unsigned threads) {
+        return verify::Request{top,
+                               std::move(model),
+                               std::move(estimator),
+                               threshold,
+                               threshold_ratio,
+                               ratio,
+                               with_cues,
+                               inlier_px,
+                               confidence,
+                               max_iterations,
+                               std::move(camera),
+                               std::move(score),
+                               min_inliers,
+                               seed,
+                               threads};
       }));
   m.def("_verify", &verify);
 }

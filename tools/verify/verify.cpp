@@ -95,7 +95,8 @@ int RunVerify(int argc, char** argv) {
                   "%llu queries, %llu pairs verified, %llu kept in %.2f s (%.2f ms per pair); %s, threshold %u",
                   static_cast<unsigned long long>(stats.queries), static_cast<unsigned long long>(stats.pairs),
                   static_cast<unsigned long long>(stats.kept), seconds,
-                  stats.pairs > 0 ? 1e3 * seconds / static_cast<double>(stats.pairs) : 0.0, r.model.c_str(), ro.pair.match.threshold);
+                  stats.pairs > 0 ? 1e3 * seconds / static_cast<double>(stats.pairs) : 0.0, r.model.c_str(),
+                  ro.pair.match.threshold);
     tool.info(line);
   });
 }

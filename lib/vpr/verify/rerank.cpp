@@ -54,8 +54,8 @@ Sets load_sets(io::DescriptorReader& queries, io::DescriptorReader* database, bo
   const Header& layout = queries.header();
   if (database != nullptr && !layout.same_layout(database->header()))
     throw FormatError(queries.name() + ": descriptor layout " + layout.layout_string() +
-                      " differs from the database's " + database->header().layout_string() + " (" +
-                      database->name() + ")");
+                      " differs from the database's " + database->header().layout_string() + " (" + database->name() +
+                      ")");
   Sets sets{Matcher(layout, with_cues), Images(), std::nullopt};
   sets.queries = load(queries, sets.matcher);
   if (database != nullptr) sets.other = load(*database, sets.matcher);
