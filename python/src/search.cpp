@@ -55,11 +55,9 @@ struct Columns {
   }
 };
 
-eval::QueryResult to_result(const search::Index& index, const search::Answer& a) {
-  eval::QueryResult result{a.query.name, {}, a.seconds};
-  for (std::size_t r = 0; r < a.hits.size(); ++r)
-    result.items.push_back({r, index.images()[a.hits[r].image].name, a.hits[r].score, a.hits[r].matches});
-  return result;
+// One query's rows from its answer.
+void add_answer(Columns& c, const search::Index& index, const search::Answer& a) {
+  c.add(eval::query_result(a.query.name, a.seconds, a.hits, index.images()));
 }
 
 // The TSV of a ranking given as columns (Ranking.to_tsv): the `#!` metadata, then each query's lines.
@@ -112,14 +110,8 @@ struct RankArgs {
 };
 
 search::RankOptions rank_options(const search::Index& index, const Header& queries, const RankArgs& a) {
-  search::RankOptions opt;
-  opt.query.threshold =
-      a.threshold ? *a.threshold : search::threshold_from_ratio(a.threshold_ratio, queries.augmented_bits());
-  opt.query.score = index.resolve_score(a.score);
-  opt.query.threads = threads_or_cores(a.threads);
-  opt.threads = opt.query.threads;
-  opt.top = a.top;
-  return opt;
+  return search::rank_options(index, queries, a.threshold, a.threshold_ratio, a.score, threads_or_cores(a.threads),
+                              a.top);
 }
 
 // An index of any method (search/registry), built from sets or loaded from a file. Queries from
@@ -127,7 +119,7 @@ search::RankOptions rank_options(const search::Index& index, const Header& queri
 class PyIndex {
  public:
   explicit PyIndex(std::string spec, std::uint64_t seed) : spec_(std::move(spec)), seed_(seed) {
-    search::parse_method_spec(spec_, "method");  // a bad spec fails here, before any set is added
+    search::parse_method_spec(spec_, "method", seed_);  // a bad spec or seed fails here, before any set is added
   }
   explicit PyIndex(search::LoadedIndex loaded, const std::string& path)
       : index_(std::move(loaded.index)),
@@ -152,9 +144,7 @@ class PyIndex {
     if (!broken_.empty()) throw Error(broken_);
     std::unique_ptr<search::Index> created;  // the first set's index, kept only if the set is added
     if (!index_) {
-      auto [method, params] = search::parse_method_spec(spec_, "method");
-      search::apply_seed(params, seed_);
-      created = method->create(params, set.header);
+      created = search::create_index(spec_, set.header, seed_, "method");
     } else {
       index_->check_layout(set.header, "the added set");
     }
@@ -216,7 +206,7 @@ class PyIndex {
       run.label = args.label;
       meta = search::ranking_metadata(index, set.header, opt.query, run);
       SetReader reader(set, "the query set");
-      search::rank_queries(reader, index, opt, [&](const search::Answer& a) { c.add(to_result(index, a)); });
+      search::rank_queries(reader, index, opt, [&](const search::Answer& a) { add_answer(c, index, a); });
     }
     return c.to_python_columns(meta);
   }
@@ -267,9 +257,7 @@ py::tuple incremental(const Set& sequence, const std::string& method, std::size_
   nlohmann::json meta;
   {
     py::gil_scoped_release release;
-    auto [m, params] = search::parse_method_spec(method, "method");
-    search::apply_seed(params, seed);
-    const auto index = m->create(params, sequence.header);
+    const auto index = search::create_index(method, sequence.header, seed, "method");
     search::RankOptions opt = rank_options(*index, sequence.header, args);
     search::RankingRun run;
     run.incremental = true;
@@ -278,7 +266,7 @@ py::tuple incremental(const Set& sequence, const std::string& method, std::size_
     meta = search::ranking_metadata(*index, sequence.header, opt.query, run);
     SetReader reader(sequence, "the sequence");
     search::rank_incremental(reader, *index, opt, run.incremental_options,
-                             [&](const search::Answer& a) { c.add(to_result(*index, a)); });
+                             [&](const search::Answer& a) { add_answer(c, *index, a); });
   }
   return c.to_python_columns(meta);
 }

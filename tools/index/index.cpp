@@ -268,9 +268,8 @@ int RunIndex(int argc, char** argv) {
                "(formats/vocabulary.md; a name ending in .txt gets ORB-SLAM's text format)");
 
   return tool.run(argc, argv, [&] {
-    auto [method, params] = search::parse_method_spec(spec, "--method");
+    auto [method, params] = search::parse_method_spec(spec, "--method", tool.common().seed);
     const bool bow = method->name == "bow";
-    search::apply_seed(params, tool.common().seed);
     if (train_vocabulary) {
       if (!bow) throw UsageError("--train-vocabulary needs -m bow[:k=..,levels=..], not " + method->name);
       if (!params.at("vocabulary").get<std::string>().empty())

@@ -53,14 +53,6 @@ class DigestingReader final : public io::DescriptorReader {
   std::unique_ptr<io::DescriptorReader> inner_;
 };
 
-// The ranking lines of one query from its ranked hits (search::rank_hits).
-eval::QueryResult to_result(const search::Index& index, const search::Answer& a) {
-  eval::QueryResult result{a.query.name, {}, a.seconds};
-  for (std::size_t r = 0; r < a.hits.size(); ++r)
-    result.items.push_back({r, index.images()[a.hits[r].image].name, a.hits[r].score, a.hits[r].matches});
-  return result;
-}
-
 }  // namespace
 
 int RunQuery(int argc, char** argv) {
@@ -87,9 +79,9 @@ int RunQuery(int argc, char** argv) {
                  "match threshold as a fraction R of the augmented descriptor length D: distance < floor(R * D), "
                  "the paper's tau")
       ->capture_default_str();
-  app.add_option("--score", o.score,
-                 "image score, where a method offers several (the first is the default; " + search::scores_help() +
-                     ")");
+  app.add_option(
+      "--score", o.score,
+      "image score, where a method offers several (the first is the default; " + search::scores_help() + ")");
   app.add_option("-k,--top", o.top, "write only the K best references per query (0 = every reference that scored)")
       ->capture_default_str();
   app.add_option("--label", o.label, "name of this run in legends and tables (metadata key 'label')");
@@ -125,21 +117,14 @@ int RunQuery(int argc, char** argv) {
       reader = std::move(wrapped);
     }
     const Header& qh = reader->header();
-    if (o.incremental) {
-      auto [method, params] = search::parse_method_spec(o.method, "--method");
-      search::apply_seed(params, tool.common().seed);
-      index = method->create(params, qh);
-    } else {
+    if (o.incremental)
+      index = search::create_index(o.method, qh, tool.common().seed);
+    else
       index->check_layout(qh, reader->name());
-    }
 
-    search::RankOptions opt;
-    opt.query.threshold =
-        threshold->count() > 0 ? o.threshold : search::threshold_from_ratio(o.ratio, qh.augmented_bits());
-    opt.query.score = index->resolve_score(o.score);
-    opt.query.threads = tool.threads();
-    opt.threads = tool.threads();
-    opt.top = o.top;
+    const search::RankOptions opt = search::rank_options(
+        *index, qh, threshold->count() > 0 ? std::optional<std::uint32_t>(o.threshold) : std::nullopt, o.ratio, o.score,
+        tool.threads(), o.top);
 
     search::RankingRun run;
     run.incremental = o.incremental;
@@ -160,7 +145,7 @@ int RunQuery(int argc, char** argv) {
     std::uint64_t queries = 0, pairs = 0;
     // Written query by query as the answers come, in input order.
     const search::AnswerFn write = [&](const search::Answer& a) {
-      const eval::QueryResult result = to_result(*index, a);
+      const eval::QueryResult result = eval::query_result(a.query.name, a.seconds, a.hits, index->images());
       out.write(eval::ranking_lines(result));
       out.flush();
       pairs += result.items.size();

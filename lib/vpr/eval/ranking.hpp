@@ -29,6 +29,18 @@ struct QueryResult {
   double seconds = 0;             // the query's time (formats/ranking.md sec. 3)
 };
 
+// One query's ranking lines from its ranked hits, best first: `hits` of any type with `image` (a
+// position in `images`), `score` and `matches`, `images` of any type with `name` (search::Hit and
+// search::Index::images()). A template, so that eval names no type of search, its sibling module.
+template <class Hits, class Images>
+QueryResult query_result(std::string query, double seconds, const Hits& hits, const Images& images) {
+  QueryResult result{std::move(query), {}, seconds};
+  result.items.reserve(hits.size());
+  for (std::size_t r = 0; r < hits.size(); ++r)
+    result.items.push_back({r, images[hits[r].image].name, hits[r].score, hits[r].matches});
+  return result;
+}
+
 struct Ranking {
   std::string path;
   nlohmann::json meta = nlohmann::json::object();  // the `#!` lines, then the `#=` lines, merged (provenance)

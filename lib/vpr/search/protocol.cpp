@@ -44,6 +44,17 @@ std::uint64_t run(io::DescriptorReader& reader, unsigned across, std::size_t eve
 
 }  // namespace
 
+RankOptions rank_options(const Index& index, const Header& queries, std::optional<std::uint32_t> threshold,
+                         double ratio, const std::string& score, unsigned threads, std::size_t top) {
+  RankOptions opt;
+  opt.query.threshold = threshold ? *threshold : threshold_from_ratio(ratio, queries.augmented_bits());
+  opt.query.score = index.resolve_score(score);
+  opt.query.threads = threads;
+  opt.threads = threads;
+  opt.top = top;
+  return opt;
+}
+
 std::uint64_t rank_queries(io::DescriptorReader& queries, const Index& index, const RankOptions& options,
                            const AnswerFn& answer) {
   QueryOptions opt = options.query;

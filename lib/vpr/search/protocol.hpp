@@ -7,6 +7,8 @@
 #include <cstddef>
 #include <cstdint>
 #include <functional>
+#include <optional>
+#include <string>
 #include <vector>
 
 #include <vpr/core/descriptor_set.hpp>
@@ -30,6 +32,12 @@ struct RankOptions {
   std::size_t top = 0;   // keep the `top` best hits (0 = every image that scored)
   unsigned threads = 1;  // rank_queries: queries at a time; above 1, each query runs on one thread
 };
+
+// The options of vpr-query and of Python's queries: the match threshold `threshold`, or without one
+// threshold_from_ratio(ratio) of the queries' augmented length; the score named `score` ("" = the
+// index's default, Index::resolve_score); `threads` across queries and inside one.
+RankOptions rank_options(const Index& index, const Header& queries, std::optional<std::uint32_t> threshold,
+                         double ratio, const std::string& score, unsigned threads, std::size_t top);
 
 // Every record of `queries` against `index` (which answers from several threads at once), read,
 // ranked and answered in input order. Returns the number of queries.

@@ -12,6 +12,8 @@ namespace vpr::search {
 
 namespace {
 
+constexpr std::uint64_t kMaxSeed = (std::uint64_t{1} << 53) - 1;  // as --seed's range (cli/tool.hpp)
+
 std::string known_methods() {
   std::vector<std::string> names;
   for (const Method& m : methods()) names.push_back(m.name);
@@ -31,24 +33,26 @@ const Method& method(const std::string& name) {
   throw UsageError("unknown search method '" + name + "' (known: " + known_methods() + ")");
 }
 
-std::pair<const Method*, nlohmann::json> parse_method_spec(const std::string& text, const std::string& what) {
+std::pair<const Method*, nlohmann::json> parse_method_spec(const std::string& text, const std::string& what,
+                                                           std::uint64_t seed) {
   const std::string where = what + " '" + text + "'";
+  if (seed > kMaxSeed)
+    throw UsageError(where + ": seed " + std::to_string(seed) +
+                     " is out of range: a seed is 0 to 2^53-1 = " + std::to_string(kMaxSeed));
   const Spec spec = parse_spec(text, where);
   const Method& m = method(spec.name);
-  return {&m, parse_params(spec, m.params, where)};
+  nlohmann::json params = parse_params(spec, m.params, where);
+  if (params.contains("seed") && params["seed"] == 0 && seed != 0) params["seed"] = static_cast<std::int64_t>(seed);
+  return {&m, std::move(params)};
 }
 
 nlohmann::json check_params(const Method& m, const nlohmann::json& stored, const std::string& what) {
   return vpr::check_params(m.params, stored, what);
 }
 
-void apply_seed(nlohmann::json& params, std::uint64_t seed) {
-  if (params.contains("seed") && params["seed"] == 0 && seed != 0)
-    params["seed"] = static_cast<std::int64_t>(seed & ((std::uint64_t{1} << 53) - 1));
-}
-
-std::unique_ptr<Index> create_index(const std::string& spec, const Header& layout) {
-  auto [m, params] = parse_method_spec(spec, "--method");
+std::unique_ptr<Index> create_index(const std::string& spec, const Header& layout, std::uint64_t seed,
+                                    const std::string& what) {
+  auto [m, params] = parse_method_spec(spec, what, seed);
   return m->create(params, layout);
 }
 

@@ -33,18 +33,20 @@ const std::vector<Method>& methods();
 // The method named `name`; throws UsageError listing the known ones.
 const Method& method(const std::string& name);
 
-// Parses a spec string (`hbst:leaf=50`) into the method and its complete, checked parameters.
-// Throws UsageError naming `what` (the option) for an unknown method or parameter or a bad value.
-std::pair<const Method*, nlohmann::json> parse_method_spec(const std::string& spec, const std::string& what);
+// Parses a spec string (`hbst:leaf=50`) into the method and its complete, checked parameters. A
+// parameter `seed` that the spec leaves at 0 takes `seed` (the tools' --seed), so that one option
+// seeds every random choice of a run. Throws UsageError naming `what` (the option) for an unknown
+// method or parameter, a bad value, or a seed above 2^53-1 (the largest integer that every JSON reader keeps exactly;
+// index files and rankings store the parameters as JSON).
+std::pair<const Method*, nlohmann::json> parse_method_spec(const std::string& spec, const std::string& what,
+                                                           std::uint64_t seed = 0);
 // Checks stored parameters (an index file's) and fills defaults; throws FormatError naming `what`.
 nlohmann::json check_params(const Method& m, const nlohmann::json& params, const std::string& what);
 
-// A parameter `seed` that the spec left at 0 takes `seed` (the tools' --seed; 53 bits, a JSON-safe
-// integer), so that one option seeds every random choice of a run.
-void apply_seed(nlohmann::json& params, std::uint64_t seed);
-
-// An empty index of the method the spec names, for descriptors of `layout`.
-std::unique_ptr<Index> create_index(const std::string& spec, const Header& layout);
+// An empty index of the method the spec names, for descriptors of `layout`, seeded as
+// parse_method_spec says; errors name `what`.
+std::unique_ptr<Index> create_index(const std::string& spec, const Header& layout, std::uint64_t seed = 0,
+                                    const std::string& what = "--method");
 
 // "bf | hbst:leaf=50,delta=0.1 | ..." for --help: every method with its parameters' defaults.
 std::string methods_help();

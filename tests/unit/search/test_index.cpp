@@ -28,6 +28,26 @@ TEST_CASE("search: threshold from ratio follows the paper's floor-and-strict-les
   CHECK_THROWS_AS(search::threshold_from_ratio(1.5, 256), UsageError);
 }
 
+TEST_CASE("search: one seed reaches a spec's seed parameter left at 0, in 0..2^53-1", "[search]") {
+  const std::uint64_t max = (std::uint64_t{1} << 53) - 1;
+  CHECK(search::parse_method_spec("lsh", "--method", 7).second["seed"] == 7);
+  CHECK(search::parse_method_spec("lsh:seed=3", "--method", 7).second["seed"] == 3);  // the spec's own wins
+  CHECK(search::parse_method_spec("lsh", "--method", max).second["seed"] == max);
+  CHECK(search::parse_method_spec("bf", "--method", 7).second == nlohmann::json::object());  // no seed parameter
+  const auto set = test::random_set({});
+  CHECK(search::create_index("lsh", set.header, 9)->params()["seed"] == 9);
+  // Above 2^53-1 a seed would lose digits in JSON readers: refused, not masked to another seed.
+  for (const std::uint64_t bad : {max + 1, ~std::uint64_t{0}}) {
+    CHECK_THROWS_AS(search::parse_method_spec("lsh", "method", bad), UsageError);
+    try {
+      search::create_index("bf", set.header, bad, "method");
+      FAIL("no error");
+    } catch (const UsageError& e) {
+      CHECK_THAT(e.what(), Catch::Contains("method 'bf'") && Catch::Contains("2^53-1"));
+    }
+  }
+}
+
 TEST_CASE("search: method specs are parsed, completed and checked", "[search]") {
   auto [bf, bf_params] = search::parse_method_spec("bf", "--method");
   CHECK(bf->name == "bf");
@@ -157,7 +177,8 @@ namespace {
 // tested here without a list to extend: the defaults, or smaller trees and keys for data of a few
 // hundred descriptors.
 std::vector<std::string> small_data_specs() {
-  const std::map<std::string, std::string> small = {{"hbst", "hbst:leaf=8"}, {"lsh", "lsh:key=12"}, {"bow", "bow:k=4,levels=3"}};
+  const std::map<std::string, std::string> small = {
+      {"hbst", "hbst:leaf=8"}, {"lsh", "lsh:key=12"}, {"bow", "bow:k=4,levels=3"}};
   std::vector<std::string> specs;
   for (const search::Method& m : search::methods()) specs.push_back(small.count(m.name) ? small.at(m.name) : m.name);
   return specs;
