@@ -4,6 +4,7 @@ vpr_add_library(search
     metric.cpp
     index.cpp
     index_file.cpp
+    build.cpp
     registry.cpp
     protocol.cpp
     bf/bf.cpp

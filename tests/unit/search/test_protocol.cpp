@@ -1,9 +1,14 @@
 // The query protocols of vpr-query (search/protocol.hpp): against a built index, any number of
-// queries at a time, and the paper's incremental protocol with --every and --min-gap.
+// queries at a time, and the paper's incremental protocol with --every and --min-gap; and vpr-index's
+// builds (search/build.hpp): several input sets, shards, all or nothing.
 #include <catch2/catch.hpp>
+
+#include <filesystem>
 
 #include <vpr/core/error.hpp>
 #include <vpr/io/descriptor_io.hpp>
+#include <vpr/search/build.hpp>
+#include <vpr/search/index_file.hpp>
 #include <vpr/search/protocol.hpp>
 #include <vpr/search/registry.hpp>
 
@@ -111,4 +116,58 @@ TEST_CASE("protocol: the incremental protocol queries each image against earlier
   auto again = io::open_reader(dir.file("seq.vprs"));
   auto fresh = search::create_index("bf", seq.header);
   CHECK_THROWS_AS(search::rank_incremental(*again, *fresh, opt, {0, 0}, [](const search::Answer&) {}), UsageError);
+}
+
+TEST_CASE("build: shards of several input sets hold the blocks of the whole database, committed all or none",
+          "[search][build]") {
+  test::TempDir dir;
+  const DescriptorSet seq = repeating_sequence(7);
+  DescriptorSet first = seq, second = seq;
+  first.images.resize(4);
+  second.images.erase(second.images.begin(), second.images.begin() + 4);
+  io::write_set(dir.file("a.vprs"), io::Encoding::stream, first);
+  io::write_set(dir.file("b.vprs"), io::Encoding::stream, second);
+  const std::vector<std::string> inputs{dir.file("a.vprs"), dir.file("b.vprs")};
+  const auto [method, params] = search::parse_method_spec("bow:k=2,levels=2", "--method", 5);
+  std::vector<std::string> stages;
+  search::BuildOptions opt;
+  opt.progress = [&](const std::string& name, const std::string& unit) -> ProgressFn {
+    stages.push_back(name + "/" + unit);
+    return [](std::uint64_t, std::optional<std::uint64_t>) {};
+  };
+  opt.open = [&](std::uint64_t shard) {
+    return std::make_unique<io::ByteSink>(search::shard_file(dir.file("db"), shard, 3));
+  };
+  const auto built = search::build_shards(inputs, *method, params, 3, {0, 1, 2}, opt);
+  REQUIRE(built.size() == 3);
+  CHECK(stages.front() == "names/images");
+  CHECK(stages[1] == "/images");
+  CHECK(stages[2] == "training shard 0/descriptors");
+  std::vector<std::string> names;
+  for (std::uint64_t s = 0; s < 3; ++s) {
+    const auto loaded = search::load_index(dir.file("db-" + std::to_string(s) + "-of-3.vpri"));
+    CHECK(loaded.shard.index == s);
+    CHECK(loaded.shard.count == 3);
+    CHECK(loaded.shard.images == 7);
+    CHECK(loaded.index->params()["seed"] == 5);
+    CHECK(built[s].images == loaded.index->images().size());
+    for (const auto& im : loaded.index->images()) names.push_back(im.name);
+  }
+  std::vector<std::string> all;
+  for (const auto& r : seq.images) all.push_back(r.name);
+  CHECK(names == all);  // in input order, across both sets
+
+  // A failure at the last shard leaves no shard file.
+  opt.open = [&](std::uint64_t shard) -> std::unique_ptr<io::ByteSink> {
+    if (shard == 2) throw IoError("no room for shard 2");
+    return std::make_unique<io::ByteSink>(search::shard_file(dir.file("none"), shard, 3));
+  };
+  CHECK_THROWS_AS(search::build_shards(inputs, *method, params, 3, {0, 1, 2}, opt), IoError);
+  CHECK_FALSE(std::filesystem::exists(search::shard_file(dir.file("none"), 0, 3)));
+  CHECK_FALSE(std::filesystem::exists(search::shard_file(dir.file("none"), 1, 3)));
+  // Names are unique across the inputs; shards read files, not stdin.
+  CHECK_THROWS_AS(search::build_shards({inputs[0], inputs[0]}, *method, params, 1, {0}, opt), FormatError);
+  CHECK_THROWS_AS(search::build_shards({"-"}, *method, params, 2, {0}, opt), UsageError);
+  CHECK(search::parse_shard("2/5") == std::pair<std::uint64_t, std::uint64_t>{2, 5});
+  for (const char* bad : {"5/5", "1", "a/2", "0/0", "-1/3"}) CHECK_THROWS_AS(search::parse_shard(bad), UsageError);
 }

@@ -508,20 +508,33 @@ Method method() {
   for (Param& p : m.params)
     if (p.key == "min_train") p.stored_absent = 0;
   m.create = [](const nlohmann::json& p, const Header& layout) -> std::unique_ptr<Index> {
+    const TrainOptions t = train_options(p);
     Settings s;
-    s.k = static_cast<std::uint32_t>(p.at("k").get<std::int64_t>());
-    s.levels = static_cast<std::uint32_t>(p.at("levels").get<std::int64_t>());
-    s.weighting = parse_weighting(p.at("weighting").get<std::string>());
-    s.scoring = parse_scoring(p.at("scoring").get<std::string>());
+    s.k = t.k;
+    s.levels = t.levels;
+    s.weighting = t.weighting;
+    s.scoring = t.scoring;
+    s.seed = t.seed;
     s.direct = p.at("direct").get<std::int64_t>();
     s.vocabulary = p.at("vocabulary").get<std::string>();
-    s.seed = static_cast<std::uint64_t>(p.at("seed").get<std::int64_t>());
     const nlohmann::json& mt = p.at("min_train");
     s.min_train = mt.is_string() ? -1 : mt.get<std::int64_t>();  // "auto", the one word it takes
     s.retrain = p.at("retrain").get<double>();
     return std::make_unique<BowIndex>(layout, std::move(s));
   };
   return m;
+}
+
+TrainOptions train_options(const nlohmann::json& p, unsigned threads, ProgressFn progress) {
+  TrainOptions o;
+  o.k = static_cast<std::uint32_t>(p.at("k").get<std::int64_t>());
+  o.levels = static_cast<std::uint32_t>(p.at("levels").get<std::int64_t>());
+  o.weighting = parse_weighting(p.at("weighting").get<std::string>());
+  o.scoring = parse_scoring(p.at("scoring").get<std::string>());
+  o.seed = static_cast<std::uint64_t>(p.at("seed").get<std::int64_t>());
+  o.threads = threads;
+  o.progress = std::move(progress);
+  return o;
 }
 
 }  // namespace vpr::search::bow
