@@ -17,6 +17,7 @@
 #include <vpr/eval/ground_truth.hpp>
 #include <vpr/eval/metrics.hpp>
 #include <vpr/eval/ranking.hpp>
+#include <vpr/search/build.hpp>
 #include <vpr/search/index_file.hpp>
 #include <vpr/search/protocol.hpp>
 #include <vpr/search/registry.hpp>
@@ -271,6 +272,46 @@ py::tuple incremental(const Set& sequence, const std::string& method, std::size_
   return c.to_python_columns(meta);
 }
 
+// vpr-index --shards from Python: the shards `selected` of `count` over the descriptor set files
+// `inputs`, written to PREFIX-I-of-N.vpri together or not at all; returns the files.
+std::vector<std::string> build_shards(const std::vector<std::string>& inputs, const std::string& method,
+                                      std::uint64_t count, const std::string& prefix,
+                                      std::optional<std::vector<std::uint64_t>> selected, std::uint64_t seed,
+                                      unsigned threads) {
+  py::gil_scoped_release release;
+  if (count == 0 || count > search::kMaxShards)
+    throw UsageError("shards " + std::to_string(count) + ": the shard count must be in 1.." +
+                     std::to_string(search::kMaxShards));
+  std::vector<std::uint64_t> shards;
+  if (selected) {
+    shards = *selected;
+  } else {
+    for (std::uint64_t i = 0; i < count; ++i) shards.push_back(i);
+  }
+  if (shards.empty()) throw UsageError("only: give at least one shard");
+  for (std::uint64_t s : shards)
+    if (s >= count)
+      throw UsageError("only: shards are numbered 0 to " + std::to_string(count - 1) + ", not " + std::to_string(s));
+  const auto [m, params] = search::parse_method_spec(method, "method", seed);
+  search::BuildOptions opt;
+  opt.threads = threads_or_cores(threads);
+  opt.open = [&](std::uint64_t shard) {
+    return std::make_unique<io::ByteSink>(search::shard_file(prefix, shard, count));
+  };
+  opt.history = [](Header& h, const nlohmann::json& entry) {
+    ProvenanceEntry e;
+    e.program = "vpr.build_shards";
+    e.version = kVersion;
+    e.time = utc_now();
+    e.details = entry;
+    h.history.push_back(std::move(e));
+  };
+  std::vector<std::string> files;
+  for (const search::Built& b : search::build_shards(inputs, *m, params, count, shards, opt))
+    files.push_back(search::shard_file(prefix, b.shard, count));
+  return files;
+}
+
 // Ground truth with the name of where it came from (the metrics document records it).
 struct PyGroundTruth {
   eval::GroundTruth gt;
@@ -381,6 +422,7 @@ void bind_search(py::module_& m) {
       });
 
   m.def("_incremental", &incremental);
+  m.def("_build_shards", &build_shards);
   m.def("_ranking_tsv", &ranking_tsv);
   m.def("_read_ranking", [](const std::string& path) {
     eval::Ranking rk;

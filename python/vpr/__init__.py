@@ -21,7 +21,7 @@ from ._vpr import (
 
 __all__ = [
     "DescriptorSet", "FormatError", "GroundTruth", "Image", "Index", "Ranking", "TruncatedError",
-    "VersionError", "augment", "evaluate", "extract", "ground_truth", "image_dtype", "incremental",
+    "VersionError", "augment", "build_shards", "evaluate", "extract", "ground_truth", "image_dtype", "incremental",
     "keypoint_dtype", "merge", "ranking_dtype", "read", "read_ranking", "write",
 ]
 
@@ -353,6 +353,15 @@ def incremental(sequence, method="bf", every=1, min_gap=0, top=0, threshold=None
     against the earlier ones at least `min_gap` positions before it, then added; the index is trained."""
     args = _rank_args(top, threshold, threshold_ratio, score, threads, label)
     return _ranking(_vpr._incremental(sequence, method, every, min_gap, args, seed))
+
+
+def build_shards(inputs, prefix, shards, method="bf", only=None, seed=0, threads=0):
+    """vpr-index --shards N -o PREFIX (or --shard I/N for each I of `only`): the indexes of the
+    database's shards over the descriptor set files `inputs`, written to PREFIX-I-of-N.vpri, every
+    file or none; returns their paths."""
+    paths = [os.fspath(p) for p in ([inputs] if isinstance(inputs, (str, os.PathLike)) else inputs)]
+    return _vpr._build_shards(paths, method, shards, os.fspath(prefix), None if only is None else list(only), seed,
+                              threads)
 
 
 # ------------------------------------------------------------------------------------------------
