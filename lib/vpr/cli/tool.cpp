@@ -17,6 +17,7 @@
 #include <vpr/core/error.hpp>
 #include <vpr/core/hamming.hpp>
 #include <vpr/core/number.hpp>
+#include <vpr/core/params.hpp>
 #include <vpr/core/utc_time.hpp>
 #include <vpr/core/version.hpp>
 #include <vpr/io/byte_io.hpp>

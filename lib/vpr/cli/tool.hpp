@@ -21,9 +21,6 @@ namespace vpr::cli {
 // Exit status of every tool: never anything else (CLI11's own codes are remapped, never 255).
 enum ExitCode : int { kSuccess = 0, kFailure = 1, kUsage = 2 };
 
-// The largest --seed: 2^53-1, the largest integer that every JSON reader keeps exactly.
-inline constexpr std::uint64_t kMaxSeed = (std::uint64_t{1} << 53) - 1;
-
 struct CommonOptions {
   std::string output = "-";
   std::string output_format = "auto";  // auto|stream|h5|text

@@ -12,6 +12,7 @@
 // Numbers are read with vpr::parse_number (core/number.hpp): integers are decimal digits only.
 #pragma once
 
+#include <cstdint>
 #include <limits>
 #include <map>
 #include <optional>
@@ -41,6 +42,9 @@ std::vector<std::string> split(const std::string& s, char sep);
 std::string join(const std::vector<std::string>& items, const std::string& sep = ", ");
 
 inline constexpr double kUnbounded = std::numeric_limits<double>::infinity();
+// The largest seed (--seed, a method's `seed=`): 2^53-1, the largest integer that every JSON reader
+// keeps exactly.
+inline constexpr std::uint64_t kMaxSeed = (std::uint64_t{1} << 53) - 1;
 
 struct Param {
   // integer: a whole number (JSON integer); real: a finite number; both within [min, max] (min

@@ -12,7 +12,6 @@ namespace vpr::search {
 
 namespace {
 
-constexpr std::uint64_t kMaxSeed = (std::uint64_t{1} << 53) - 1;  // as --seed's range (cli/tool.hpp)
 
 std::string known_methods() {
   std::vector<std::string> names;

@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include <vpr/cli/tool.hpp>
+#include <vpr/core/params.hpp>
 #include <vpr/core/error.hpp>
 #include <vpr/core/hamming.hpp>
 #include <vpr/io/byte_io.hpp>
@@ -164,7 +165,7 @@ TEST_CASE("numeric options: parse_number's rules for every option type, exit 2 n
 TEST_CASE("the seed option takes 0 to 2^53-1, a larger seed is a usage error stating the range", "[cli]") {
   cli::CommonOptions seen;
   CHECK(run_with({"vpr-test", "--seed", "9007199254740991"}, [](cli::Tool&) {}, &seen) == 0);
-  CHECK(seen.seed == cli::kMaxSeed);
+  CHECK(seen.seed == vpr::kMaxSeed);
   std::ostringstream captured;
   auto* old = std::cerr.rdbuf(captured.rdbuf());
   const int big = run_with({"vpr-test", "--seed", "9007199254740992"}, [](cli::Tool&) {});

@@ -483,7 +483,7 @@ Method method() {
        "vocabulary file (binary or ORB-SLAM text); empty = train on the database in train()",
        {},
        ""},
-      {"seed", Param::Type::integer, 0, 0, 9007199254740991.0, false, "seed of the vocabulary training", {}, {}},
+      {"seed", Param::Type::integer, 0, 0, static_cast<double>(kMaxSeed), false, "seed of the vocabulary training", {}, {}},
       {"min_train",
        Param::Type::integer,
        0,

@@ -373,7 +373,7 @@ Method method() {
        "multi-probe level: buckets whose keys differ in up to this many bits",
        {},
        ""},
-      {"seed", Param::Type::integer, 0, 0, 9007199254740991.0, false, "seed of the sampled bit positions", {}, ""},
+      {"seed", Param::Type::integer, 0, 0, static_cast<double>(kMaxSeed), false, "seed of the sampled bit positions", {}, ""},
   };
   m.create = [](const nlohmann::json& params, const Header& layout) -> std::unique_ptr<Index> {
     return std::make_unique<LshIndex>(layout, static_cast<std::uint32_t>(params.at("tables").get<std::int64_t>()),
