@@ -1,5 +1,6 @@
 #include <catch2/catch.hpp>
 
+#include <sys/mman.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -235,8 +236,11 @@ TEST_CASE("a crash removes the temporaries and folders and stays a crash", "[cli
     test::TempDir dir;
     const int status = child_status(dir.path().string(), [sig] {
       if (sig == SIGABRT) std::abort();
-      volatile std::uintptr_t address = 0;  // unknown to the compiler: a real fault, not a trap
-      *reinterpret_cast<volatile int*>(address) = 1;
+      // A store into a page mapped without access: a real fault (the kernel's SIGSEGV, SEGV_ACCERR)
+      // through a valid pointer, so that no compiler trap and no UBSan null check stands in for it.
+      void* page = ::mmap(nullptr, 4096, PROT_NONE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+      if (page == MAP_FAILED) ::_exit(3);
+      *static_cast<volatile int*>(page) = 1;
     });
     CHECK(WIFSIGNALED(status));
     CHECK(WTERMSIG(status) == sig);
